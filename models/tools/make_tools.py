@@ -1,0 +1,267 @@
+"""Generates the tool models (OBJ visuals with normals, SDF, mount YAML) with trimesh.
+
+Every tool frame follows one convention so that the mount is one formula:
+  origin  the tool's functional point (documented per tool below),
+  +x      along the handle, from the functional point towards the grip end,
+  +z      the tool's working normal (strike direction, bowl/pan up, club face normal).
+The robot grips the handle at its end: the flange frame Eef sits at the grip end with
+z_Eef = -x_Tool (the tool sticks straight out of the flange) and x_Eef = z_Tool, so
+X_ToolEef = [Ry(-90 deg), p_ToolGrip]. Both robots' flanges (UR5e tool0, Gen3 tool0)
+follow the ISO 9409 convention (z out of the plate), so they share the mount.
+
+Run from the repository root:  python models/tools/make_tools.py
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+_HERE = Path(__file__).parent
+_STEEL = (0.62, 0.64, 0.68, 1.0)
+_WOOD = (0.55, 0.36, 0.18, 1.0)
+_BLACK = (0.12, 0.12, 0.13, 1.0)
+_RUBBER = (0.85, 0.32, 0.10, 1.0)
+_DENSITY = {"steel": 7800.0, "wood": 700.0, "aluminium": 2700.0, "plastic": 1100.0}
+
+
+@dataclass
+class Part:
+    """One rigid piece of a tool: a mesh in the tool frame, and how it collides."""
+
+    name: str
+    mesh: trimesh.Trimesh
+    rgba: tuple[float, float, float, float]
+    material: str
+    # ("box", size) | ("cylinder", radius, length) | ("mesh",): collision primitive, posed by X
+    collision: tuple = ("mesh",)
+    X: np.ndarray = field(default_factory=lambda: np.eye(4))
+
+
+@dataclass
+class Tool:
+    name: str
+    description: str
+    frame: str
+    grip_length: float  # p_ToolGrip = [grip_length, 0, grip_z]
+    grip_z: float
+    parts: list[Part]
+
+
+def _pose(xyz=(0.0, 0.0, 0.0), axis_to: str = "z") -> np.ndarray:
+    """4x4 pose whose z axis points along the named tool axis (x, y or z)."""
+    X = np.eye(4)
+    if axis_to == "x":
+        X[:3, :3] = trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0])[:3, :3]
+    elif axis_to == "y":
+        X[:3, :3] = trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0])[:3, :3]
+    X[:3, 3] = xyz
+    return X
+
+
+def _cylinder_part(name, radius, length, xyz, axis, rgba, material) -> Part:
+    X = _pose(xyz, axis)
+    mesh = trimesh.creation.cylinder(radius=radius, height=length, sections=32, transform=X)
+    return Part(name, mesh, rgba, material, ("cylinder", radius, length), X)
+
+
+def _box_part(name, size, xyz, rgba, material) -> Part:
+    X = _pose(xyz)
+    mesh = trimesh.creation.box(extents=size, transform=X)
+    return Part(name, mesh, rgba, material, ("box", tuple(size)), X)
+
+
+def hammer() -> Tool:
+    head_len, head_r, handle_len, handle_r = 0.10, 0.016, 0.28, 0.013
+    zc = -head_len / 2
+    return Tool(
+        "hammer", "Claw-less carpenter's hammer: steel head, wooden handle (0.10 x 0.30 m).",
+        "origin at the centre of the striking face; +z out of the face (strike direction); "
+        "+x along the handle towards the grip",
+        handle_len, zc,
+        [_cylinder_part("head", head_r, head_len, (0, 0, zc), "z", _STEEL, "steel"),
+         _cylinder_part("handle", handle_r, handle_len - head_r, (head_r + (handle_len - head_r) / 2, 0, zc),
+                        "x", _WOOD, "wood")])
+
+
+def spoon() -> Tool:
+    r, t, handle_len = 0.04, 0.003, 0.24
+    outer = trimesh.creation.icosphere(subdivisions=3, radius=r)
+    inner = trimesh.creation.icosphere(subdivisions=3, radius=r - t)
+    below = trimesh.creation.box(extents=[3 * r, 3 * r, r], transform=_pose((0, 0, -r / 2)))
+    bowl = outer.difference(inner).intersection(below)
+    return Tool(
+        "spoon", "Serving spoon: a hemispherical steel bowl (radius 40 mm) on a flat handle.",
+        "origin at the centre of the bowl's rim circle; +z up out of the bowl; +x along the handle "
+        "towards the grip",
+        r + handle_len, 0.0,
+        [Part("bowl", bowl, _STEEL, "steel"),
+         _box_part("handle", (handle_len, 0.016, 0.005), (r - t + handle_len / 2, 0, -0.0025), _STEEL, "steel")])
+
+
+def make_pan(name: str, radius: float, wall: float, handle_len: float, square: bool = False) -> Tool:
+    t = 0.004
+    if square:
+        outer = trimesh.creation.box(extents=[2 * radius, 2 * radius, wall + t], transform=_pose((0, 0, (wall - t) / 2)))
+        inner = trimesh.creation.box(extents=[2 * radius - 2 * t, 2 * radius - 2 * t, wall + t],
+                                     transform=_pose((0, 0, (wall + t) / 2)))
+    else:
+        outer = trimesh.creation.cylinder(radius=radius, height=wall + t, sections=64,
+                                          transform=_pose((0, 0, (wall - t) / 2)))
+        inner = trimesh.creation.cylinder(radius=radius - t, height=wall + t, sections=64,
+                                          transform=_pose((0, 0, (wall + t) / 2)))
+    body = outer.difference(inner)
+    shape = "square" if square else "round"
+    return Tool(
+        name, f"Frying pan, {shape}, {radius * 2 * 1000:.0f} mm across, {wall * 1000:.0f} mm walls, black handle.",
+        "origin at the centre of the cooking surface; +z up; +x along the handle towards the grip",
+        radius + handle_len, wall / 2,
+        [Part("body", body, _BLACK, "aluminium"),
+         _cylinder_part("handle", 0.011, handle_len, (radius + handle_len / 2, 0, wall / 2), "x", _BLACK, "plastic")])
+
+
+def pan() -> Tool:
+    return make_pan("pan", radius=0.11, wall=0.035, handle_len=0.17)
+
+
+def hook() -> Tool:
+    bend_r, rod_r, shaft_len, tip_len = 0.028, 0.005, 0.30, 0.03
+    torus = trimesh.creation.torus(bend_r, rod_r, major_sections=48, minor_sections=12)
+    # Torus lies in its x-y plane; turn it into the x-z plane and keep the half with x < 0,
+    # centred at z = bend_r so that the inner bottom of the bend is the origin.
+    torus.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+    torus.apply_translation([0, 0, bend_r + rod_r])
+    half = trimesh.creation.box(extents=[bend_r * 4, bend_r * 4, bend_r * 6],
+                                transform=_pose((-bend_r * 2, 0, bend_r)))
+    bend = torus.intersection(half)
+    zc = 2 * bend_r + rod_r
+    return Tool(
+        "hook", "Steel hook for lifting a wine bottle by its neck: a 300 mm rod ending in a U-bend.",
+        "origin at the inner bottom of the U-bend (where a bottle neck rests); +z up; +x along the "
+        "shaft towards the grip",
+        shaft_len, zc,
+        [Part("bend", bend, _STEEL, "steel"),
+         _cylinder_part("shaft", rod_r, shaft_len, (shaft_len / 2, 0, zc), "x", _STEEL, "steel"),
+         _cylinder_part("tip", rod_r, tip_len, (0, 0, rod_r + tip_len / 2 - 0.002), "z", _STEEL, "steel"),
+         _cylinder_part("grip", 0.014, 0.10, (shaft_len - 0.05, 0, zc), "x", _RUBBER, "plastic")])
+
+
+def golf_club() -> Tool:
+    head = (0.035, 0.10, 0.045)  # x (along shaft), y (toe-heel), z (face normal)
+    shaft_len = 0.40
+    zc = -head[2] / 2
+    return Tool(
+        "golf_club", "Short putter-style club for kicking a ball: a 100 mm steel head on a 400 mm shaft.",
+        "origin at the centre of the club face; +z out of the face (hitting direction); +x along the "
+        "shaft towards the grip",
+        shaft_len, zc,
+        [_box_part("head", head, (head[0] / 2, 0, zc), _STEEL, "aluminium"),
+         _cylinder_part("shaft", 0.007, shaft_len - head[0], (head[0] + (shaft_len - head[0]) / 2, 0, zc),
+                        "x", _BLACK, "aluminium"),
+         _cylinder_part("grip", 0.013, 0.12, (shaft_len - 0.06, 0, zc), "x", _RUBBER, "plastic")])
+
+
+TOOLS = [hammer, spoon, pan, hook, golf_club]
+
+
+def _inertial(parts: list[Part]) -> tuple[float, np.ndarray, np.ndarray]:
+    """Mass, centre of mass and rotational inertia about the COM, all in the tool frame."""
+    mass, moment, I_origin = 0.0, np.zeros(3), np.zeros((3, 3))
+    for part in parts:
+        m = part.mesh.volume * _DENSITY[part.material]
+        c = part.mesh.center_mass
+        I_c = part.mesh.moment_inertia * _DENSITY[part.material]
+        mass += m
+        moment += m * c
+        I_origin += I_c + m * (c @ c * np.eye(3) - np.outer(c, c))
+    com = moment / mass
+    I_com = I_origin - mass * (com @ com * np.eye(3) - np.outer(com, com))
+    return mass, com, I_com
+
+
+def _rpy(X: np.ndarray) -> str:
+    r, p, y = trimesh.transformations.euler_from_matrix(X, axes="sxyz")
+    return f"{X[0, 3]:.6g} {X[1, 3]:.6g} {X[2, 3]:.6g} {r:.9g} {p:.9g} {y:.9g}"
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def write_tool(tool: Tool) -> None:
+    folder = _HERE / tool.name
+    folder.mkdir(exist_ok=True)
+    mass, com, I = _inertial(tool.parts)
+    elements = []
+    for part in tool.parts:
+        obj = folder / f"{part.name}.obj"
+        _write_atomic(obj, trimesh.exchange.obj.export_obj(part.mesh, include_normals=True, include_texture=False))
+        rgba = " ".join(f"{c:g}" for c in part.rgba)
+        kind = part.collision[0]
+        if kind == "box":
+            geometry, pose = f"<box><size>{' '.join(f'{s:g}' for s in part.collision[1])}</size></box>", _rpy(part.X)
+        elif kind == "cylinder":
+            geometry = f"<cylinder><radius>{part.collision[1]:g}</radius><length>{part.collision[2]:g}</length></cylinder>"
+            pose = _rpy(part.X)
+        else:
+            geometry, pose = f"<mesh><uri>{part.name}.obj</uri></mesh>", "0 0 0 0 0 0"
+        elements.append(f"""      <visual name="{part.name}">
+        <geometry><mesh><uri>{part.name}.obj</uri></mesh></geometry>
+        <material><diffuse>{rgba}</diffuse></material>
+      </visual>
+      <collision name="{part.name}">
+        <pose>{pose}</pose>
+        <geometry>{geometry}</geometry>
+      </collision>""")
+    sdf = f"""<?xml version="1.0"?>
+<!-- Generated by models/tools/make_tools.py. Do not edit by hand. -->
+<!-- {tool.description} -->
+<!-- Tool frame (the body frame "{tool.name}"): {tool.frame}. -->
+<sdf version="1.9">
+  <model name="{tool.name}">
+    <link name="{tool.name}">
+      <inertial>
+        <pose>{com[0]:.6g} {com[1]:.6g} {com[2]:.6g} 0 0 0</pose>
+        <mass>{mass:.6g}</mass>
+        <inertia>
+          <ixx>{I[0, 0]:.6g}</ixx><ixy>{I[0, 1]:.6g}</ixy><ixz>{I[0, 2]:.6g}</ixz>
+          <iyy>{I[1, 1]:.6g}</iyy><iyz>{I[1, 2]:.6g}</iyz><izz>{I[2, 2]:.6g}</izz>
+        </inertia>
+      </inertial>
+{chr(10).join(elements)}
+    </link>
+  </model>
+</sdf>
+"""
+    _write_atomic(folder / f"{tool.name}.sdf", sdf)
+    grip = f"[{tool.grip_length:.6g}, 0.0, {tool.grip_z:.6g}]"
+    mount = f"""# Generated by models/tools/make_tools.py. Do not edit by hand.
+# X_ToolEef: the robot flange frame (tool0) expressed in the tool frame; the flange grips
+# the handle's end with its z axis pointing along the handle into the tool.
+description: "{tool.description}"
+frame: "{tool.frame}"
+mass: {mass:.6g}
+X_ToolEef:
+  ur5e:
+    translation: {grip}
+    rotation: !Rpy {{ deg: [0.0, -90.0, 0.0] }}
+  gen3:
+    translation: {grip}
+    rotation: !Rpy {{ deg: [0.0, -90.0, 0.0] }}
+"""
+    _write_atomic(folder / "tool.yaml", mount)
+    print(f"wrote {folder}: mass {mass:.3f} kg, {sum(len(p.mesh.faces) for p in tool.parts)} faces")
+
+
+def main() -> None:
+    for make in TOOLS:
+        write_tool(make())
+
+
+if __name__ == "__main__":
+    main()

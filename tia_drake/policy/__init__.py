@@ -1,0 +1,1 @@
+"""Action sources for the ActionChunkPlayer: scripted trajectories now, the diffusion policy later."""

@@ -1,0 +1,96 @@
+"""Prescribed-motion chains: a base or camera mount that shakes along named axes.
+
+Drake has no prescribed-motion joint, so a shaking mount is a chain of one-DoF joints, each
+PD-actuated inside the plant and driven by a DisturbanceSource (SAP keeps stiff gains stable).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import Box
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import (
+    FixedOffsetFrame,
+    Frame,
+    JointActuator,
+    ModelInstanceIndex,
+    PdControllerGains,
+    PrismaticJoint,
+    RevoluteJoint,
+    RigidBody,
+    SpatialInertia,
+    UnitInertia,
+)
+
+_AXIS_VECTORS = {
+    "x": (PrismaticJoint, (1.0, 0.0, 0.0)),
+    "y": (PrismaticJoint, (0.0, 1.0, 0.0)),
+    "z": (PrismaticJoint, (0.0, 0.0, 1.0)),
+    "roll": (RevoluteJoint, (1.0, 0.0, 0.0)),
+    "pitch": (RevoluteJoint, (0.0, 1.0, 0.0)),
+    "yaw": (RevoluteJoint, (0.0, 0.0, 1.0)),
+}
+
+
+@dataclass
+class ShakingChain:
+    instance: ModelInstanceIndex
+    axes: tuple[str, ...]
+    joints: list  # one per axis, in order
+    actuators: list[JointActuator]
+    end_body: RigidBody  # the body everything else is welded to
+
+
+def AddShakingChain(plant: MultibodyPlant, name: str, parent: Frame, X_PRoot: RigidTransform,
+                    axes: tuple[str, ...], kp: list[float], kd: list[float], link_mass: float,
+                    end_mass: float) -> ShakingChain:
+    """Adds ``parent -> axis joints... -> end body`` in a new model instance called `name`.
+
+    Each joint moves along / about its axis of the root frame (all joint frames coincide at
+    X_PRoot with zero motion). With no axes the end body is welded at X_PRoot.
+    """
+    instance = plant.AddModelInstance(name)
+
+    def body(body_name: str, mass: float) -> RigidBody:
+        inertia = SpatialInertia(mass, np.zeros(3), UnitInertia.SolidBox(0.1, 0.1, 0.1))
+        return plant.AddRigidBody(body_name, instance, inertia)
+
+    joints, actuators = [], []
+    frame = parent
+    X_FJ = X_PRoot
+    for k, axis in enumerate(axes):
+        joint_type, vector = _AXIS_VECTORS[axis]
+        last = k == len(axes) - 1
+        child = body(f"{name}_end" if last else f"{name}_{axis}_link", end_mass if last else link_mass)
+        joint = plant.AddJoint(joint_type(f"{name}_{axis}", plant.AddFrame(
+            _fixed_frame(f"{name}_{axis}_parent", frame, X_FJ)), child.body_frame(), vector))
+        actuator = plant.AddJointActuator(f"{name}_{axis}_actuator", joint, float("inf"))
+        actuator.set_controller_gains(PdControllerGains(p=kp[k], d=kd[k]))
+        joints.append(joint)
+        actuators.append(actuator)
+        frame, X_FJ = child.body_frame(), RigidTransform()
+    if not axes:
+        end = body(f"{name}_end", end_mass)
+        plant.WeldFrames(parent, end.body_frame(), X_PRoot)
+    else:
+        end = plant.get_body(joints[-1].child_body().index())
+    return ShakingChain(instance, tuple(axes), joints, actuators, end)
+
+
+def _fixed_frame(name: str, frame: Frame, X_FJ: RigidTransform) -> FixedOffsetFrame:
+    return FixedOffsetFrame(name, frame, X_FJ)
+
+
+def SetChainPositions(plant: MultibodyPlant, chain: ShakingChain, q: np.ndarray) -> None:
+    """Default joint positions (so a fresh context starts on the disturbance, without a transient)."""
+    for joint, value in zip(chain.joints, q):
+        if isinstance(joint, PrismaticJoint):
+            joint.set_default_translation(float(value))
+        else:
+            joint.set_default_angle(float(value))
+
+
+def RegisterPlate(plant: MultibodyPlant, body: RigidBody, size, X_BG: RigidTransform, rgba) -> None:
+    """A visual plate on a chain's end body (the robot's base plate), with no collision."""
+    plant.RegisterVisualGeometry(body, X_BG, Box(*size), f"{body.name()}_plate", np.asarray(rgba))

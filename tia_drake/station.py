@@ -1,0 +1,329 @@
+"""MakeStation: the deployment diagram — robot on a shaking base, tool welded, IK, cameras, masker.
+
+::
+
+    ActionChunkPlayer ──X_TaskTool──► FrameTransformer ──X_BaseEef──► DifferentialIK ──q──► interpolator
+          ▲    ▲                          ▲ X_BaseTask (measured)                               │ [q; v]
+          │    └─ masked rgb ◄─ EmbodimentMasker ◄─ CameraImage ◄─ RgbdSensor (shaking mount)   ▼
+          └──── X_TaskTool (proprio) ◄─ ToolPoseInTask ◄──── body_poses ◄──── MultibodyPlant (PD actuators)
+                                                                              ▲ base / camera DisturbanceSource
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import (
+    ClippingRange,
+    CollisionFilterDeclaration,
+    ColorRenderCamera,
+    DepthRange,
+    DepthRenderCamera,
+    MakeRenderEngineVtk,
+    Meshcat,
+    MeshcatVisualizer,
+    MeshcatVisualizerParams,
+    RenderCameraCore,
+    RenderEngineVtkParams,
+    Role,
+)
+from pydrake.math import RigidTransform
+from pydrake.multibody.inverse_kinematics import (
+    DifferentialInverseKinematicsIntegrator,
+    DifferentialInverseKinematicsParameters,
+)
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
+from pydrake.multibody.tree import PdControllerGains
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import (
+    ConstantValueSource,
+    ConstantVectorSource,
+    LogVectorOutput,
+    StateInterpolatorWithDiscreteDerivative,
+    VectorLogSink,
+)
+from pydrake.common.value import AbstractValue
+from pydrake.systems.sensors import CameraInfo, RgbdSensor
+
+from tia_drake import MODELS_DIR
+from tia_drake.frames import camera_look_at
+from tia_drake.policy.scripted import ScriptedTrajectorySource
+from tia_drake.robots import RobotSpec, get_robot
+from tia_drake.scenario import BASE_AXES, CAMERA_AXES, CameraScenario, Scenario
+from tia_drake.shaking import AddShakingChain, RegisterPlate, SetChainPositions, ShakingChain
+from tia_drake.systems.action_chunk_player import ActionChunkPlayer
+from tia_drake.systems.camera_image import CameraImage
+from tia_drake.systems.disturbance_source import DisturbanceProfile, DisturbanceSource
+from tia_drake.systems.embodiment_masker import EmbodimentMasker
+from tia_drake.systems.frame_transformer import FrameTransformer
+from tia_drake.systems.gravity_feedforward import GravityFeedforward
+from tia_drake.systems.relative_pose import TaskPoseInBase, ToolPoseInTask
+from tia_drake.systems.tracking_error import TrackingError
+from tia_drake.tools import X_ToolEef_for, tool_model_url
+
+_BASE_PLATE = (0.24, 0.24, 0.02)  # the robot stands on this plate, which slides on the table
+_RENDERER = "vtk"
+
+
+@dataclass
+class CameraHandles:
+    name: str
+    sensor: RgbdSensor
+    image: CameraImage
+    masker: EmbodimentMasker
+    chain: ShakingChain
+    X_WCamera_nominal: RigidTransform
+
+
+@dataclass
+class Station:
+    """The built diagram and the handles a caller needs to run and inspect it."""
+
+    diagram: Diagram
+    plant: MultibodyPlant
+    scene_graph: object
+    control_plant: MultibodyPlant  # robot + tool, base welded at the origin (IK, gravity)
+    robot: RobotSpec
+    robot_instance: object
+    tool_body: object
+    base: ShakingChain
+    X_WTask: RigidTransform
+    X_ToolEef: RigidTransform
+    player: ActionChunkPlayer
+    ik: DifferentialInverseKinematicsIntegrator
+    cameras: list[CameraHandles]
+    tracking_log: VectorLogSink
+    embodiment_labels: list[int]
+    interpolator: StateInterpolatorWithDiscreteDerivative
+    visualizer: MeshcatVisualizer | None = None
+
+    def SetInitialState(self, root_context) -> None:
+        """Starts IK and the PD set points at the plant's arm posture (home by default).
+
+        Call on a fresh root context before simulating: without it the set-point interpolator
+        starts at q = 0 and the arm swings there.
+        """
+        plant_context = self.plant.GetMyContextFromRoot(root_context)
+        q = self.plant.GetPositions(plant_context, self.robot_instance)
+        self.ik.SetPositions(self.ik.GetMyMutableContextFromRoot(root_context), q)
+        self.interpolator.set_initial_position(self.interpolator.GetMyMutableContextFromRoot(root_context), q)
+
+
+def MakeParser(plant: MultibodyPlant) -> Parser:
+    """A parser that never reaches the network: no drake_models, our package registered."""
+    parser = Parser(plant)
+    package_map = parser.package_map()
+    if package_map.Contains("drake_models"):
+        package_map.Remove("drake_models")
+    package_map.AddPackageXml(str(MODELS_DIR / "package.xml"))
+    return parser
+
+
+def AddRobotAndTool(plant: MultibodyPlant, robot: RobotSpec, tool: str, parent_frame, X_PBase: RigidTransform,
+                    X_ToolEef: RigidTransform):
+    """Robot welded to `parent_frame`, tool welded to its flange through X_ToolEef."""
+    parser = MakeParser(plant)
+    (robot_instance,) = parser.AddModels(robot.model_path())
+    plant.WeldFrames(parent_frame, plant.GetFrameByName(robot.base_link, robot_instance), X_PBase)
+    (tool_instance,) = parser.AddModels(url=tool_model_url(tool))
+    tool_body = plant.GetBodyByName(tool, tool_instance)
+    plant.WeldFrames(plant.GetFrameByName(robot.flange, robot_instance), tool_body.body_frame(), X_ToolEef.inverse())
+    return robot_instance, tool_instance, tool_body
+
+
+def MakeControlPlant(robot: RobotSpec, tool: str, X_ToolEef: RigidTransform) -> MultibodyPlant:
+    plant = MultibodyPlant(0.0)
+    AddRobotAndTool(plant, robot, tool, plant.world_frame(), RigidTransform(), X_ToolEef)
+    plant.Finalize()
+    return plant
+
+
+def _ik_parameters(control_plant: MultibodyPlant, robot: RobotSpec, scenario: Scenario):
+    n = control_plant.num_positions()
+    params = DifferentialInverseKinematicsParameters(n, control_plant.num_velocities())
+    params.set_nominal_joint_position(np.array(robot.home))
+    params.set_joint_centering_gain(robot.joint_centering_gain * np.eye(n))
+    lower = control_plant.GetPositionLowerLimits()
+    upper = control_plant.GetPositionUpperLimits()
+    params.set_joint_position_limits((np.maximum(lower, -1e3), np.minimum(upper, 1e3)))
+    v = scenario.control.joint_velocity_scale * control_plant.GetVelocityUpperLimits()
+    params.set_joint_velocity_limits((-v, v))
+    vmax = scenario.control.max_tool_speed
+    params.set_end_effector_translational_velocity_limits(-vmax * np.ones(3), vmax * np.ones(3))
+    params.set_end_effector_angular_speed_limit(scenario.control.max_tool_angular_speed)
+    return params
+
+
+def _check_actuator_order(plant: MultibodyPlant, instance) -> None:
+    """The desired-state port is in actuator order; the IK output is in joint order: they must agree."""
+    starts = [plant.get_joint_actuator(a).joint().position_start()
+              for a in plant.GetJointActuatorIndices() if plant.get_joint_actuator(a).model_instance() == instance]
+    if starts != sorted(starts):
+        raise RuntimeError(f"actuators of {plant.GetModelInstanceName(instance)} are not in joint order")
+
+
+def _camera_cores(camera: CameraScenario):
+    info = CameraInfo(width=camera.width, height=camera.height, fov_y=np.radians(camera.fov_y))
+    core = RenderCameraCore(_RENDERER, info, ClippingRange(0.01, 10.0), RigidTransform())
+    return ColorRenderCamera(core, show_window=False), DepthRenderCamera(core, DepthRange(0.02, 8.0))
+
+
+def MakeStation(*, scenario: Scenario, meshcat: Meshcat | None = None, source=None) -> Station:
+    """Builds the deployment diagram for `scenario` (validated, never modified).
+
+    `source` overrides the scenario's action source (an ``ActionSource``; the diffusion policy
+    plugs in here). `meshcat`, when given, gets a visualiser (recording is the caller's).
+    """
+    scenario.validate()
+    robot = get_robot(scenario.robot)
+    X_ToolEef = X_ToolEef_for(scenario.tool, scenario.robot)
+    X_WTask = scenario.X_WTask.GetDeterministicValue()
+    X_WBase = scenario.base.X_WBase.GetDeterministicValue()
+
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
+    parser = MakeParser(plant)
+    (table,) = parser.AddModels(url="package://tia_drake/scenes/table.sdf")
+    (marker,) = parser.AddModels(url="package://tia_drake/scenes/task_marker.sdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table", table))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("task_marker", marker), X_WTask)
+
+    # Robot base: x, y, yaw joints tracking the base disturbance, plate under the robot.
+    base = AddShakingChain(plant, "base", plant.world_frame(), X_WBase, BASE_AXES, scenario.base.kp,
+                           scenario.base.kd, link_mass=5.0, end_mass=5.0)
+    RegisterPlate(plant, base.end_body, _BASE_PLATE, RigidTransform([0, 0, -_BASE_PLATE[2] / 2]),
+                  (0.25, 0.25, 0.28, 1.0))
+    robot_instance, tool_instance, tool_body = AddRobotAndTool(
+        plant, robot, scenario.tool, base.end_body.body_frame(), RigidTransform(), X_ToolEef)
+
+    cameras = []
+    for camera in scenario.cameras:
+        X_WCamera = X_WTask @ camera_look_at(camera.eye, camera.target)
+        axes = tuple(a for a in CAMERA_AXES if a in camera.disturbance.axes) \
+            if camera.disturbance.kind != "none" else ()
+        # Shake about the task-frame axes through the optical centre.
+        X_WRoot = RigidTransform(X_WTask.rotation(), X_WCamera.translation())
+        chain = AddShakingChain(plant, f"{camera.name}_mount", plant.world_frame(), X_WRoot, axes,
+                                [1e4 if a in "xyz" else 200.0 for a in axes],
+                                [200.0 if a in "xyz" else 2.0 for a in axes], link_mass=0.2, end_mass=0.2)
+        plant.set_gravity_enabled(chain.instance, False)
+        cameras.append((camera, chain, X_WRoot.InvertAndCompose(X_WCamera), X_WCamera))
+
+    # Position actuators of the arm: PD inside the plant (implicit in SAP, so stiff gains are stable).
+    # Before Finalize, GetJointActuatorIndices(instance) is empty: filter the full list instead.
+    arm_actuators = [plant.get_joint_actuator(a) for a in plant.GetJointActuatorIndices()
+                     if plant.get_joint_actuator(a).model_instance() == robot_instance]
+    for k, actuator in enumerate(arm_actuators):
+        actuator.set_controller_gains(PdControllerGains(p=robot.kp[k], d=robot.kd[k]))
+
+    # The robot's base plate and first links rest on the table by construction: no contact there.
+    plant.Finalize()
+    inspector_bodies = plant.GetBodiesWeldedTo(base.end_body)
+    base_set = plant.CollectRegisteredGeometries(inspector_bodies)
+    table_set = plant.CollectRegisteredGeometries([plant.GetBodyByName("table", table)])
+    scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeBetween(base_set, table_set))
+    wrist = [plant.get_body(b) for b in plant.GetBodyIndices(robot_instance)][-4:]
+    tool_set = plant.CollectRegisteredGeometries([tool_body] + wrist)
+    scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(tool_set))
+
+    # Start on the disturbance at t = 0 (no transient) and at the robot's home posture.
+    base_profile = DisturbanceProfile(scenario.base.disturbance, BASE_AXES, scenario.seed)
+    SetChainPositions(plant, base, base_profile(0.0)[0])
+    plant.SetDefaultPositions(robot_instance, np.array(robot.home))
+    _check_actuator_order(plant, robot_instance)
+
+    base_source = builder.AddNamedSystem("base_disturbance", DisturbanceSource(base_profile))
+    builder.Connect(base_source.get_output_port(), plant.get_desired_state_input_port(base.instance))
+    zeros = builder.AddNamedSystem("zero_actuation_base", ConstantVectorSource(np.zeros(len(BASE_AXES))))
+    builder.Connect(zeros.get_output_port(), plant.get_actuation_input_port(base.instance))
+
+    # Control: proprio, measured X_BaseTask, frame transformer, differential IK, PD set points.
+    control_plant = MakeControlPlant(robot, scenario.tool, X_ToolEef)
+    ik_dt = 1.0 / scenario.control.ik_rate
+    control_context = control_plant.CreateDefaultContext()
+    control_plant.SetPositions(control_context, np.array(robot.home))
+    ik = builder.AddNamedSystem("differential_ik", DifferentialInverseKinematicsIntegrator(
+        control_plant, control_plant.world_frame(), control_plant.GetFrameByName(robot.flange), ik_dt,
+        _ik_parameters(control_plant, robot, scenario), control_context))
+    n = robot.num_joints
+    interpolator = builder.AddNamedSystem("desired_state", StateInterpolatorWithDiscreteDerivative(n, ik_dt, True))
+    builder.Connect(ik.get_output_port(), interpolator.get_input_port())
+    builder.Connect(interpolator.get_output_port(), plant.get_desired_state_input_port(robot_instance))
+    if scenario.control.gravity_feedforward:
+        gravity = builder.AddNamedSystem("gravity_feedforward", GravityFeedforward(control_plant))
+        builder.Connect(plant.get_state_output_port(robot_instance), gravity.get_input_port())
+        builder.Connect(gravity.get_output_port(), plant.get_actuation_input_port(robot_instance))
+    else:
+        zero_arm = builder.AddNamedSystem("zero_actuation_arm", ConstantVectorSource(np.zeros(n)))
+        builder.Connect(zero_arm.get_output_port(), plant.get_actuation_input_port(robot_instance))
+
+    proprio = builder.AddSystem(ToolPoseInTask(plant, tool_body, X_WTask))
+    builder.Connect(plant.get_body_poses_output_port(), proprio.get_input_port())
+    if scenario.control.compensate_base_motion:
+        task_in_base = builder.AddSystem(TaskPoseInBase(plant, base.end_body, X_WTask))
+        builder.Connect(plant.get_body_poses_output_port(), task_in_base.get_input_port())
+    else:  # the nominal pose: what an uncompensated controller believes
+        task_in_base = builder.AddNamedSystem("task_pose_in_base_nominal", ConstantValueSource(
+            AbstractValue.Make(X_WBase.InvertAndCompose(X_WTask))))
+    transformer = builder.AddNamedSystem("frame_transformer", FrameTransformer(X_ToolEef))
+    builder.Connect(task_in_base.get_output_port(), transformer.GetInputPort("X_BaseTask"))
+    builder.Connect(transformer.get_output_port(), ik.GetInputPort("X_AE_desired"))
+
+    policy = scenario.policy
+    if source is None:
+        source = ScriptedTrajectorySource(policy.trajectory, policy.chunk_steps, policy.chunk_dt)
+    player = builder.AddNamedSystem("action_chunk_player", ActionChunkPlayer(source, 1.0 / policy.rate))
+    builder.Connect(proprio.get_output_port(), player.GetInputPort("X_TaskTool_measured"))
+    builder.Connect(player.get_output_port(), transformer.GetInputPort("X_TaskTool"))
+
+    tracking = builder.AddNamedSystem("tracking_error", TrackingError())
+    builder.Connect(player.get_output_port(), tracking.GetInputPort("X_desired"))
+    builder.Connect(proprio.get_output_port(), tracking.GetInputPort("X_actual"))
+    tracking_log = LogVectorOutput(tracking.get_output_port(), builder, publish_period=0.01)
+
+    # Cameras on their mounts; the embodiment is the robot and its base plate, not the tool.
+    embodiment_labels = sorted({int(b) for b in plant.GetBodyIndices(robot_instance)} |
+                               {int(b.index()) for b in inspector_bodies if b.model_instance() != tool_instance})
+    camera_handles = []
+    if scenario.cameras:
+        scene_graph.AddRenderer(_RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    for camera, chain, X_EndCamera, X_WCamera in cameras:
+        profile = DisturbanceProfile(camera.disturbance, chain.axes, scenario.seed + 1000)
+        SetChainPositions(plant, chain, profile(0.0)[0])
+        if chain.axes:
+            shake = builder.AddNamedSystem(f"{camera.name}_disturbance", DisturbanceSource(profile))
+            builder.Connect(shake.get_output_port(), plant.get_desired_state_input_port(chain.instance))
+            zero = builder.AddNamedSystem(f"zero_actuation_{camera.name}", ConstantVectorSource(np.zeros(len(chain.axes))))
+            builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(chain.instance))
+        color, depth = _camera_cores(camera)
+        sensor = builder.AddNamedSystem(f"{camera.name}_sensor", RgbdSensor(
+            plant.GetBodyFrameIdOrThrow(chain.end_body.index()), X_EndCamera, color, depth))
+        builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+        period = 1.0 / (camera.rate if camera.rate > 0 else policy.rate)
+        image = builder.AddNamedSystem(f"{camera.name}_image", CameraImage(camera.width, camera.height, period,
+                                                                             sample_label=camera.label))
+        builder.Connect(sensor.color_image_output_port(), image.GetInputPort("color_image"))
+        if camera.label:
+            builder.Connect(sensor.label_image_output_port(), image.GetInputPort("label_image"))
+        masker = builder.AddNamedSystem(f"{camera.name}_masker", EmbodimentMasker(
+            embodiment_labels, camera.mask_fill, camera.width, camera.height))
+        builder.Connect(image.GetOutputPort("rgb"), masker.GetInputPort("rgb"))
+        builder.Connect(image.GetOutputPort("label"), masker.GetInputPort("label"))
+        builder.ExportOutput(masker.GetOutputPort("masked_rgb"), f"{camera.name}_masked_rgb")
+        builder.ExportOutput(image.GetOutputPort("rgb"), f"{camera.name}_rgb")
+        camera_handles.append(CameraHandles(camera.name, sensor, image, masker, chain, X_WCamera))
+    if camera_handles:
+        builder.Connect(camera_handles[0].masker.GetOutputPort("masked_rgb"), player.GetInputPort("image"))
+
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, MeshcatVisualizerParams(
+            role=Role.kIllustration, publish_period=scenario.meshcat.publish_period))
+    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+    builder.ExportOutput(player.get_output_port(), "X_TaskTool_commanded")
+    builder.ExportOutput(proprio.get_output_port(), "X_TaskTool_measured")
+    diagram = builder.Build()
+    diagram.set_name(f"station_{scenario.robot}_{scenario.tool}")
+    return Station(diagram, plant, scene_graph, control_plant, robot, robot_instance, tool_body, base, X_WTask,
+                   X_ToolEef, player, ik, camera_handles, tracking_log, embodiment_labels, interpolator, visualizer)
+

@@ -1,0 +1,1 @@
+"""Drake LeafSystems of the deployment diagram, one per module."""

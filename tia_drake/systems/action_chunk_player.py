@@ -1,0 +1,62 @@
+"""Replans at the policy rate from a pluggable ActionSource and plays the chunk back smoothly."""
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+
+from tia_drake.frames import interpolate_pose, vector9_to_pose
+from tia_drake.policy.source import ActionChunk, ActionSource, Observation
+
+
+def sample_chunk(chunk: ActionChunk, t: float) -> RigidTransform:
+    """Pose at time t: linear/SLERP between neighbouring steps, held beyond either end."""
+    times = chunk.times
+    if t <= times[0]:
+        return vector9_to_pose(chunk.poses[0])
+    if t >= times[-1]:
+        return vector9_to_pose(chunk.poses[-1])
+    k = int(np.searchsorted(times, t, side="right")) - 1
+    s = (t - times[k]) / (times[k + 1] - times[k])
+    return interpolate_pose(vector9_to_pose(chunk.poses[k]), vector9_to_pose(chunk.poses[k + 1]), s)
+
+
+class ActionChunkPlayer(LeafSystem):
+    """Asks its source for a new chunk every ``period`` and outputs the interpolated action.
+
+    .. pydrake_system::
+        name: ActionChunkPlayer
+        input_ports:
+        - X_TaskTool_measured
+        - image (optional)
+        output_ports:
+        - X_TaskTool
+
+    The chunk and the source's memory are abstract state, changed only by the periodic
+    update (and once at initialisation), so evaluating the output never runs the source.
+    The image port is read only when the source uses images, so a scripted source does not
+    make the camera render.
+    """
+
+    def __init__(self, source: ActionSource, period: float, image_shape=(128, 128, 3)):
+        super().__init__()
+        self._source = source
+        self._proprio_port = self.DeclareAbstractInputPort("X_TaskTool_measured", AbstractValue.Make(RigidTransform()))
+        self._image_port = self.DeclareAbstractInputPort("image", AbstractValue.Make(np.zeros(image_shape, np.uint8)))
+        self._chunk_index = self.DeclareAbstractState(AbstractValue.Make((None, source.initial_state())))
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._Replan)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._Replan)
+        self.DeclareAbstractOutputPort(
+            "X_TaskTool", lambda: AbstractValue.Make(RigidTransform()), self._CalcX_TaskTool,
+            prerequisites_of_calc={self.abstract_state_ticket(self._chunk_index), self.time_ticket()})
+
+    def _Replan(self, context, state) -> None:
+        _, source_state = context.get_abstract_state(self._chunk_index).get_value()
+        image = self._image_port.Eval(context) if self._source.uses_image else None
+        observation = Observation(context.get_time(), self._proprio_port.Eval(context), image)
+        chunk, source_state = self._source.plan(observation, source_state)
+        state.get_mutable_abstract_state(self._chunk_index).set_value((chunk, source_state))
+
+    def _CalcX_TaskTool(self, context, output) -> None:
+        chunk, _ = context.get_abstract_state(self._chunk_index).get_value()
+        output.set_value(sample_chunk(chunk, context.get_time()))

@@ -1,0 +1,74 @@
+"""Prescribed shaking of the robot base or a camera mount: desired [q; v] as a function of time."""
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from tia_drake.scenario import Disturbance
+
+ROTATIONAL_AXES = ("roll", "pitch", "yaw")
+NOISE_COMPONENTS = 12  # sinusoids summed per axis for band-limited noise
+
+
+class DisturbanceProfile:
+    """q(t), v(t) of each axis: zero, a sinusoid, or seeded band-limited noise.
+
+    Noise is a sum of sinusoids with frequencies drawn uniformly in the pass band and random
+    phases, scaled so its RMS equals that of a sinusoid of the same amplitude (A / sqrt 2).
+    It is smooth, bounded, exactly reproducible from the seed, and has an analytic velocity.
+    """
+
+    def __init__(self, disturbance: Disturbance, axes: tuple[str, ...], seed: int = 0):
+        n = len(axes)
+        self.axes = tuple(axes)
+        k = 1 if disturbance.kind == "sinusoid" else NOISE_COMPONENTS
+        self._amplitude = np.zeros((n, k))
+        self._omega = np.zeros((n, k))
+        self._phase = np.zeros((n, k))
+        if disturbance.kind == "none":
+            return
+        rng = np.random.default_rng([int(seed), int(disturbance.seed)])
+        for i, axis in enumerate(self.axes):
+            motion = disturbance.axes.get(axis)
+            # Draw for every axis, shaken or not, so adding an axis does not reshuffle the others.
+            freqs = rng.uniform(disturbance.band[0], disturbance.band[1], NOISE_COMPONENTS)
+            phases = rng.uniform(0.0, 2.0 * np.pi, NOISE_COMPONENTS)
+            if motion is None:
+                continue
+            A = np.radians(motion.amplitude) if axis in ROTATIONAL_AXES else motion.amplitude
+            if disturbance.kind == "sinusoid":
+                self._amplitude[i] = A
+                self._omega[i] = 2.0 * np.pi * motion.frequency
+                self._phase[i] = np.radians(motion.phase)
+            else:
+                self._amplitude[i] = A / np.sqrt(NOISE_COMPONENTS)
+                self._omega[i] = 2.0 * np.pi * freqs
+                self._phase[i] = phases
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        arg = self._omega * t + self._phase
+        q = np.sum(self._amplitude * np.sin(arg), axis=1)
+        v = np.sum(self._amplitude * self._omega * np.cos(arg), axis=1)
+        return q, v
+
+
+class DisturbanceSource(LeafSystem):
+    """Desired state of a chain of shaking joints.
+
+    .. pydrake_system::
+        name: DisturbanceSource
+        output_ports:
+        - desired_state
+
+    ``desired_state`` is ``[q (n); v (n)]`` for the chain's axes in order, in metres / radians.
+    """
+
+    def __init__(self, profile: DisturbanceProfile):
+        super().__init__()
+        self._profile = profile
+        n = len(profile.axes)
+        self.DeclareVectorOutputPort("desired_state", 2 * n, self._CalcDesiredState,
+                                     prerequisites_of_calc={self.time_ticket()})
+
+    def _CalcDesiredState(self, context, output: BasicVector) -> None:
+        q, v = self._profile(context.get_time())
+        output.SetFromVector(np.concatenate([q, v]))

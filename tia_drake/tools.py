@@ -1,0 +1,34 @@
+"""The tools: their models under models/tools/<name>/ and their robot mounts X_ToolEef."""
+
+from dataclasses import dataclass, field
+
+from pydrake.common.schema import Transform
+from pydrake.math import RigidTransform
+
+from tia_drake import MODELS_DIR
+from tia_drake.scenario import ConfigError, available_tools, load_config
+
+
+@dataclass
+class ToolSpec:
+    description: str = ""  # what the tool is
+    frame: str = ""  # where the tool frame sits and how its axes point
+    mass: float = 0.0  # kg (from the generated model)
+    X_ToolEef: dict[str, Transform] = field(default_factory=dict)  # robot name -> flange pose in the tool frame
+
+
+def get_tool(name: str) -> ToolSpec:
+    if name not in available_tools():
+        raise ConfigError(f"unknown tool {name!r}; expected one of {available_tools()}")
+    return load_config(ToolSpec, path=MODELS_DIR / "tools" / name / "tool.yaml")
+
+
+def tool_model_url(name: str) -> str:
+    return f"package://tia_drake/tools/{name}/{name}.sdf"
+
+
+def X_ToolEef_for(name: str, robot: str) -> RigidTransform:
+    spec = get_tool(name)
+    if robot not in spec.X_ToolEef:
+        raise ConfigError(f"tool {name!r} has no mount for robot {robot!r} (models/tools/{name}/tool.yaml)")
+    return spec.X_ToolEef[robot].GetDeterministicValue()
