@@ -1,0 +1,104 @@
+"""The `tia` command: simulate a scenario, serve a recorded playback."""
+
+import argparse
+import http.server
+import sys
+from functools import partial
+from pathlib import Path
+
+from tia_drake import DIAGRAMS_DIR
+
+DEFAULT_SCENARIO = DIAGRAMS_DIR / "default.yaml"
+
+
+class _Fail(Exception):
+    pass
+
+
+def _simulate(args) -> int:
+    from tqdm import tqdm
+
+    from tia_drake.scenario import load_scenario, replace
+    from tia_drake.simulate import run_scenario, write_run
+
+    path = Path(args.scenario)
+    scenario = load_scenario(path)
+    if args.seed is not None:
+        scenario = replace(scenario, seed=args.seed)
+    if args.duration is not None:
+        scenario = replace(scenario, duration=args.duration)
+        scenario.validate()
+    out = Path(args.out) if args.out else Path("runs") / path.stem / str(scenario.seed)
+    if out.exists() and not out.is_dir():
+        raise _Fail(f"--out {out}: exists and is not a folder")
+    bar = tqdm(total=round(scenario.duration, 1), unit="sim s", bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s "
+               "[{elapsed}<{remaining}]", disable=args.quiet)
+
+    def progress(t):
+        bar.n = round(t, 1)
+        bar.refresh()
+
+    result = run_scenario(scenario, progress=progress)
+    bar.close()
+    written = write_run(result, out)
+    s = result.summary
+    err = s["tracking_error_in_task_frame"]
+    track = (f"tool error rms {err['position_rms_mm']:.2f} mm / {err['rotation_rms_deg']:.2f} deg, "
+             f"max {err['position_max_mm']:.2f} mm" if err.get("samples") else "no tracking samples")
+    print(f"{scenario.robot} + {scenario.tool}, seed {scenario.seed}: {s['duration_s']:.1f} s simulated in "
+          f"{s['wall_time_s']:.1f} s (real-time factor {s['real_time_factor']:.2f}); {track}")
+    print(f"wrote {', '.join(str(p) for p in written)}")
+    return 0
+
+
+def _playback(args) -> int:
+    path = Path(args.file)
+    if not path.is_file():
+        raise _Fail(f"{path}: file not found (expected a playback.html written by `tia simulate`)")
+    handler = partial(http.server.SimpleHTTPRequestHandler, directory=str(path.parent.resolve()))
+    handler.log_message = lambda *a, **k: None
+    try:
+        server = http.server.ThreadingHTTPServer(("127.0.0.1", args.port), handler)
+    except OSError as e:
+        raise _Fail(f"--port {args.port}: cannot serve on 127.0.0.1 ({e.strerror})") from None
+    url = f"http://127.0.0.1:{server.server_address[1]}/{path.name}"
+    print(f"serving {path} at {url}  (Ctrl-C stops)", flush=True)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.server_close()
+    return 0
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="tia", description="Tool-as-Interface in Drake.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    sim = sub.add_parser("simulate", help="run a scenario's deployment diagram and write its playback")
+    sim.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO), help="scenario YAML (default: %(default)s)")
+    sim.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    sim.add_argument("--duration", type=float, default=None, help="override the simulated seconds")
+    sim.add_argument("--out", default=None, help="output folder (default: runs/<scenario>/<seed>)")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    sim.set_defaults(func=_simulate)
+    play = sub.add_parser("playback", help="serve a recorded playback.html on 127.0.0.1 and print its URL")
+    play.add_argument("file", help="playback.html written by `tia simulate`")
+    play.add_argument("--port", type=int, default=0, help="port on 127.0.0.1 (default: a free one)")
+    play.set_defaults(func=_playback)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = make_parser().parse_args(argv)
+    from tia_drake.scenario import ConfigError
+
+    try:
+        return args.func(args)
+    except (ConfigError, _Fail) as e:
+        print(f"tia: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,139 @@
+"""Runs a scenario's deployment diagram and writes its playback and result summary."""
+
+import json
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Meshcat, MeshcatParams
+from pydrake.systems.analysis import Simulator
+
+from tia_drake.scenario import ConfigError, Scenario
+from tia_drake.station import MakeStation, Station
+
+# A view that frames the robot, the table and the task frame (world coordinates).
+_VIEW_EYE = np.array([1.25, -1.05, 0.85])
+_VIEW_TARGET = np.array([0.30, 0.0, 0.25])
+
+
+class MeshcatPortBusy(ConfigError):
+    pass
+
+
+def write_atomic(path: Path, data: str | bytes) -> None:
+    """Write to a temporary file beside `path`, then rename: a reader never sees half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data.encode() if isinstance(data, str) else data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def MakeMeshcat(port: int) -> Meshcat:
+    """A meshcat server on localhost only; port 0 picks a free one."""
+    try:
+        return Meshcat(MeshcatParams(host="localhost", port=port))
+    except RuntimeError as e:
+        raise MeshcatPortBusy(f"meshcat.port: port {port} is busy or cannot be bound on localhost ({e})") from None
+
+
+@dataclass
+class RunResult:
+    summary: dict
+    station: Station
+    context: object  # the root context at the end of the run
+    playback_html: str | None
+    last_image: np.ndarray | None
+
+
+def tracking_statistics(times: np.ndarray, errors: np.ndarray, start: float) -> dict:
+    """RMS, 95th percentile and max of the tool pose error (mm, degrees) from `start` on."""
+    keep = times >= start
+    if not np.any(keep):
+        return {"samples": 0}
+    pos_mm, rot_deg = 1000.0 * errors[0, keep], np.degrees(errors[1, keep])
+    return {
+        "samples": int(keep.sum()),
+        "from_time_s": float(start),
+        "position_rms_mm": float(np.sqrt(np.mean(pos_mm**2))),
+        "position_p95_mm": float(np.percentile(pos_mm, 95)),
+        "position_max_mm": float(pos_mm.max()),
+        "rotation_rms_deg": float(np.sqrt(np.mean(rot_deg**2))),
+        "rotation_p95_deg": float(np.percentile(rot_deg, 95)),
+        "rotation_max_deg": float(rot_deg.max()),
+    }
+
+
+def run_scenario(scenario: Scenario, *, record: bool | None = None, progress=None, meshcat: Meshcat | None = None,
+                 source=None) -> RunResult:
+    """Builds and simulates `scenario`. `progress(t)` is called every 0.1 simulated seconds."""
+    scenario.validate()
+    record = scenario.meshcat.enabled and scenario.meshcat.record if record is None else record
+    if meshcat is None and scenario.meshcat.enabled:
+        meshcat = MakeMeshcat(scenario.meshcat.port)
+    station = MakeStation(scenario=scenario, meshcat=meshcat, source=source)
+    if meshcat is not None:
+        meshcat.SetCameraPose(_VIEW_EYE, _VIEW_TARGET)
+    simulator = Simulator(station.diagram)
+    context = simulator.get_mutable_context()
+    station.SetInitialState(context)
+    if record and station.visualizer is not None:
+        station.visualizer.StartRecording(set_transforms_while_recording=False)
+    wall_start = time.perf_counter()
+    simulator.Initialize()
+    steps = int(np.ceil(scenario.duration / 0.1 - 1e-9))
+    for k in range(1, steps + 1):
+        simulator.AdvanceTo(min(k * 0.1, scenario.duration))
+        if progress is not None:
+            progress(context.get_time())
+    wall = time.perf_counter() - wall_start
+
+    log = station.tracking_log.FindLog(context)
+    summary = {
+        "robot": scenario.robot,
+        "tool": scenario.tool,
+        "task": scenario.task,
+        "seed": scenario.seed,
+        "success": None,  # no task scene yet: nothing to succeed at
+        "duration_s": float(scenario.duration),
+        "wall_time_s": float(wall),
+        "real_time_factor": float(scenario.duration / wall),
+        "compensate_base_motion": scenario.control.compensate_base_motion,
+        "base_disturbance": scenario.base.disturbance.kind,
+        "tracking_error_in_task_frame": tracking_statistics(log.sample_times(), log.data(), scenario.metrics_start),
+    }
+    html = None
+    if record and station.visualizer is not None:
+        station.visualizer.StopRecording()
+        station.visualizer.PublishRecording()
+        html = meshcat.StaticHtml()
+    last_image = None
+    if station.cameras:
+        port = station.diagram.GetOutputPort(f"{station.cameras[0].name}_masked_rgb")
+        last_image = np.array(port.Eval(context))
+    return RunResult(summary, station, context, html, last_image)
+
+
+def write_run(result: RunResult, out_dir: Path) -> list[Path]:
+    """Writes result.json, playback.html and the last masked camera frame into `out_dir`."""
+    written = []
+    if result.playback_html is not None:
+        write_atomic(out_dir / "playback.html", result.playback_html)
+        written.append(out_dir / "playback.html")
+    if result.last_image is not None:
+        import cv2
+
+        ok, png = cv2.imencode(".png", cv2.cvtColor(result.last_image, cv2.COLOR_RGB2BGR))
+        if ok:
+            write_atomic(out_dir / "camera_last.png", png.tobytes())
+            written.append(out_dir / "camera_last.png")
+    write_atomic(out_dir / "result.json", json.dumps(result.summary, indent=2) + "\n")
+    written.append(out_dir / "result.json")
+    return written
