@@ -19,7 +19,7 @@ def _simulate(args) -> int:
     from tqdm import tqdm
 
     from tia_drake.scenario import load_scenario, replace
-    from tia_drake.simulate import run_scenario, write_run
+    from tia_drake.simulate import MakeMeshcat, run_scenario, write_run
 
     path = Path(args.scenario)
     scenario = load_scenario(path)
@@ -31,6 +31,7 @@ def _simulate(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / path.stem / str(scenario.seed)
     if out.exists() and not out.is_dir():
         raise _Fail(f"--out {out}: exists and is not a folder")
+    meshcat = MakeMeshcat(scenario.meshcat.port) if scenario.meshcat.enabled else None
     bar = tqdm(total=round(scenario.duration, 1), unit="sim s", bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s "
                "[{elapsed}<{remaining}]", disable=args.quiet)
 
@@ -38,7 +39,7 @@ def _simulate(args) -> int:
         bar.n = round(t, 1)
         bar.refresh()
 
-    result = run_scenario(scenario, progress=progress)
+    result = run_scenario(scenario, progress=progress, meshcat=meshcat)
     bar.close()
     written = write_run(result, out)
     s = result.summary

@@ -51,7 +51,7 @@ def test_replans_at_the_period_and_keeps_the_source_state_in_the_context():
     player.GetInputPort("X_TaskTool_measured").FixValue(context, AbstractValue.Make(RigidTransform([0.5, 0, 0])))
     simulator.Initialize()
     simulator.AdvanceTo(0.35)
-    chunk, calls = context.get_abstract_state(0).get_value()
+    chunk, calls, _ = context.get_abstract_state(0).get_value()
     assert calls == 5  # initialisation, then t = 0, 0.1, 0.2, 0.3
     # Last replan at t = 0.3 from x = 0.5: at t = 0.35 the action is 0.5 + 0.05.
     assert player.get_output_port().Eval(context).translation()[0] == pytest.approx(0.55)

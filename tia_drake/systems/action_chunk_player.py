@@ -9,16 +9,20 @@ from tia_drake.frames import interpolate_pose, vector9_to_pose
 from tia_drake.policy.source import ActionChunk, ActionSource, Observation
 
 
-def sample_chunk(chunk: ActionChunk, t: float) -> RigidTransform:
-    """Pose at time t: linear/SLERP between neighbouring steps, held beyond either end."""
+def sample_chunk(chunk: ActionChunk, t: float, poses: list[RigidTransform] | None = None) -> RigidTransform:
+    """Pose at time t: linear/SLERP between neighbouring steps, held beyond either end.
+
+    `poses` are the chunk's poses already converted (the player converts once per replan).
+    """
     times = chunk.times
+    pose = (lambda k: poses[k]) if poses is not None else (lambda k: vector9_to_pose(chunk.poses[k]))
     if t <= times[0]:
-        return vector9_to_pose(chunk.poses[0])
+        return pose(0)
     if t >= times[-1]:
-        return vector9_to_pose(chunk.poses[-1])
+        return pose(len(times) - 1)
     k = int(np.searchsorted(times, t, side="right")) - 1
     s = (t - times[k]) / (times[k + 1] - times[k])
-    return interpolate_pose(vector9_to_pose(chunk.poses[k]), vector9_to_pose(chunk.poses[k + 1]), s)
+    return interpolate_pose(pose(k), pose(k + 1), s)
 
 
 class ActionChunkPlayer(LeafSystem):
@@ -43,7 +47,7 @@ class ActionChunkPlayer(LeafSystem):
         self._source = source
         self._proprio_port = self.DeclareAbstractInputPort("X_TaskTool_measured", AbstractValue.Make(RigidTransform()))
         self._image_port = self.DeclareAbstractInputPort("image", AbstractValue.Make(np.zeros(image_shape, np.uint8)))
-        self._chunk_index = self.DeclareAbstractState(AbstractValue.Make((None, source.initial_state())))
+        self._chunk_index = self.DeclareAbstractState(AbstractValue.Make((None, source.initial_state(), None)))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._Replan)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._Replan)
         self.DeclareAbstractOutputPort(
@@ -51,12 +55,13 @@ class ActionChunkPlayer(LeafSystem):
             prerequisites_of_calc={self.abstract_state_ticket(self._chunk_index), self.time_ticket()})
 
     def _Replan(self, context, state) -> None:
-        _, source_state = context.get_abstract_state(self._chunk_index).get_value()
+        source_state = context.get_abstract_state(self._chunk_index).get_value()[1]
         image = self._image_port.Eval(context) if self._source.uses_image else None
         observation = Observation(context.get_time(), self._proprio_port.Eval(context), image)
         chunk, source_state = self._source.plan(observation, source_state)
-        state.get_mutable_abstract_state(self._chunk_index).set_value((chunk, source_state))
+        poses = [vector9_to_pose(v) for v in chunk.poses]
+        state.get_mutable_abstract_state(self._chunk_index).set_value((chunk, source_state, poses))
 
     def _CalcX_TaskTool(self, context, output) -> None:
-        chunk, _ = context.get_abstract_state(self._chunk_index).get_value()
-        output.set_value(sample_chunk(chunk, context.get_time()))
+        chunk, _, poses = context.get_abstract_state(self._chunk_index).get_value()
+        output.set_value(sample_chunk(chunk, context.get_time(), poses))

@@ -1,0 +1,93 @@
+"""The `tia` command as a user runs it: main job, playback server, and bad input."""
+
+import json
+import socket
+import subprocess
+import sys
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from tia_drake import DIAGRAMS_DIR
+
+TIA = [sys.executable, "-m", "tia_drake.cli"]
+
+
+def tia(*args, timeout=300):
+    return subprocess.run([*TIA, *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_simulate_writes_playback_and_result(tmp_path):
+    out = tmp_path / "run"
+    proc = tia("simulate", str(DIAGRAMS_DIR / "default.yaml"), "--duration", "0.6", "--out", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    html = (out / "playback.html").read_text()
+    assert "<html" in html.lower() and "meshcat" in html.lower() and len(html) > 100_000
+    result = json.loads((out / "result.json").read_text())
+    assert result["robot"] == "ur5e" and result["duration_s"] == pytest.approx(0.6)
+    assert result["real_time_factor"] > 0
+    assert (out / "camera_last.png").stat().st_size > 1000
+    assert "real-time factor" in proc.stdout
+
+
+def test_playback_serves_the_file_on_localhost(tmp_path):
+    page = tmp_path / "playback.html"
+    page.write_text("<html>recorded</html>")
+    server = subprocess.Popen([*TIA, "playback", str(page)], stdout=subprocess.PIPE, text=True)
+    try:
+        line = server.stdout.readline()
+        url = line.split(" at ")[1].split()[0]
+        assert url.startswith("http://127.0.0.1:")
+        with urllib.request.urlopen(url, timeout=10) as response:
+            assert response.read().decode() == "<html>recorded</html>"
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+
+
+def _scenario(tmp_path, text):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("robot: ur10\n", "robot: expected one of"),
+    ("tool: sword\n", "tool: expected one of"),
+    ("robot: ur5e\nfoo: 1\n", "['foo'] were unknown"),
+    ("robot: [ur5e\n", "invalid Scenario YAML"),
+])
+def test_bad_scenarios_fail_with_one_line_and_write_nothing(tmp_path, text, needle):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "result.json").write_text("earlier result")
+    proc = tia("simulate", str(_scenario(tmp_path, text)), "--out", str(out))
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "bad.yaml" in lines[0]
+    assert (out / "result.json").read_text() == "earlier result"
+    assert sorted(p.name for p in out.iterdir()) == ["result.json"]
+
+
+def test_missing_scenario_file(tmp_path):
+    proc = tia("simulate", str(tmp_path / "missing.yaml"))
+    assert proc.returncode == 2
+    assert "missing.yaml: file not found" in proc.stderr.strip()
+
+
+def test_busy_meshcat_port(tmp_path):
+    with socket.socket() as busy:
+        busy.bind(("localhost", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        path = _scenario(tmp_path, f"meshcat: {{port: {port}}}\nduration: 0.2\n")
+        proc = tia("simulate", str(path), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2
+    assert f"meshcat.port: port {port} is busy" in proc.stderr.strip().splitlines()[-1]
+    assert not (tmp_path / "out").exists()
+
+
+def test_playback_of_a_missing_file(tmp_path):
+    proc = tia("playback", str(tmp_path / "none.html"))
+    assert proc.returncode == 2 and "none.html: file not found" in proc.stderr

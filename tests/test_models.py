@@ -1,0 +1,87 @@
+"""The project's own robot and tool models."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.multibody.plant import MultibodyPlant
+
+from tia_drake import MODELS_DIR
+from tia_drake.robots import ROBOTS
+from tia_drake.scenario import available_tools
+from tia_drake.station import MakeControlPlant, MakeParser
+from tia_drake.tools import get_tool, X_ToolEef_for
+
+REFERENCE_GEN3 = Path(__file__).resolve().parents[2] / "shared" / "reference" / "kinova_gen3" / "kinova_gen3_7dof.urdf"
+
+
+def _reference_gen3_plant() -> MultibodyPlant:
+    # Kinematics only: its STL meshes are not needed to compare forward kinematics.
+    text = re.sub(r"<(visual|collision)>.*?</\1>", "", REFERENCE_GEN3.read_text(), flags=re.S)
+    plant = MultibodyPlant(0.0)
+    MakeParser(plant).AddModelsFromString(text, "urdf")
+    plant.Finalize()
+    return plant
+
+
+def test_gen3_forward_kinematics_matches_kinova_reference():
+    if not REFERENCE_GEN3.is_file():
+        pytest.skip(f"reference Gen3 URDF not found at {REFERENCE_GEN3}")
+    ours = MultibodyPlant(0.0)
+    (instance,) = MakeParser(ours).AddModels(str(MODELS_DIR / "robots" / "gen3" / "gen3.urdf"))
+    ours.WeldFrames(ours.world_frame(), ours.GetFrameByName("base_link", instance))
+    ours.Finalize()
+    ref = _reference_gen3_plant()
+    assert ours.num_positions() == ref.num_positions() == 7
+    ours_context, ref_context = ours.CreateDefaultContext(), ref.CreateDefaultContext()
+    rng = np.random.default_rng(0)
+    lower = np.maximum(ref.GetPositionLowerLimits(), -np.pi)
+    upper = np.minimum(ref.GetPositionUpperLimits(), np.pi)
+    worst_mm, worst_deg = 0.0, 0.0
+    for _ in range(100):
+        q = rng.uniform(lower, upper)
+        ours.SetPositions(ours_context, q)
+        ref.SetPositions(ref_context, q)
+        X_ours = ours.CalcRelativeTransform(ours_context, ours.GetFrameByName("base_link"), ours.GetFrameByName("tool0"))
+        X_ref = ref.CalcRelativeTransform(ref_context, ref.GetFrameByName("Base_Link"),
+                                          ref.GetFrameByName("EndEffector_Link"))
+        worst_mm = max(worst_mm, 1000 * np.linalg.norm(X_ours.translation() - X_ref.translation()))
+        worst_deg = max(worst_deg, np.degrees(X_ours.rotation().InvertAndCompose(X_ref.rotation()).ToAngleAxis().angle()))
+    assert worst_mm < 0.5 and worst_deg < 0.05, (worst_mm, worst_deg)
+
+
+def test_gen3_urdf_is_what_the_generator_writes():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_gen3", MODELS_DIR / "robots" / "gen3" / "make_gen3_urdf.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.make_urdf() == (MODELS_DIR / "robots" / "gen3" / "gen3.urdf").read_text()
+
+
+def test_five_tools_with_normals_and_mounts_for_both_robots():
+    assert set(available_tools()) >= {"hammer", "spoon", "pan", "hook", "golf_club"}
+    for tool in available_tools():
+        spec = get_tool(tool)
+        assert spec.mass > 0.1 and spec.frame
+        for obj in (MODELS_DIR / "tools" / tool).glob("*.obj"):
+            text = obj.read_text()
+            assert "\nvn " in text, f"{obj} has no normals (the VTK renderer needs them)"
+        for robot in ROBOTS:
+            X = X_ToolEef_for(tool, robot)
+            # The flange's z axis points along the handle into the tool (-x of the tool frame).
+            np.testing.assert_allclose(X.rotation().matrix()[:, 2], [-1, 0, 0], atol=1e-12)
+
+
+@pytest.mark.parametrize("robot", sorted(ROBOTS))
+@pytest.mark.parametrize("tool", ["hammer", "spoon", "pan", "hook", "golf_club"])
+def test_every_robot_holds_every_tool_at_its_mount(robot, tool):
+    spec = ROBOTS[robot]
+    X_ToolEef = X_ToolEef_for(tool, robot)
+    plant = MakeControlPlant(spec, tool, X_ToolEef)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, np.array(spec.home))
+    X_EefTool = plant.CalcRelativeTransform(context, plant.GetFrameByName(spec.flange), plant.GetFrameByName(tool))
+    np.testing.assert_allclose(X_EefTool.GetAsMatrix4(), X_ToolEef.inverse().GetAsMatrix4(), atol=1e-12)
+    assert plant.CalcTotalMass(context) > 5.0
