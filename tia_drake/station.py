@@ -22,6 +22,10 @@ from pydrake.geometry import (
     Meshcat,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
+    Mesh,
+    PerceptionProperties,
+    RenderLabel,
+    Rgba,
     RenderCameraCore,
     RenderEngineVtkParams,
     Role,
@@ -286,6 +290,7 @@ def MakeStation(*, scenario: Scenario, meshcat: Meshcat | None = None, source=No
                                {int(b.index()) for b in inspector_bodies if b.model_instance() != tool_instance})
     camera_handles = []
     if scenario.cameras:
+        _RenderArmWithCollisionMeshes(plant, scene_graph, robot_instance)
         scene_graph.AddRenderer(_RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
     for camera, chain, X_EndCamera, X_WCamera in cameras:
         profile = DisturbanceProfile(camera.disturbance, chain.axes, scenario.seed + 1000)
@@ -327,3 +332,32 @@ def MakeStation(*, scenario: Scenario, meshcat: Meshcat | None = None, source=No
     return Station(diagram, plant, scene_graph, control_plant, robot, robot_instance, tool_body, base, X_WTask,
                    X_ToolEef, player, ik, camera_handles, tracking_log, embodiment_labels, interpolator, visualizer)
 
+
+
+def _RenderArmWithCollisionMeshes(plant: MultibodyPlant, scene_graph, robot_instance) -> None:
+    """Policy cameras see the arm through its collision geometry.
+
+    Every robot pixel is masked before a policy sees it, so only the arm's silhouette matters;
+    the UR5e's collision meshes have a tenth of the visual meshes' triangles and cover them
+    (a slightly generous mask), which saves about a third of the render time. Meshcat keeps
+    the full visual meshes (illustration role).
+    """
+    source_id = plant.get_source_id()
+    inspector = scene_graph.model_inspector()
+    for body_index in plant.GetBodyIndices(robot_instance):
+        body = plant.get_body(body_index)
+        visuals = plant.GetVisualGeometriesForBody(body)
+        rgba = Rgba(0.6, 0.6, 0.62, 1.0)
+        for g in visuals:
+            props = inspector.GetPerceptionProperties(g)
+            if props is not None and props.HasProperty("phong", "diffuse"):
+                c = props.GetProperty("phong", "diffuse")  # a view into props: copy before RemoveRole
+                rgba = Rgba(c.r(), c.g(), c.b(), c.a())
+            if props is not None:
+                scene_graph.RemoveRole(source_id, g, Role.kPerception)
+        for g in plant.GetCollisionGeometriesForBody(body):
+            props = PerceptionProperties()
+            props.AddProperty("label", "id", RenderLabel(int(body_index)))
+            if not isinstance(inspector.GetShape(g), Mesh):  # meshes bring their own .mtl colours
+                props.AddProperty("phong", "diffuse", rgba)
+            scene_graph.AssignRole(source_id, g, props)
