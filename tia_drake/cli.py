@@ -33,7 +33,7 @@ def _simulate(args) -> int:
         raise _Fail(f"--out {out}: exists and is not a folder")
     meshcat = MakeMeshcat(scenario.meshcat.port) if scenario.meshcat.enabled else None
     bar = tqdm(total=round(scenario.duration, 1), unit="sim s", bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s "
-               "[{elapsed}<{remaining}]", disable=args.quiet)
+               "[{elapsed}<{remaining}]", disable=args.quiet, mininterval=0.5)
 
     def progress(t):
         bar.n = round(t, 1)
