@@ -13,7 +13,7 @@ SHAKE = Disturbance(kind="sinusoid", axes={
 
 
 def scenario(robot: str, **changes) -> Scenario:
-    s = Scenario(robot=robot, cameras=[], duration=6.0, metrics_start=2.5)
+    s = Scenario(robot=robot, cameras=[], duration=10.0, metrics_start=2.5)
     s.meshcat.enabled = False
     s.base.disturbance = SHAKE
     return replace(s, **changes)
