@@ -5,6 +5,7 @@ One loading mechanism (``load_config``) reads any of the project's config datacl
 ``validate()`` rejects bad values by field name at load time.
 """
 
+import copy
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -244,6 +245,4 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def replace(scenario: Scenario, **changes) -> Scenario:
     """A deep copy of `scenario` with top-level fields changed (scenarios are never mutated)."""
-    import copy
-
     return dataclasses.replace(copy.deepcopy(scenario), **changes)

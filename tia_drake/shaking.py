@@ -63,8 +63,8 @@ def AddShakingChain(plant: MultibodyPlant, name: str, parent: Frame, X_PRoot: Ri
         joint_type, vector = _AXIS_VECTORS[axis]
         last = k == len(axes) - 1
         child = body(f"{name}_end" if last else f"{name}_{axis}_link", end_mass if last else link_mass)
-        joint = plant.AddJoint(joint_type(f"{name}_{axis}", plant.AddFrame(
-            _fixed_frame(f"{name}_{axis}_parent", frame, X_FJ)), child.body_frame(), vector))
+        joint_parent = plant.AddFrame(FixedOffsetFrame(f"{name}_{axis}_parent", frame, X_FJ))
+        joint = plant.AddJoint(joint_type(f"{name}_{axis}", joint_parent, child.body_frame(), vector))
         actuator = plant.AddJointActuator(f"{name}_{axis}_actuator", joint, float("inf"))
         actuator.set_controller_gains(PdControllerGains(p=kp[k], d=kd[k]))
         joints.append(joint)
@@ -76,10 +76,6 @@ def AddShakingChain(plant: MultibodyPlant, name: str, parent: Frame, X_PRoot: Ri
     else:
         end = plant.get_body(joints[-1].child_body().index())
     return ShakingChain(instance, tuple(axes), joints, actuators, end)
-
-
-def _fixed_frame(name: str, frame: Frame, X_FJ: RigidTransform) -> FixedOffsetFrame:
-    return FixedOffsetFrame(name, frame, X_FJ)
 
 
 def SetChainPositions(plant: MultibodyPlant, chain: ShakingChain, q: np.ndarray) -> None:

@@ -67,6 +67,7 @@ from tia_drake.tools import X_ToolEef_for, tool_model_url
 
 _BASE_PLATE = (0.24, 0.24, 0.02)  # the robot stands on this plate, which slides on the table
 _RENDERER = "vtk"
+_TRANSLATIONS = ("x", "y", "z")
 
 
 @dataclass
@@ -208,8 +209,8 @@ def MakeStation(*, scenario: Scenario, meshcat: Meshcat | None = None, source=No
         # Shake about the task-frame axes through the optical centre.
         X_WRoot = RigidTransform(X_WTask.rotation(), X_WCamera.translation())
         chain = AddShakingChain(plant, f"{camera.name}_mount", plant.world_frame(), X_WRoot, axes,
-                                [1e4 if a in "xyz" else 200.0 for a in axes],
-                                [200.0 if a in "xyz" else 2.0 for a in axes], link_mass=0.2, end_mass=0.2)
+                                [1e4 if a in _TRANSLATIONS else 200.0 for a in axes],
+                                [200.0 if a in _TRANSLATIONS else 2.0 for a in axes], link_mass=0.2, end_mass=0.2)
         plant.set_gravity_enabled(chain.instance, False)
         cameras.append((camera, chain, X_WRoot.InvertAndCompose(X_WCamera), X_WCamera))
 
@@ -222,8 +223,8 @@ def MakeStation(*, scenario: Scenario, meshcat: Meshcat | None = None, source=No
 
     # The robot's base plate and first links rest on the table by construction: no contact there.
     plant.Finalize()
-    inspector_bodies = plant.GetBodiesWeldedTo(base.end_body)
-    base_set = plant.CollectRegisteredGeometries(inspector_bodies)
+    base_bodies = plant.GetBodiesWeldedTo(base.end_body)
+    base_set = plant.CollectRegisteredGeometries(base_bodies)
     table_set = plant.CollectRegisteredGeometries([plant.GetBodyByName("table", table)])
     scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeBetween(base_set, table_set))
     wrist = [plant.get_body(b) for b in plant.GetBodyIndices(robot_instance)][-4:]
@@ -287,7 +288,7 @@ def MakeStation(*, scenario: Scenario, meshcat: Meshcat | None = None, source=No
 
     # Cameras on their mounts; the embodiment is the robot and its base plate, not the tool.
     embodiment_labels = sorted({int(b) for b in plant.GetBodyIndices(robot_instance)} |
-                               {int(b.index()) for b in inspector_bodies if b.model_instance() != tool_instance})
+                               {int(b.index()) for b in base_bodies if b.model_instance() != tool_instance})
     camera_handles = []
     if scenario.cameras:
         _RenderArmWithCollisionMeshes(plant, scene_graph, robot_instance)

@@ -29,8 +29,8 @@ class EmbodimentMasker(LeafSystem):
         - rgb
         - label
         output_ports:
-        - masked_rgb
         - mask
+        - masked_rgb
 
     ``rgb`` (H, W, 3) uint8 and ``label`` (H, W) int16 come from ``CameraImage``; ``mask`` is
     (H, W) bool, True on the embodiment. The tool is not part of the embodiment: it stays visible.
@@ -45,13 +45,13 @@ class EmbodimentMasker(LeafSystem):
         rgb0 = np.zeros((height, width, 3), np.uint8)
         self._rgb_port = self.DeclareAbstractInputPort("rgb", AbstractValue.Make(rgb0))
         self._label_port = self.DeclareAbstractInputPort("label", AbstractValue.Make(np.zeros((height, width), np.int16)))
+        self._mask_port = self.DeclareAbstractOutputPort(
+            "mask", lambda: AbstractValue.Make(np.zeros((height, width), bool)), self._CalcMask)
         self.DeclareAbstractOutputPort("masked_rgb", lambda: AbstractValue.Make(rgb0), self._CalcMaskedRgb)
-        self.DeclareAbstractOutputPort("mask", lambda: AbstractValue.Make(np.zeros((height, width), bool)),
-                                       self._CalcMask)
 
     def _CalcMask(self, context, output) -> None:
         output.set_value(embodiment_mask(self._label_port.Eval(context), self._labels))
 
     def _CalcMaskedRgb(self, context, output) -> None:
-        mask = embodiment_mask(self._label_port.Eval(context), self._labels)
-        output.set_value(apply_mask(self._rgb_port.Eval(context), mask, self._fill))
+        # The mask output is cached: computing the masked image reuses it.
+        output.set_value(apply_mask(self._rgb_port.Eval(context), self._mask_port.Eval(context), self._fill))

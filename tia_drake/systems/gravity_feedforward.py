@@ -1,6 +1,5 @@
 """Gravity torques of the arm (and its tool), fed forward through the plant's actuation port."""
 
-import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, LeafSystem
 
