@@ -19,6 +19,9 @@ class RobotSpec:
     kp: tuple[float, ...]  # PD gains of the plant's position actuators (N·m/rad)
     kd: tuple[float, ...]  # (N·m·s/rad)
     joint_centering_gain: float  # differential IK null-space pull towards `home`
+    # Which of the arm's geometries the policy cameras render: the arm is masked, so only its
+    # silhouette matters, and the cheaper set to render wins ("visual" or "collision").
+    camera_geometry: str
 
     def model_path(self) -> str:
         if self.name == "ur5e":
@@ -42,6 +45,7 @@ ROBOTS: dict[str, RobotSpec] = {
         kp=(4000.0, 4000.0, 3000.0, 800.0, 800.0, 400.0),
         kd=(160.0, 160.0, 120.0, 25.0, 25.0, 12.0),
         joint_centering_gain=0.0,
+        camera_geometry="collision",  # convex pieces with a tenth of the visual meshes' triangles
     ),
     "gen3": RobotSpec(
         name="gen3",
@@ -52,6 +56,7 @@ ROBOTS: dict[str, RobotSpec] = {
         kp=(2000.0, 2000.0, 2000.0, 1500.0, 400.0, 400.0, 300.0),
         kd=(80.0, 80.0, 80.0, 60.0, 12.0, 12.0, 8.0),
         joint_centering_gain=2.0,
+        camera_geometry="visual",  # low-polygon meshes; the collision primitives tessellate finely
     ),
 }
 

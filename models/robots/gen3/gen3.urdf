@@ -9,7 +9,7 @@
     </inertial>
     <visual name="base_link_visual_0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.0500"/></geometry>
+      <geometry><mesh filename="meshes/base_link_0.obj"/></geometry>
       <material name="base_link_material_0"><color rgba="0.78 0.79 0.80 1"/></material>
     </visual>
     <collision name="base_link_collision_0">
@@ -18,7 +18,7 @@
     </collision>
     <visual name="base_link_visual_1">
       <origin xyz="0 0 0.078215" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.0450" length="0.15643"/></geometry>
+      <geometry><mesh filename="meshes/base_link_1.obj"/></geometry>
       <material name="base_link_material_1"><color rgba="0.18 0.19 0.21 1"/></material>
     </visual>
     <collision name="base_link_collision_1">
@@ -34,7 +34,7 @@
     </inertial>
     <visual name="shoulder_link_visual_0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.0460"/></geometry>
+      <geometry><mesh filename="meshes/shoulder_link_0.obj"/></geometry>
       <material name="shoulder_link_material_0"><color rgba="0.18 0.19 0.21 1"/></material>
     </visual>
     <collision name="shoulder_link_collision_0">
@@ -43,7 +43,7 @@
     </collision>
     <visual name="shoulder_link_visual_1">
       <origin xyz="0 0.0026875 -0.06419" rpy="0 3.0997492 1.57079633"/>
-      <geometry><cylinder radius="0.0414" length="0.12849"/></geometry>
+      <geometry><mesh filename="meshes/shoulder_link_1.obj"/></geometry>
       <material name="shoulder_link_material_1"><color rgba="0.78 0.79 0.80 1"/></material>
     </visual>
     <collision name="shoulder_link_collision_1">
@@ -59,7 +59,7 @@
     </inertial>
     <visual name="half_arm_1_link_visual_0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.0460"/></geometry>
+      <geometry><mesh filename="meshes/half_arm_1_link_0.obj"/></geometry>
       <material name="half_arm_1_link_material_0"><color rgba="0.78 0.79 0.80 1"/></material>
     </visual>
     <collision name="half_arm_1_link_collision_0">
@@ -68,7 +68,7 @@
     </collision>
     <visual name="half_arm_1_link_visual_1">
       <origin xyz="0 -0.10519 -0.0031875" rpy="0 1.60108937 -1.57079633"/>
-      <geometry><cylinder radius="0.0414" length="0.21048"/></geometry>
+      <geometry><mesh filename="meshes/half_arm_1_link_1.obj"/></geometry>
       <material name="half_arm_1_link_material_1"><color rgba="0.18 0.19 0.21 1"/></material>
     </visual>
     <collision name="half_arm_1_link_collision_1">
@@ -84,7 +84,7 @@
     </inertial>
     <visual name="half_arm_2_link_visual_0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.0460"/></geometry>
+      <geometry><mesh filename="meshes/half_arm_2_link_0.obj"/></geometry>
       <material name="half_arm_2_link_material_0"><color rgba="0.18 0.19 0.21 1"/></material>
     </visual>
     <collision name="half_arm_2_link_collision_0">
@@ -93,7 +93,7 @@
     </collision>
     <visual name="half_arm_2_link_visual_1">
       <origin xyz="0 0.0031875 -0.10519" rpy="0 3.11129961 1.57079633"/>
-      <geometry><cylinder radius="0.0414" length="0.21048"/></geometry>
+      <geometry><mesh filename="meshes/half_arm_2_link_1.obj"/></geometry>
       <material name="half_arm_2_link_material_1"><color rgba="0.78 0.79 0.80 1"/></material>
     </visual>
     <collision name="half_arm_2_link_collision_1">
@@ -109,7 +109,7 @@
     </inertial>
     <visual name="forearm_link_visual_0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.0400"/></geometry>
+      <geometry><mesh filename="meshes/forearm_link_0.obj"/></geometry>
       <material name="forearm_link_material_0"><color rgba="0.78 0.79 0.80 1"/></material>
     </visual>
     <collision name="forearm_link_collision_0">
@@ -118,7 +118,7 @@
     </collision>
     <visual name="forearm_link_visual_1">
       <origin xyz="0 -0.104215 -0.0031875" rpy="0 1.6013726 -1.57079633"/>
-      <geometry><cylinder radius="0.0360" length="0.20853"/></geometry>
+      <geometry><mesh filename="meshes/forearm_link_1.obj"/></geometry>
       <material name="forearm_link_material_1"><color rgba="0.18 0.19 0.21 1"/></material>
     </visual>
     <collision name="forearm_link_collision_1">
@@ -134,7 +134,7 @@
     </inertial>
     <visual name="spherical_wrist_1_link_visual_0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.0360"/></geometry>
+      <geometry><mesh filename="meshes/spherical_wrist_1_link_0.obj"/></geometry>
       <material name="spherical_wrist_1_link_material_0"><color rgba="0.18 0.19 0.21 1"/></material>
     </visual>
     <collision name="spherical_wrist_1_link_collision_0">
@@ -143,7 +143,7 @@
     </collision>
     <visual name="spherical_wrist_1_link_visual_1">
       <origin xyz="0 8.7525e-05 -0.052965" rpy="0 3.13994015 1.57079633"/>
-      <geometry><cylinder radius="0.0324" length="0.10593"/></geometry>
+      <geometry><mesh filename="meshes/spherical_wrist_1_link_1.obj"/></geometry>
       <material name="spherical_wrist_1_link_material_1"><color rgba="0.78 0.79 0.80 1"/></material>
     </visual>
     <collision name="spherical_wrist_1_link_collision_1">
@@ -159,7 +159,7 @@
     </inertial>
     <visual name="spherical_wrist_2_link_visual_0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.0360"/></geometry>
+      <geometry><mesh filename="meshes/spherical_wrist_2_link_0.obj"/></geometry>
       <material name="spherical_wrist_2_link_material_0"><color rgba="0.78 0.79 0.80 1"/></material>
     </visual>
     <collision name="spherical_wrist_2_link_collision_0">
@@ -168,7 +168,7 @@
     </collision>
     <visual name="spherical_wrist_2_link_visual_1">
       <origin xyz="0 -0.052965 -8.7525e-05" rpy="0 1.57244883 -1.57079633"/>
-      <geometry><cylinder radius="0.0324" length="0.10593"/></geometry>
+      <geometry><mesh filename="meshes/spherical_wrist_2_link_1.obj"/></geometry>
       <material name="spherical_wrist_2_link_material_1"><color rgba="0.18 0.19 0.21 1"/></material>
     </visual>
     <collision name="spherical_wrist_2_link_collision_1">
@@ -184,7 +184,7 @@
     </inertial>
     <visual name="bracelet_link_visual_0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.0360"/></geometry>
+      <geometry><mesh filename="meshes/bracelet_link_0.obj"/></geometry>
       <material name="bracelet_link_material_0"><color rgba="0.18 0.19 0.21 1"/></material>
     </visual>
     <collision name="bracelet_link_collision_0">
@@ -193,7 +193,7 @@
     </collision>
     <visual name="bracelet_link_visual_1">
       <origin xyz="0 0 -0.0307625" rpy="0 3.14159265 0"/>
-      <geometry><cylinder radius="0.0324" length="0.06153"/></geometry>
+      <geometry><mesh filename="meshes/bracelet_link_1.obj"/></geometry>
       <material name="bracelet_link_material_1"><color rgba="0.78 0.79 0.80 1"/></material>
     </visual>
     <collision name="bracelet_link_collision_1">

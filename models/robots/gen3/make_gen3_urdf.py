@@ -1,5 +1,9 @@
 """Writes gen3.urdf: the Kinova Gen3 7-DoF arm from Kinova's published kinematics.
 
+The visuals are low-polygon OBJ meshes (meshes/*.obj, written beside the URDF): software
+rendering of VTK's finely tessellated primitives cost twice the render time of the UR5e.
+Collision stays with the exact primitives.
+
 The joint origins, axes, position limits, masses and inertias are Kinova's published
 numbers (the Gen3 7-DoF URDF, spherical wrist, no vision module). Velocity limits are the
 actuators' rated speeds from Kinova's user guide (1.3963 rad/s for the large actuators 1-4,
@@ -77,22 +81,43 @@ def _fmt(v) -> str:
     return " ".join(f"{x:.9g}" for x in v)
 
 
-def _link_xml(index: int, name: str, mass, com, inertia, radius, child_offset) -> str:
-    ixx, ixy, ixz, iyy, iyz, izz = inertia
-    shapes = [f'<sphere radius="{radius:.4f}"/>']
-    origins = ["0 0 0"]
-    rpys = ["0 0 0"]
+def _link_shapes(name: str, radius: float, child_offset):
+    """(mesh file name, URDF primitive, origin xyz, origin rpy, (kind, dims)) of each part of a link."""
+    shapes = [(f"{name}_0.obj", f'<sphere radius="{radius:.4f}"/>', "0 0 0", "0 0 0", ("sphere", (radius,)))]
     if child_offset is not None:
         centre, rpy, length = _segment_origin(child_offset)
-        shapes.append(f'<cylinder radius="{radius * 0.9:.4f}" length="{length:.5f}"/>')
-        origins.append(_fmt(centre))
-        rpys.append(_fmt(rpy))
+        r = radius * 0.9
+        shapes.append((f"{name}_1.obj", f'<cylinder radius="{r:.4f}" length="{length:.5f}"/>', _fmt(centre),
+                       _fmt(rpy), ("cylinder", (r, length))))
+    return shapes
+
+
+def _child_offsets() -> dict:
+    offsets = {parent: xyz for _, parent, _, xyz, *_ in _JOINTS}
+    offsets["bracelet_link"] = _FLANGE[1]
+    return offsets
+
+
+def visual_meshes() -> dict:
+    """Low-polygon meshes of every visual part, keyed by file name (URDF primitive conventions)."""
+    import trimesh
+
+    meshes = {}
+    for name, _, _, _, radius in _LINKS:
+        for filename, _, _, _, (kind, dims) in _link_shapes(name, radius, _child_offsets().get(name)):
+            meshes[filename] = (trimesh.creation.icosphere(subdivisions=2, radius=dims[0]) if kind == "sphere" else
+                                trimesh.creation.cylinder(radius=dims[0], height=dims[1], sections=20))
+    return meshes
+
+
+def _link_xml(index: int, name: str, mass, com, inertia, radius, child_offset) -> str:
+    ixx, ixy, ixz, iyy, iyz, izz = inertia
     parts = []
-    for k, (shape, xyz, rpy) in enumerate(zip(shapes, origins, rpys)):
+    for k, (filename, shape, xyz, rpy, _) in enumerate(_link_shapes(name, radius, child_offset)):
         color = _COLORS[(index + k) % 2 == 0]
         parts.append(f"""    <visual name="{name}_visual_{k}">
       <origin xyz="{xyz}" rpy="{rpy}"/>
-      <geometry>{shape}</geometry>
+      <geometry><mesh filename="meshes/{filename}"/></geometry>
       <material name="{name}_material_{k}"><color rgba="{color}"/></material>
     </visual>
     <collision name="{name}_collision_{k}">
@@ -111,8 +136,7 @@ def _link_xml(index: int, name: str, mass, com, inertia, radius, child_offset) -
 
 
 def make_urdf() -> str:
-    child_offset = {parent: xyz for _, parent, _, xyz, *_ in _JOINTS}
-    child_offset["bracelet_link"] = _FLANGE[1]
+    child_offset = _child_offsets()
     links = [_link_xml(i, name, m, com, inertia, r, child_offset.get(name))
              for i, (name, m, com, inertia, r) in enumerate(_LINKS)]
     joints = []
@@ -147,6 +171,14 @@ def make_urdf() -> str:
 
 
 def main() -> None:
+    import trimesh
+
+    mesh_dir = Path(__file__).with_name("meshes")
+    mesh_dir.mkdir(exist_ok=True)
+    for filename, mesh in visual_meshes().items():
+        tmp = mesh_dir / (filename + ".tmp")
+        tmp.write_text(trimesh.exchange.obj.export_obj(mesh, include_normals=True, include_texture=False))
+        tmp.replace(mesh_dir / filename)
     out = Path(__file__).with_name("gen3.urdf")
     tmp = out.with_suffix(".urdf.tmp")
     tmp.write_text(make_urdf())
