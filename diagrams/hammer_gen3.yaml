@@ -8,9 +8,9 @@ task: hammer
 X_WTask:
   translation: [0.45, 0.0, 0.0]
 cameras:
-  - name: camera0  # close on the board, so the 15 mm nail head spans a few pixels at 128x128
-    eye: [0.30, -0.30, 0.42]
-    target: [0.0, 0.0, 0.05]
+  - name: camera0  # close on the board (about 120 px of 128 across), so the 15 mm nail head spans ~6 px
+    eye: [0.20, -0.20, 0.30]
+    target: [0.0, 0.0, 0.04]
     width: 128
     height: 128
     rate: 10.0

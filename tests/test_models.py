@@ -60,8 +60,9 @@ def test_gen3_urdf_is_what_the_generator_writes():
     assert module.make_urdf() == (MODELS_DIR / "robots" / "gen3" / "gen3.urdf").read_text()
 
 
-def test_five_tools_with_normals_and_mounts_for_both_robots():
-    assert set(available_tools()) >= {"hammer", "spoon", "pan", "hook", "golf_club"}
+def test_every_tool_has_normals_and_mounts_for_both_robots():
+    assert set(available_tools()) >= {"hammer", "spoon", "hook", "golf_club", "pan_large", "pan_medium", "pan_small",
+                                      "pan_tiny", "pan_square"}
     for tool in available_tools():
         spec = get_tool(tool)
         assert spec.mass > 0.1 and spec.frame
@@ -75,7 +76,8 @@ def test_five_tools_with_normals_and_mounts_for_both_robots():
 
 
 @pytest.mark.parametrize("robot", sorted(ROBOTS))
-@pytest.mark.parametrize("tool", ["hammer", "spoon", "pan", "hook", "golf_club"])
+@pytest.mark.parametrize("tool", ["hammer", "spoon", "hook", "golf_club", "pan_large", "pan_medium", "pan_small",
+                                  "pan_tiny", "pan_square"])
 def test_every_robot_holds_every_tool_at_its_mount(robot, tool):
     spec = ROBOTS[robot]
     X_ToolEef = X_ToolEef_for(tool, robot)
@@ -96,6 +98,11 @@ def test_task_scenes_are_what_the_generator_writes_and_parse():
     module = importlib.util.module_from_spec(spec)
     sys.modules["make_scenes"] = module  # dataclasses look their module up there
     spec.loader.exec_module(module)
+    import trimesh
+
+    for name, make in module.MESHES.items():
+        written = trimesh.exchange.obj.export_obj(make(), include_normals=True, include_texture=False)
+        assert written == (MODELS_DIR / "scenes" / name).read_text(), name
     for name, make in module.SCENES.items():
         assert make() == (MODELS_DIR / "scenes" / f"{name}.sdf").read_text(), name
         plant = MultibodyPlant(0.001)

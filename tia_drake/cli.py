@@ -27,6 +27,8 @@ def _simulate(args) -> int:
         scenario = replace(scenario, seed=args.seed)
     if args.duration is not None:
         scenario = replace(scenario, duration=args.duration)
+    if args.tool is not None:
+        scenario = replace(scenario, tool=args.tool)
     if args.checkpoint is not None:
         scenario = replace(scenario)
         scenario.policy.source, scenario.policy.checkpoint = "checkpoint", args.checkpoint
@@ -71,6 +73,7 @@ def _oracle(args) -> int:
     from tia_drake.files import write_atomic
     from tia_drake.tasks import TASKS
 
+    args.tasks = args.tasks or list(TASKS)
     for task in args.tasks:
         if task not in TASKS:
             raise _Fail(f"unknown task {task!r}; expected one of {sorted(TASKS)}")
@@ -79,13 +82,22 @@ def _oracle(args) -> int:
             raise _Fail(f"unknown robot {robot!r}; expected one of {sorted(ROBOTS)}")
     if args.seeds < 1:
         raise _Fail(f"--seeds {args.seeds}: expected at least 1")
-    bar = tqdm(total=len(args.tasks) * len(args.robots) * args.seeds, unit="episode", disable=args.quiet)
+    from tia_drake.scenario import available_tools
+
+    for tool in args.tools or []:
+        if tool not in available_tools():
+            raise _Fail(f"unknown tool {tool!r}; expected one of {available_tools()}")
+        for task in args.tasks:
+            if tool not in TASKS[task].allowed_tools():
+                raise _Fail(f"--tools {tool}: task {task!r} is done with {' | '.join(TASKS[task].allowed_tools())}")
+    bar = tqdm(total=len(args.tasks) * len(args.robots) * len(args.tools or [None]) * args.seeds, unit="episode",
+               disable=args.quiet)
     if args.checkpoint and not Path(args.checkpoint).is_dir():
         raise _Fail(f"--checkpoint {args.checkpoint}: checkpoint folder not found")
     results = sweep(args.tasks, args.robots, args.seeds, args.jobs,
                     progress=lambda e: (bar.set_postfix_str(f"{e.task}/{e.robot}/{e.seed}: "
                                                             f"{'ok' if e.success else 'FAIL'}"), bar.update()),
-                    checkpoint=args.checkpoint)
+                    checkpoint=args.checkpoint, tools=args.tools)
     bar.close()  # errors in workers surface before: scenarios and the checkpoint folder were checked
     print(table(results))
     if args.out:
@@ -170,6 +182,7 @@ def make_parser() -> argparse.ArgumentParser:
     sim.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO), help="scenario YAML (default: %(default)s)")
     sim.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     sim.add_argument("--duration", type=float, default=None, help="override the simulated seconds")
+    sim.add_argument("--tool", default=None, help="override the scenario's tool (e.g. another pan)")
     sim.add_argument("--out", default=None, help="output folder (default: runs/<scenario>/<seed>)")
     sim.add_argument("--checkpoint", default=None, help="run this trained policy folder as the action source")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -192,9 +205,11 @@ def make_parser() -> argparse.ArgumentParser:
     tr.add_argument("--quiet", action="store_true", help="no progress bar")
     tr.set_defaults(func=_train)
     oracle = sub.add_parser("oracle", help="sweep seeds of each task's demonstrator executed by each robot")
-    oracle.add_argument("tasks", nargs="*", default=["hammer", "soccer", "scoop"], help="tasks (default: all)")
+    oracle.add_argument("tasks", nargs="*", default=None, help="tasks (default: all)")
     oracle.add_argument("--robots", nargs="+", default=["ur5e", "gen3"], help="robots (default: both)")
     oracle.add_argument("--seeds", type=int, default=40, help="seeds 0..N-1 per task and robot (default: 40)")
+    oracle.add_argument("--tools", nargs="+", default=None,
+                        help="run each task with each of these tools instead of its scenario's (e.g. the five pans)")
     oracle.add_argument("--jobs", type=int, default=2, help="worker processes (default: 2)")
     oracle.add_argument("--out", default=None, help="also write every episode's result as JSON here")
     oracle.add_argument("--checkpoint", default=None, help="sweep this trained policy instead of the demonstrator")

@@ -19,6 +19,7 @@ from tia_drake import DIAGRAMS_DIR
 class Episode:
     task: str
     robot: str
+    tool: str
     seed: int
     success: bool
     completion_time_s: float | None
@@ -36,26 +37,33 @@ def scenario_for(task: str, robot: str):
 
 
 def run_episode(job: tuple) -> Episode:
-    task, robot, seed, checkpoint = job
+    task, robot, tool, seed, checkpoint = job
     logging.getLogger("drake").setLevel(logging.ERROR)  # DiffIK "stuck" notices are expected at contact
     from tia_drake.scenario import replace
     from tia_drake.simulate import run_scenario
 
-    scenario = replace(scenario_for(task, robot), seed=seed)
+    base = scenario_for(task, robot)
+    scenario = replace(base, seed=seed, tool=tool or base.tool)
     scenario.meshcat.enabled = False
     if checkpoint:  # the trained policy instead of the demonstrator
         scenario.policy.source, scenario.policy.checkpoint = "checkpoint", str(checkpoint)
     s = run_scenario(scenario).summary
-    return Episode(task, robot, seed, bool(s["success"]), s["completion_time_s"], s["real_time_factor"],
+    return Episode(task, robot, scenario.tool, seed, bool(s["success"]), s["completion_time_s"], s["real_time_factor"],
                    s["wall_time_s"])
 
 
 def sweep(tasks: list[str], robots: list[str], seeds: int, jobs: int = 2, progress=None,
-          checkpoint: str | None = None) -> list[Episode]:
-    for task in tasks:  # fail before starting workers if a scenario is missing
+          checkpoint: str | None = None, tools: list[str] | None = None) -> list[Episode]:
+    """Seeds 0..seeds-1 of every task x robot (x tool: `tools` replaces each scenario's tool, e.g. the pans)."""
+    from tia_drake.scenario import replace
+
+    for task in tasks:  # fail before starting workers if a scenario or a tool is wrong
         for robot in robots:
-            scenario_for(task, robot)
-    work = [(t, r, s, checkpoint) for t in tasks for r in robots for s in range(seeds)]
+            for tool in tools or [None]:
+                base = scenario_for(task, robot)
+                replace(base, tool=tool or base.tool).validate()
+    work = [(t, r, tool, s, checkpoint) for t in tasks for r in robots for tool in tools or [None]
+            for s in range(seeds)]
     results = []
     if jobs <= 1:
         for job in work:
@@ -72,12 +80,12 @@ def sweep(tasks: list[str], robots: list[str], seeds: int, jobs: int = 2, progre
 def table(results: list[Episode]) -> str:
     from tia_drake.tasks import get_task
 
-    rows = [f"{'task':8} {'robot':6} {'success':>14} {'time median':>12} {'time mean':>10} {'paper':>7} "
+    rows = [f"{'task':10} {'robot':6} {'tool':10} {'success':>14} {'time median':>12} {'time mean':>10} {'paper':>7} "
             f"{'paper time':>11} {'RTF':>5}"]
     groups = {}
     for e in results:
-        groups.setdefault((e.task, e.robot), []).append(e)
-    for (task, robot), episodes in groups.items():
+        groups.setdefault((e.task, e.robot, e.tool), []).append(e)
+    for (task, robot, tool), episodes in groups.items():
         ok = [e for e in episodes if e.success]
         times = [e.completion_time_s for e in ok]
         paper = get_task(task).paper
@@ -85,9 +93,10 @@ def table(results: list[Episode]) -> str:
         median = f"{statistics.median(times):.2f} s" if times else "-"
         mean = f"{statistics.mean(times):.2f} s" if times else "-"
         rtf = statistics.median(e.real_time_factor for e in episodes)
-        rows.append(f"{task:8} {robot:6} {rate:>14} {median:>12} {mean:>10} {paper['success']:>7} "
-                    f"{paper['completion_time_s']:>9.1f} s {rtf:>5.2f}")
-    failed = [f"{e.task}/{e.robot}/seed {e.seed}" for e in results if not e.success]
+        paper_time = f"{paper['completion_time_s']:.1f} s" if paper.get("completion_time_s") else "-"
+        rows.append(f"{task:10} {robot:6} {tool:10} {rate:>14} {median:>12} {mean:>10} {paper['success']:>7} "
+                    f"{paper_time:>11} {rtf:>5.2f}")
+    failed = [f"{e.task}/{e.robot}/{e.tool}/seed {e.seed}" for e in results if not e.success]
     if failed:
         rows.append("failed: " + ", ".join(failed))
     return "\n".join(rows)

@@ -183,7 +183,7 @@ def _default_task_frame() -> Transform:
 class Scenario:
     robot: str = "ur5e"  # ur5e | gen3
     tool: str = "hammer"  # a folder of models/tools with tool.yaml
-    task: str = "none"  # none (table and task frame only) | a task of tia_drake.tasks (hammer, soccer, scoop)
+    task: str = "none"  # none (table and task frame only) | a task of tia_drake.tasks (hammer, soccer, scoop, flip_*)
     task_options: TaskOptions = field(default_factory=TaskOptions)  # perturbation and episode end
     X_WTask: Transform = field(default_factory=_default_task_frame)  # task frame on the table top (z = 0)
     base: BaseScenario = field(default_factory=BaseScenario)  # shaking robot base
@@ -203,8 +203,8 @@ class Scenario:
 
         _check(self.task == "none" or self.task in TASKS, "task", f"'none' or one of {sorted(TASKS)}", self.task)
         if self.task != "none":
-            _check(self.tool == TASKS[self.task].tool, "tool", f"{TASKS[self.task].tool!r} for task {self.task!r}",
-                   self.tool)
+            allowed = TASKS[self.task].allowed_tools()
+            _check(self.tool in allowed, "tool", f"{' | '.join(allowed)} for task {self.task!r}", self.tool)
         _check(self.policy.source != "demonstrator" or self.task != "none", "policy.source",
                "a task (the demonstrator belongs to a task)", self.policy.source)
         self.task_options.validate("task_options")

@@ -225,7 +225,7 @@ def MakeStation(*, scenario: Scenario, meshcat: Meshcat | None = None, source=No
         plant, robot, scenario.tool, base.end_body.body_frame(), RigidTransform(), X_ToolEef)
     task = episode = task_scene = None
     if scenario.task != "none":
-        task = get_task(scenario.task)
+        task = get_task(scenario.task).with_tool(scenario.tool)
         episode = {**task.sample(scenario.seed), "perturbation": scenario.task_options.perturb_time >= 0}
         task_scene = task.add_scene(plant, parser, X_WTask, episode)
 

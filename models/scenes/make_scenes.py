@@ -21,7 +21,8 @@ _RIGID_HYDRO = "<drake:rigid_hydroelastic/><drake:mesh_resolution_hint>0.01</dra
 
 @dataclass
 class Shape:
-    """One primitive: ("box", sx, sy, sz) | ("cylinder", r, length) | ("sphere", r) | ("ellipsoid", a, b, c)."""
+    """One primitive: ("box", sx, sy, sz) | ("cylinder", r, length) | ("sphere", r) | ("ellipsoid", a, b, c)
+    | ("convex", file.obj) for a convex mesh from MESHES."""
 
     name: str
     geometry: tuple
@@ -33,6 +34,8 @@ class Shape:
 
 
 def _geometry(g: tuple) -> str:
+    if g[0] == "convex":  # a convex OBJ written beside the SDF (compliant hydroelastic meshes fill its hull)
+        return f"<mesh><uri>{g[1]}</uri><drake:declare_convex/></mesh>"
     if g[0] == "box":
         return f"<box><size>{g[1]:g} {g[2]:g} {g[3]:g}</size></box>"
     if g[0] == "ellipsoid":
@@ -208,12 +211,87 @@ def saucer() -> str:
                   [_link("saucer", container("saucer", 0.035, 0.012, (0.9, 0.9, 0.92, 1), walls=10, thickness=0.004))])
 
 
+# ------------------------------------------------------------------ pan flipping
+# Foods: frame at the centre of the underside, +z up (the flip turns it to -z). Compliant
+# hydroelastic against the pans' rigid hydroelastic shells; each has its own mass and friction.
+def _food_contact(modulus: float, mu: float, hint: float) -> str:
+    return (f"<drake:compliant_hydroelastic/><drake:hydroelastic_modulus>{modulus:g}</drake:hydroelastic_modulus>"
+            f"<drake:mesh_resolution_hint>{hint:g}</drake:mesh_resolution_hint>"
+            "<drake:hunt_crossley_dissipation>8.0</drake:hunt_crossley_dissipation>"
+            f"<drake:mu_dynamic>{mu:g}</drake:mu_dynamic><drake:mu_static>{mu:g}</drake:mu_static>")
+
+
+FOODS = dict(egg=dict(radius=0.042, white=0.006, yolk=(0.015, 0.006), mass=0.05, mu=0.15),
+             burger_bun=dict(radius=0.042, height=0.03, mass=0.035, mu=0.35),
+             patty=dict(radius=0.04, height=0.012, mass=0.11, mu=0.25))
+
+
+def _disc_inertia(m: float, r: float, h: float) -> tuple:
+    return (m * (3 * r * r + h * h) / 12, m * (3 * r * r + h * h) / 12, m * r * r / 2)
+
+
+def _bun_mesh():
+    """A dome: the upper half of an ellipsoid (radius x radius x height), flat underside at z = 0."""
+    import trimesh
+
+    f = FOODS["burger_bun"]
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    v = sphere.vertices * [f["radius"], f["radius"], f["height"]]
+    v[:, 2] = np.maximum(v[:, 2], 0.0)
+    return trimesh.Trimesh(v, sphere.faces).convex_hull
+
+
+def egg() -> str:
+    f = FOODS["egg"]
+    contact = _food_contact(5e5, f["mu"], 0.01)
+    shapes = [Shape("white", ("cylinder", f["radius"], f["white"]), (0, 0, f["white"] / 2), rgba=(0.97, 0.96, 0.92, 1),
+                    contact=contact),
+              Shape("yolk", ("ellipsoid", f["yolk"][0], f["yolk"][0], f["yolk"][1]), (0.008, 0.005, f["white"]),
+                    rgba=(0.98, 0.7, 0.1, 1), contact=contact)]
+    return _model("egg", "A fried egg: a thin white disc with a yolk bump, off centre (compliant hydroelastic).",
+                  [_link("egg", shapes, f["mass"], _disc_inertia(f["mass"], f["radius"], f["white"]),
+                         (0, 0, f["white"] / 2))])
+
+
+def burger_bun() -> str:
+    f = FOODS["burger_bun"]
+    m, r, h = f["mass"], f["radius"], f["height"]
+    shapes = [Shape("bun", ("convex", "burger_bun.obj"), rgba=(0.85, 0.6, 0.3, 1),
+                    contact=_food_contact(3e5, f["mu"], 0.01))]
+    # a solid half-ellipsoid: centre of mass at 3h/8
+    inertia = (m * (0.2 * r * r + (0.4 - 9 / 64) * h * h), m * (0.2 * r * r + (0.4 - 9 / 64) * h * h), 0.4 * m * r * r)
+    return _model("burger_bun", "A burger bun's top: a dome, flat side down (compliant hydroelastic convex mesh).",
+                  [_link("burger_bun", shapes, m, inertia, (0, 0, 3 * h / 8))])
+
+
+def patty() -> str:
+    f = FOODS["patty"]
+    shapes = [Shape("patty", ("cylinder", f["radius"], f["height"]), (0, 0, f["height"] / 2),
+                    rgba=(0.42, 0.24, 0.16, 1), contact=_food_contact(1e6, f["mu"], 0.01)),
+              Shape("sear", ("cylinder", 0.7 * f["radius"], 0.0005), (0, 0, f["height"] + 0.0002),
+                    rgba=(0.3, 0.15, 0.08, 1), collide=False)]  # the seared top shows which side is up
+    return _model("patty", "A 3D-printed-style meat patty: a firm disc (compliant hydroelastic).",
+                  [_link("patty", shapes, f["mass"], _disc_inertia(f["mass"], f["radius"], f["height"]),
+                         (0, 0, f["height"] / 2))])
+
+
+MESHES = {"burger_bun.obj": _bun_mesh}
+
+
 SCENES = {"nail_board": nail_board, "soccer_ball": soccer_ball, "soccer_goal": soccer_goal,
           "soccer_player": soccer_player, "cooking_pan": cooking_pan, "serving_bowl": serving_bowl,
-          "meatball": meatball, "saucer": saucer}
+          "meatball": meatball, "saucer": saucer, "egg": egg, "burger_bun": burger_bun, "patty": patty}
 
 
 def main() -> None:
+    import trimesh
+
+    for name, make in MESHES.items():
+        path = _HERE / name
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(trimesh.exchange.obj.export_obj(make(), include_normals=True, include_texture=False))
+        tmp.replace(path)
+        print(f"wrote {path}")
     for name, make in SCENES.items():
         path = _HERE / f"{name}.sdf"
         tmp = path.with_name(path.name + ".tmp")

@@ -105,29 +105,62 @@ def spoon() -> Tool:
          _box_part("handle", (handle_len, 0.016, 0.004), (rim - 0.002 + handle_len / 2, 0, -0.002), _STEEL, "steel")])
 
 
-def make_pan(name: str, radius: float, wall: float, handle_len: float, square: bool = False) -> Tool:
-    t = 0.004
-    if square:
-        outer = trimesh.creation.box(extents=[2 * radius, 2 * radius, wall + t], transform=_pose((0, 0, (wall - t) / 2)))
-        inner = trimesh.creation.box(extents=[2 * radius - 2 * t, 2 * radius - 2 * t, wall + t],
-                                     transform=_pose((0, 0, (wall + t) / 2)))
+def _lip_profile(floor_radius: float, lip_width: float, lip_height: float, t: float, flare_deg: float) -> np.ndarray:
+    """(r, z) outline of a pan's shell, counter-clockwise, from the axis under the floor to the axis on it.
+
+    The cooking surface is flat out to `floor_radius`, then curves up as a quarter ellipse
+    (`lip_width` out, `lip_height` up) whose tangent starts level and ends `flare_deg` from the
+    horizontal: food sliding outwards meets a ramp that turns its leading edge up, which is what
+    flips it. The shell is `t` thick, offset along the outward normal.
+    """
+    phi = np.radians(np.linspace(0.0, flare_deg, 12))
+    inner = np.column_stack([floor_radius + lip_width * np.sin(phi), lip_height * (1.0 - np.cos(phi))])
+    normal = np.column_stack([lip_height * np.sin(phi), -lip_width * np.cos(phi)])
+    outer = inner + t * normal / np.linalg.norm(normal, axis=1, keepdims=True)
+    return np.vstack([[0.0, -t], outer, inner[::-1], [0.0, 0.0]])
+
+
+def make_pan(name: str, label: str, floor: float, lip_width: float, lip_height: float, handle_len: float,
+             square: bool = False) -> Tool:
+    """A frying pan: a flat floor (radius, or half side for the square pan, `floor`) and a curved lip."""
+    t, flare = 0.003, 75.0
+    rim = floor + lip_width * np.sin(np.radians(flare))
+    height = lip_height * (1.0 - np.cos(np.radians(flare)))
+    if square:  # a griddle: square floor, four flat walls sloping out at 50 degrees (shallow edges)
+        slope = np.radians(50.0)
+        wall_len = height / np.sin(slope)
+        rim = floor + wall_len * np.cos(slope)
+        parts = [_box_part("floor", (2 * floor, 2 * floor, t), (0, 0, -t / 2), _BLACK, "aluminium")]
+        for k, (dx, dy) in enumerate([(1, 0), (0, 1), (-1, 0), (0, -1)]):
+            X = trimesh.transformations.rotation_matrix(np.pi / 2 * k, [0, 0, 1]) @ \
+                trimesh.transformations.translation_matrix([floor + 0.5 * wall_len * np.cos(slope), 0,
+                                                            0.5 * wall_len * np.sin(slope) - t / 2]) @ \
+                trimesh.transformations.rotation_matrix(-(np.pi / 2 - slope), [0, 1, 0])
+            size = (t, 2 * rim, wall_len + t)
+            parts.append(Part(f"wall{k}", trimesh.creation.box(extents=size, transform=X), _BLACK, "aluminium",
+                              ("box", size), X))
+        shape = f"square, {2 * floor * 1000:.0f} mm floor, {height * 1000:.0f} mm walls at 50 deg"
     else:
-        outer = trimesh.creation.cylinder(radius=radius, height=wall + t, sections=64,
-                                          transform=_pose((0, 0, (wall - t) / 2)))
-        inner = trimesh.creation.cylinder(radius=radius - t, height=wall + t, sections=64,
-                                          transform=_pose((0, 0, (wall + t) / 2)))
-    body = outer.difference(inner)
-    shape = "square" if square else "round"
+        body = trimesh.creation.revolve(_lip_profile(floor, lip_width, lip_height, t, flare), sections=48)
+        parts = [Part("body", body, _BLACK, "aluminium")]
+        shape = (f"round, {2 * floor * 1000:.0f} mm floor, {2 * rim * 1000:.0f} mm across the rim, "
+                 f"{height * 1000:.0f} mm curved lip")
+    handle_z = height * 0.8
+    parts.append(_cylinder_part("handle", 0.011, handle_len, (rim + handle_len / 2 - 0.005, 0, handle_z), "x",
+                                _BLACK, "plastic"))
     return Tool(
-        name, f"Frying pan, {shape}, {radius * 2 * 1000:.0f} mm across, {wall * 1000:.0f} mm walls, black handle.",
+        name, f"Frying pan ({label}): {shape}, black handle.",
         "origin at the centre of the cooking surface; +z up; +x along the handle towards the grip",
-        radius + handle_len, wall / 2,
-        [Part("body", body, _BLACK, "aluminium"),
-         _cylinder_part("handle", 0.011, handle_len, (radius + handle_len / 2, 0, wall / 2), "x", _BLACK, "plastic")])
+        rim + handle_len - 0.005, handle_z, parts)
 
 
-def pan() -> Tool:
-    return make_pan("pan", radius=0.11, wall=0.035, handle_len=0.17)
+# The paper's five pans: large, medium, small, tiny and a square one with shallow edges.
+PANS = {"pan_large": dict(label="large", floor=0.085, lip_width=0.030, lip_height=0.040, handle_len=0.17),
+        "pan_medium": dict(label="medium", floor=0.072, lip_width=0.026, lip_height=0.036, handle_len=0.16),
+        "pan_small": dict(label="small", floor=0.060, lip_width=0.022, lip_height=0.032, handle_len=0.15),
+        "pan_tiny": dict(label="tiny", floor=0.048, lip_width=0.018, lip_height=0.028, handle_len=0.14),
+        "pan_square": dict(label="square", floor=0.085, lip_width=0.0, lip_height=0.018, handle_len=0.17,
+                           square=True)}
 
 
 def hook() -> Tool:
@@ -167,7 +200,8 @@ def golf_club() -> Tool:
          _cylinder_part("grip", 0.013, 0.12, (shaft_len - 0.06, 0, zc), "x", _RUBBER, "plastic")])
 
 
-TOOLS = [hammer, spoon, pan, hook, golf_club]
+TOOLS = [hammer, spoon, hook, golf_club] + [
+    (lambda name=name, kw=kw: make_pan(name, **kw)) for name, kw in PANS.items()]
 
 
 def _inertial(parts: list[Part]) -> tuple[float, np.ndarray, np.ndarray]:

@@ -14,7 +14,7 @@ from tia_drake.policy.modeling import DiffusionPolicy
 from tia_drake.policy.train import train
 
 TINY = dict(image_size=32, crop_fraction=0.875, horizon=8, n_obs_steps=2, n_action_steps=4,
-            encoder_channels=[8, 16], image_feature_dim=16, down_dims=[16, 32], n_groups=8,
+            encoder_channels=[8, 16], encoder_strides=[2, 1], image_feature_dim=16, down_dims=[16, 32], n_groups=8,
             diffusion_step_embed_dim=16, batch_size=16, warmup_steps=10, learning_rate=3e-3,
             train_steps=400, checkpoint_every=100, torch_threads=1, val_fraction=0.0)
 
@@ -91,7 +91,7 @@ def test_model_overfits_two_episodes(tmp_path):
     rng = np.random.default_rng(0)
     path = tmp_path / "two.zarr"
     write_dataset(path, [_episode(rng, length=12, size=16), _episode(rng, length=12, size=16)], {"source": "test"})
-    config = PolicyConfig(**{**TINY, "image_size": 16, "crop_fraction": 1.0, "encoder_channels": [8],
+    config = PolicyConfig(**{**TINY, "image_size": 16, "crop_fraction": 1.0, "encoder_channels": [8], "encoder_strides": [1],
                              "image_feature_dim": 8, "down_dims": [32, 64], "train_steps": 600,
                              "checkpoint_every": 300, "learning_rate": 3e-3, "warmup_steps": 20, "ema_decay": 0.9})
     buffer = ReplayBuffer(path, 16)

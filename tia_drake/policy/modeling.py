@@ -6,8 +6,10 @@ Shapes: B batch, To observation steps, T horizon, H = W image side, D = 9 (xyz +
   never leak between train and eval) ending in a spatial softmax: each of K feature maps
   becomes the expected (x, y) of its activation, a keypoint, and 2K numbers are projected to F.
 * ``ConditionalUnet1D``: noisy actions [B, T, D] + diffusion step [B] + global condition [B, C]
-  -> predicted noise [B, T, D]; every residual block is FiLM-conditioned (scale and bias from
-  the condition), channels ``down_dims``, the time axis halved at each level.
+  -> predicted noise or clean actions [B, T, D]; every residual block is FiLM-conditioned (scale
+  and bias from the condition), channels ``down_dims``, the time axis halved at each level.
+  ``films`` and ``denoise`` split that in two, so sampling computes the FiLM terms of all DDIM
+  steps in one batch (13 small matmuls, not 130).
 * ``DiffusionPolicy``: the encoder, the U-Net, the normaliser (positions to [-1, 1], rotation_6d
   left as is) and the noise schedulers from ``diffusers`` (DDPM for training, DDIM for sampling,
   same betas). ``compute_loss(batch)`` and ``predict_action(obs)``, as in diffusion_policy.
@@ -62,12 +64,12 @@ class SpatialSoftmax(nn.Module):
 
 
 class ImageEncoder(nn.Module):
-    def __init__(self, channels: list[int], feature_dim: int):
+    def __init__(self, channels: list[int], strides: list[int], feature_dim: int):
         super().__init__()
         self.stem = nn.Sequential(nn.Conv2d(3, channels[0], 5, 2, 2, bias=False), _group_norm(channels[0]), nn.ReLU())
         blocks, c = [], channels[0]
-        for k, c_out in enumerate(channels):
-            blocks.append(ResidualBlock2d(c, c_out, stride=2 if k < len(channels) - 1 else 1))
+        for c_out, stride in zip(channels, strides):
+            blocks.append(ResidualBlock2d(c, c_out, stride))
             c = c_out
         self.blocks = nn.Sequential(*blocks)
         self.keypoints = SpatialSoftmax(c, feature_dim // 2)
@@ -104,8 +106,8 @@ class ConditionalResidualBlock1d(nn.Module):
         self.film = nn.Sequential(nn.Mish(), nn.Linear(cond_dim, 2 * c_out))
         self.skip = nn.Conv1d(c_in, c_out, 1) if c_in != c_out else nn.Identity()
 
-    def forward(self, x, cond):  # x [B, C, T], cond [B, cond_dim]
-        scale, bias = self.film(cond).unsqueeze(-1).chunk(2, dim=1)
+    def forward(self, x, film):  # x [B, C, T], film [B, 2 C_out] = self.film(cond)
+        scale, bias = film.unsqueeze(-1).chunk(2, dim=1)
         y = self.block1(x) * scale + bias
         return self.block2(y) + self.skip(x)
 
@@ -134,20 +136,43 @@ class ConditionalUnet1D(nn.Module):
                                           nn.ConvTranspose1d(a, a, 4, 2, 1)]))
         self.final = nn.Sequential(Conv1dBlock(dims[1], dims[1], kernel, groups), nn.Conv1d(dims[1], action_dim, 1))
 
-    def forward(self, sample, timestep, global_cond):  # [B, T, D], [B], [B, C] -> [B, T, D]
-        x = sample.transpose(1, 2)  # [B, D, T]
+    def conditional_blocks(self) -> list[ConditionalResidualBlock1d]:
+        return [m for m in self.modules() if isinstance(m, ConditionalResidualBlock1d)]
+
+    def films(self, timestep, global_cond):  # [N], [N, C] -> [N, sum of 2 C_out]: every block's FiLM scale and bias
         cond = torch.cat([self.step_encoder(timestep), global_cond], dim=-1)
+        return torch.cat([block.film(cond) for block in self.conditional_blocks()], dim=-1)
+
+    def denoise(self, sample, films):  # [B, T, D], [B, sum of 2 C_out] -> [B, T, D]
+        sizes = [2 * block.block1[0].out_channels for block in self.conditional_blocks()]
+        film = iter(films.split(sizes, dim=-1))  # same order as conditional_blocks(): down, mid, up
+        x = sample.transpose(1, 2)  # [B, D, T]
         skips = []
         for res1, res2, down in self.down:
-            x = res2(res1(x, cond), cond)
+            x = res2(res1(x, next(film)), next(film))
             skips.append(x)
             x = down(x)
         for block in self.mid:
-            x = block(x, cond)
+            x = block(x, next(film))
         for res1, res2, up in self.up:
-            x = res2(res1(torch.cat([x, skips.pop()], dim=1), cond), cond)
+            x = res2(res1(torch.cat([x, skips.pop()], dim=1), next(film)), next(film))
             x = up(x)
         return self.final(x).transpose(1, 2)
+
+    def forward(self, sample, timestep, global_cond):  # [B, T, D], [B], [B, C] -> [B, T, D]
+        return self.denoise(sample, self.films(timestep, global_cond))
+
+
+class _Denoiser(nn.Module):
+    """The U-Net with the FiLM terms given: what a sampling step runs (the terms depend only on the step and the
+    observation, so predict_action computes them for every step in one batch before the loop)."""
+
+    def __init__(self, unet: ConditionalUnet1D):
+        super().__init__()
+        self.unet = unet
+
+    def forward(self, sample, films):
+        return self.unet.denoise(sample, films)
 
 
 class DiffusionPolicy(nn.Module):
@@ -161,7 +186,7 @@ class DiffusionPolicy(nn.Module):
     def __init__(self, config: PolicyConfig):
         super().__init__()
         self.config = config
-        self.encoder = ImageEncoder(config.encoder_channels, config.image_feature_dim)
+        self.encoder = ImageEncoder(config.encoder_channels, config.encoder_strides, config.image_feature_dim)
         cond_dim = config.n_obs_steps * (config.image_feature_dim + config.proprio_dim)
         self.unet = ConditionalUnet1D(config.action_dim, cond_dim, config.down_dims, config.kernel_size,
                                       config.n_groups, config.diffusion_step_embed_dim)
@@ -182,13 +207,15 @@ class DiffusionPolicy(nn.Module):
         """
         self.eval()
         c = self.config
-        example = (torch.zeros(1, c.horizon, c.action_dim), torch.zeros(1, dtype=torch.long),
-                   torch.zeros(1, c.n_obs_steps * (c.image_feature_dim + c.proprio_dim)))
+        films = self.unet.films(torch.zeros(1, dtype=torch.long),
+                                torch.zeros(1, c.n_obs_steps * (c.image_feature_dim + c.proprio_dim)))
+        example = (torch.zeros(1, c.horizon, c.action_dim), torch.zeros_like(films))
         with torch.no_grad(), warnings.catch_warnings():
             # TorchScript is deprecated in favour of torch.compile, which needs a C++ toolchain and a long
             # first call here; the trace is specialised to batch 1, the only batch it serves.
             warnings.simplefilter("ignore")
-            self._sampling_unet = torch.jit.freeze(torch.jit.trace(self.unet, example, check_trace=False))
+            self._sampling_unet = torch.jit.freeze(torch.jit.trace(_Denoiser(self.unet).eval(), example,
+                                                                   check_trace=False))
             for _ in range(3):  # TorchScript optimises on its first calls (seconds): do that now, not mid-episode
                 self._sampling_unet(*example)
         return self
@@ -241,10 +268,12 @@ class DiffusionPolicy(nn.Module):
     def predict_action(self, image, tool_pose, generator=None):
         """[B, To, H, W, 3], [B, To, 9] -> [B, T, 9] unnormalised; steps To-1 .. To-2+n_action are the ones to run."""
         cond = self.condition(image, tool_pose)
-        x = torch.randn((tool_pose.shape[0], self.config.horizon, self.config.action_dim), generator=generator)
+        b = tool_pose.shape[0]
+        x = torch.randn((b, self.config.horizon, self.config.action_dim), generator=generator)
         self.sample_scheduler.set_timesteps(self.config.num_inference_steps)
-        unet = self._sampling_unet if self._sampling_unet is not None and x.shape[0] == 1 else self.unet
-        for t in self.sample_scheduler.timesteps:
-            eps = unet(x, t.expand(x.shape[0]), cond)
-            x = self.sample_scheduler.step(eps, t, x).prev_sample
+        steps = self.sample_scheduler.timesteps
+        films = self.unet.films(steps.repeat_interleave(b), cond.repeat(len(steps), 1)).reshape(len(steps), b, -1)
+        denoise = self._sampling_unet if self._sampling_unet is not None and b == 1 else self.unet.denoise
+        for k, t in enumerate(steps):
+            x = self.sample_scheduler.step(denoise(x, films[k]), t, x).prev_sample
         return self.unnormalize(x)

@@ -6,7 +6,9 @@ a killed run loses at most one checkpoint interval. Output folder::
 
     OUT/checkpoint/   model.safetensors (EMA weights + normaliser), config.json, normalizer.json
     OUT/state/        raw weights, EMA, optimiser state (safetensors) and train_state.json (--resume)
-    OUT/metrics.csv   step, train_loss, val_loss, lr, samples_per_s, wall_s
+    OUT/metrics.csv   step, train_loss, val_loss, val_action_mm, lr, samples_per_s, wall_s
+                      (val_action_mm: mean distance between DDIM-sampled and demonstrated tool positions
+                      over the executed steps of held-out samples, the number that predicts task success)
     OUT/loss.png      train and validation loss
 """
 
@@ -31,7 +33,7 @@ from tia_drake.policy.configuration import PolicyConfig
 from tia_drake.policy.dataset import ReplayBuffer, SequenceSampler
 from tia_drake.policy.modeling import DiffusionPolicy
 
-_FIELDS = ["step", "train_loss", "val_loss", "lr", "samples_per_s", "wall_s"]
+_FIELDS = ["step", "train_loss", "val_loss", "val_action_mm", "lr", "samples_per_s", "wall_s"]
 
 
 @dataclass
@@ -41,6 +43,25 @@ class TrainResult:
     val_loss: float | None
     samples_per_s: float
     out: Path
+
+
+def _reuse_freed_memory() -> None:
+    """Keep freed activation buffers in the heap instead of returning them to the kernel.
+
+    glibc hands allocations above its mmap threshold (at most 32 MB) straight back to the kernel
+    when freed, so every training step page-faults its large activations in again: half the CPU
+    time went to the kernel here. A higher threshold makes a step about 20% faster (0.78 -> 0.62 s
+    for batch 64). No effect, and no error, where the C library is not glibc.
+    """
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        libc.mallopt(-3, 1 << 30)  # M_MMAP_THRESHOLD: 1 GiB
+        libc.mallopt(-1, (1 << 31) - 1)  # M_TRIM_THRESHOLD: never trim the top of the heap
+    except (OSError, AttributeError):
+        pass
 
 
 def learning_rate(config: PolicyConfig, step: int) -> float:
@@ -132,16 +153,21 @@ def _write_metrics(path: Path, rows: list[dict]) -> None:
 
 
 @torch.no_grad()
-def _validation_loss(ema, sampler: SequenceSampler | None, config: PolicyConfig) -> float | None:
+def _validation(ema, sampler: SequenceSampler | None, config: PolicyConfig) -> tuple[float | None, float | None]:
+    """(validation loss, mean executed-step position error in mm) on a fixed set of held-out samples."""
     if sampler is None:
-        return None
+        return None, None
     ema.eval()
     ks = np.random.default_rng([config.seed, 99]).integers(len(sampler), size=min(4 * config.batch_size, 512))
     losses = []
     for chunk in np.array_split(ks, max(1, len(ks) // config.batch_size)):
         g = torch.Generator().manual_seed(config.seed + 99)
         losses.append(float(ema.compute_loss(_batch(sampler, chunk), g)))
-    return float(np.mean(losses))
+    batch = _batch(sampler, ks[:64])
+    predicted = ema.predict_action(batch["image"], batch["tool_pose"], torch.Generator().manual_seed(config.seed + 98))
+    executed = slice(config.n_obs_steps - 1, config.n_obs_steps - 1 + config.n_action_steps)
+    error = (predicted[:, executed, :3] - batch["action"][:, executed, :3]).norm(dim=-1)
+    return float(np.mean(losses)), 1000.0 * float(error.mean())
 
 
 def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bool = False,
@@ -150,6 +176,7 @@ def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bo
     from tqdm import tqdm
 
     out = Path(out)
+    _reuse_freed_memory()
     torch.set_num_threads(config.torch_threads)
     torch.manual_seed(config.seed)
     buffer = ReplayBuffer(dataset, config.image_size)
@@ -202,9 +229,10 @@ def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bo
         bar.set_postfix(loss=f"{float(loss.detach()):.4f}", lr=f"{lr:.1e}")
         if step % config.checkpoint_every == 0 or step == config.train_steps:
             wall = time.perf_counter() - wall_start
-            val = _validation_loss(ema, val_sampler, config)
+            val, val_mm = _validation(ema, val_sampler, config)
             rows.append({"step": step, "train_loss": f"{loss_sum / loss_count:.6g}",
-                         "val_loss": "" if val is None else f"{val:.6g}", "lr": f"{lr:.6g}",
+                         "val_loss": "" if val is None else f"{val:.6g}",
+                         "val_action_mm": "" if val_mm is None else f"{val_mm:.4g}", "lr": f"{lr:.6g}",
                          "samples_per_s": f"{samples / wall:.4g}", "wall_s": f"{wall:.4g}"})
             loss_sum, loss_count = 0.0, 0
             save_checkpoint(out / "checkpoint", ema, {**metadata, "step": step})

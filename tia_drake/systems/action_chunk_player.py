@@ -5,7 +5,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from tia_drake.frames import interpolate_pose, vector9_to_pose
+from tia_drake.frames import interpolate_pose, pose_to_vector9, vector9_to_pose
 from tia_drake.policy.source import ActionChunk, ActionSource, Observation
 
 
@@ -39,6 +39,11 @@ class ActionChunkPlayer(LeafSystem):
 
     The chunk and the source's memory are abstract state, changed only by the periodic
     update (and once at initialisation), so evaluating the output never runs the source.
+    A source that uses images is not asked at initialisation: every system's initialisation
+    event reads the others' state from before theirs, so the camera's first frame would still be
+    blank (a hammering policy shown a black first frame struck the average nail position:
+    1/20). The player holds the measured pose until the periodic update at t = 0,
+    which sees the first rendered frame — the frame a robot-demo recording stores for t = 0.
     The image port is read only when the source uses images, so a scripted source does not
     make the camera render; the objects port (visible objects' task-frame poses) only when the
     source uses objects.
@@ -51,11 +56,21 @@ class ActionChunkPlayer(LeafSystem):
         self._image_port = self.DeclareAbstractInputPort("image", AbstractValue.Make(np.zeros(image_shape, np.uint8)))
         self._objects_port = self.DeclareAbstractInputPort("objects", AbstractValue.Make({}))
         self._chunk_index = self.DeclareAbstractState(AbstractValue.Make((None, source.initial_state(), None)))
-        self.DeclareInitializationUnrestrictedUpdateEvent(self._Replan)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._Initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._Replan)
         self.DeclareAbstractOutputPort(
             "X_TaskTool", lambda: AbstractValue.Make(RigidTransform()), self._CalcX_TaskTool,
             prerequisites_of_calc={self.abstract_state_ticket(self._chunk_index), self.time_ticket()})
+
+    def _Initialize(self, context, state) -> None:
+        if not self._source.uses_image:
+            return self._Replan(context, state)
+        X_now = pose_to_vector9(self._proprio_port.Eval(context))
+        t = context.get_time()
+        hold = ActionChunk(np.array([t, t + 1.0]), np.stack([X_now, X_now]))
+        source_state = context.get_abstract_state(self._chunk_index).get_value()[1]
+        state.get_mutable_abstract_state(self._chunk_index).set_value(
+            (hold, source_state, [vector9_to_pose(v) for v in hold.poses]))
 
     def _Replan(self, context, state) -> None:
         source_state = context.get_abstract_state(self._chunk_index).get_value()[1]

@@ -1,11 +1,12 @@
 """The paper's tasks behind one interface (tia_drake.tasks.base.Task)."""
 
 from tia_drake.tasks.base import Task
+from tia_drake.tasks.flip import PanFlip
 from tia_drake.tasks.hammer import Hammer
 from tia_drake.tasks.scoop import Scoop
 from tia_drake.tasks.soccer import Soccer
 
-TASKS: dict[str, Task] = {t.name: t for t in (Hammer(), Soccer(), Scoop())}
+TASKS: dict[str, Task] = {t.name: t for t in (Hammer(), Soccer(), Scoop(), PanFlip("egg"), PanFlip("bun"), PanFlip("patty"))}
 
 
 def get_task(name: str) -> Task:

@@ -132,9 +132,19 @@ class Task:
     """Base class. Subclasses set the class attributes and implement the marked methods."""
 
     name: str = ""
-    tool: str = ""
+    tool: str = ""  # the tool the task is done with by default
+    tools: tuple[str, ...] = ()  # every tool it can be done with (empty: just `tool`)
     paper: dict = {}  # the paper's numbers for this task (success, completion time, human demo time)
     duration: float = 10.0  # default episode length (s)
+
+    def allowed_tools(self) -> tuple[str, ...]:
+        return self.tools or (self.tool,)
+
+    def with_tool(self, tool: str) -> "Task":
+        """The task done with `tool` (a person knows the tool in their hand: the pan's size, say)."""
+        if tool not in self.allowed_tools():
+            raise ValueError(f"task {self.name!r} is done with {' | '.join(self.allowed_tools())}, not {tool!r}")
+        return self
 
     # ---- the episode -----------------------------------------------------------------------
     def sample(self, seed: int) -> dict:

@@ -1,0 +1,186 @@
+"""Pan flipping (paper, appendix B): flip an egg, a burger bun or a meat patty over in a pan.
+
+The pan is the tool (models/tools/pan_*: large, medium, small, tiny and square, each with its
+own X_ToolEef); the food lies in it at a seeded spot and heading. One mechanism serves the three
+foods; only the food's data differ (models/scenes/make_scenes.py FOODS: shape, mass, friction).
+
+Physics: the food is compliant hydroelastic (a thin disc, a disc with a yolk bump, a convex
+dome) and the pan's shell a rigid hydroelastic mesh, so contact sees the true curved lip — point
+contact would see the pan's convex hull, a lid. SAP at the station's 2 ms step is stable for
+it (the fastest motion, the flick, moves the pan about 2 mm per step).
+
+How a person flips (and the demonstrator, from the food's and pan's visible poses only): tilt
+the far side of the pan down so the food slides against the far lip; then yank the pan back
+towards oneself and up. The curved lip pushes the food's leading edge up and back, so the
+food pitches over backwards while it flies; the pan, brought level again under it, catches it.
+The rotation comes from the lip's push on the edge, not from spinning the pan, so it stays
+within the arms' rated joint speeds (the Gen3's wrist: 1.2 rad/s).
+
+Success: the food's up axis points down (turned over, cos < -0.7), it lies in the pan (within
+the rim, on the floor) and has settled. Completion time: the first instant all of that holds.
+Perturbation: the food is put back the right way up at a new spot (the paper's "egg put back");
+the demonstrator, seeing it unflipped and settled, flips again.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+
+from tia_drake.tasks.base import ObjectState, PlanBuilder, SceneView, Task, TaskScene, frame_from_axes
+from tia_drake.tools import tool_part_vertices
+
+PANS = ("pan_large", "pan_medium", "pan_small", "pan_tiny", "pan_square")
+PAN_CENTRE = np.array([0.12, 0.0, 0.25])  # start: the pan level here (task frame)
+_HANDLE = np.array([-1.0, -1.0, 0.0]) / np.sqrt(2.0)  # the pan's +x (to its grip) in the task frame: back, right
+
+
+@dataclass(frozen=True)
+class Food:
+    name: str  # the scene model (models/scenes/<name>.sdf) and its body
+    radius: float  # m, the footprint
+    height: float  # m
+    paper: dict
+
+
+FOODS = {"egg": Food("egg", 0.042, 0.012, {"success": "12/12"}),
+         "bun": Food("burger_bun", 0.042, 0.030, {"success": "9/12"}),
+         "patty": Food("patty", 0.040, 0.012, {"success": "10/12"})}
+
+
+@dataclass(frozen=True)
+class FlipMotion:
+    """The demonstrator's flip, in the pan's own frame at the start (x towards the handle, z up)."""
+
+    slide_tilt_deg: float = 0.0  # far side down first (0: no tilt)
+    slide_time: float = 0.3
+    push: float = 0.08  # m, the pan pushed forward (away from the handle) ...
+    push_time: float = 0.25  # ... and stopped: the food slides on towards the far lip
+    pull_back: float = 0.08  # m, then pulled back towards the handle (from the start) ...
+    pull_up: float = 0.04  # m, and up ...
+    pull_tilt_deg: float = -15.0  # ... while the far side tips up (negative: far side up)
+    pull_time: float = 0.2
+    follow: float = 0.05  # m, the pan follows the flying food further back ...
+    catch_time: float = 0.35  # ... coming level under it
+    rest_time: float = 1.0
+
+
+@functools.cache
+def pan_rim_radius(tool: str) -> float:
+    """The largest horizontal distance of the pan's shell from its centre (square: the half side)."""
+    parts = ("floor", "wall0") if tool == "pan_square" else ("body",)
+    v = np.vstack([tool_part_vertices(tool, p) for p in parts])
+    return float(np.abs(v[:, 0]).max() if tool == "pan_square" else np.linalg.norm(v[:, :2], axis=1).max())
+
+
+@functools.cache
+def pan_grip(tool: str) -> np.ndarray:
+    """Where the hand holds the pan (the handle's end), in the pan frame: the wrist tilts the pan about it."""
+    v = tool_part_vertices(tool, "handle")
+    return np.array([v[:, 0].max(), 0.0, v[:, 2].mean()])
+
+
+def _pitch(X: RigidTransform, grip: np.ndarray, far_down_deg: float, offset=(0.0, 0.0, 0.0)) -> RigidTransform:
+    """X tilted about the grip's y axis so that the far side (-x) goes down by the angle, and moved
+    by `offset` (in X's frame)."""
+    X_PanGrip = RigidTransform(grip)
+    tilt = RigidTransform(RotationMatrix.MakeYRotation(-np.radians(far_down_deg)))
+    return X @ RigidTransform(np.asarray(offset, float)) @ X_PanGrip @ tilt @ X_PanGrip.inverse()
+
+
+class PanFlip(Task):
+    tools = PANS
+    duration = 5.0
+
+    def __init__(self, food: str, tool: str = "pan_large", motion: FlipMotion = FlipMotion()):
+        self.food = FOODS[food]
+        self.name = f"flip_{food}"
+        self.tool = tool
+        self.motion = motion
+        self.paper = {**self.food.paper, "completion_time_s": None, "human_demo_s_per_episode": 1.3}
+
+    def with_tool(self, tool: str) -> "PanFlip":
+        bound = copy.copy(super().with_tool(tool))
+        bound.tool = tool
+        return bound
+
+    def sample(self, seed: int) -> dict:
+        rng = np.random.default_rng([seed, 404])
+        spot = 0.25 * (pan_rim_radius(self.tool) - self.food.radius)
+        d, a = max(spot, 0.0) * np.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
+        return {"food_xy_in_pan": [d * np.cos(a), d * np.sin(a)], "food_yaw": float(rng.uniform(-np.pi, np.pi))}
+
+    def start_pose(self, episode: dict) -> RigidTransform:
+        return frame_from_axes(_HANDLE, np.array([0.0, 0.0, 1.0]), PAN_CENTRE)
+
+    def add_scene(self, plant, parser, X_WTask, episode) -> TaskScene:
+        (instance,) = parser.AddModels(url=f"package://tia_drake/scenes/{self.food.name}.sdf")
+        return TaskScene(bodies={"food": plant.GetBodyByName(self.food.name, instance),
+                                 "pan": plant.GetBodyByName(self.tool)}, instances=[instance])
+
+    def set_default_state(self, plant, scene, X_WTask, episode) -> None:
+        X_PanFood = RigidTransform(RotationMatrix.MakeZRotation(episode["food_yaw"]),
+                                   [*episode["food_xy_in_pan"], 0.0005])
+        plant.SetDefaultFloatingBaseBodyPose(scene.bodies["food"], X_WTask @ self.start_pose(episode) @ X_PanFood)
+
+    def perturb(self, plant, plant_context, scene, X_WTask, rng) -> dict:
+        X_WPan = plant.EvalBodyPoseInWorld(plant_context, scene.bodies["pan"])
+        level = RigidTransform(RotationMatrix.MakeZRotation(float(rng.uniform(-np.pi, np.pi))),
+                               [*(rng.uniform(-1, 1, 2) * 0.01), 0.03])
+        X_WPanLevel = RigidTransform(frame_from_axes(X_WPan.rotation().col(0), [0, 0, 1], [0, 0, 0]).rotation(),
+                                     X_WPan.translation())
+        plant.SetFreeBodyPose(plant_context, scene.bodies["food"], X_WPanLevel @ level)
+        plant.SetFreeBodySpatialVelocity(scene.bodies["food"], plant.EvalBodySpatialVelocityInWorld(
+            plant_context, scene.bodies["pan"]), plant_context)
+        return {"food_put_back_in_pan_at": level.translation().tolist()}
+
+    # ---- demonstrator ----------------------------------------------------------------------
+    @staticmethod
+    def _up(X: RigidTransform) -> float:
+        return float(X.rotation().col(2)[2])
+
+    def demonstrate(self, views: list[SceneView], X_TaskTool, rng, speed: float = 1.0):
+        view = views[-1]
+        plan = PlanBuilder(view.time, X_TaskTool)
+        moving = len(views) >= 2 and np.linalg.norm(view.position("food") - views[-2].position("food")) > 0.004
+        if self._up(view.objects["food"]) < 0.0 or moving:
+            return None if moving else plan.hold(0.1).build()  # flipped already, or still settling: wait
+        m = self.motion
+        T = lambda seconds: seconds * rng.uniform(0.95, 1.05) / speed  # noqa: E731
+        X0 = frame_from_axes(X_TaskTool.rotation().col(0), np.array([0.0, 0.0, 1.0]), X_TaskTool.translation())
+        j = lambda s: rng.uniform(-s, s)  # noqa: E731 — a person's small variation
+        plan.to(X0, T(0.25))  # level, the food at rest
+        grip = pan_grip(self.tool)
+        if m.slide_tilt_deg:
+            plan.to(_pitch(X0, grip, m.slide_tilt_deg + j(1.0)), T(m.slide_time))
+        plan.to(_pitch(X0, grip, m.slide_tilt_deg, (-m.push, 0.0, 0.0)), m.push_time / speed)
+        plan.to(_pitch(X0, grip, m.pull_tilt_deg + j(1.0), (m.pull_back + j(0.005), 0.0, m.pull_up + j(0.003))),
+                m.pull_time / speed)
+        plan.to(_pitch(X0, grip, 0.0, (m.pull_back + m.follow, 0.0, 0.0)), T(m.catch_time))
+        plan.hold(T(m.rest_time))
+        return plan.build()
+
+    def needs_replan(self, planned_on: SceneView, now: SceneView, plan_done: bool = False) -> bool:
+        return plan_done and self._up(now.objects["food"]) > 0.0  # not turned over yet: again
+
+    # ---- referee ---------------------------------------------------------------------------
+    def _state(self, objects: dict[str, ObjectState]) -> dict:
+        X_PanFood = objects["pan"].X_TaskObject.InvertAndCompose(objects["food"].X_TaskObject)
+        p = X_PanFood.translation()
+        up = float((objects["pan"].X_TaskObject.rotation().col(2)) @ objects["food"].X_TaskObject.rotation().col(2))
+        speed = float(np.linalg.norm(objects["food"].v - objects["pan"].v))
+        return {"food_up_cos": up, "food_radius_in_pan": float(np.linalg.norm(p[:2])),
+                "food_height_in_pan": float(p[2]), "food_speed_in_pan": speed}
+
+    def succeeded(self, objects) -> bool:
+        s = self._state(objects)
+        return (s["food_up_cos"] < -0.7 and s["food_radius_in_pan"] < pan_rim_radius(self.tool)
+                and s["food_height_in_pan"] < self.food.height + 0.02 and s["food_speed_in_pan"] < 0.05)
+
+    def metrics(self, objects) -> dict:
+        return {**{k: round(v, 4) for k, v in self._state(objects).items()}, "pan": self.tool,
+                "rim_radius": round(pan_rim_radius(self.tool), 4)}
