@@ -14,6 +14,7 @@ import torch
 from tia_drake.policy.checkpoint import load_policy
 from tia_drake.policy.configuration import PolicyConfig
 from tia_drake.policy.modeling import DiffusionPolicy
+from tia_drake.policy.runtime import configure_torch
 
 GOAL_MS, LIMIT_MS = 20.0, 40.0
 
@@ -25,7 +26,7 @@ def main() -> None:
     args = parser.parse_args()
     model = load_policy(args.checkpoint) if args.checkpoint else DiffusionPolicy(PolicyConfig())
     c = model.config
-    torch.set_num_threads(c.torch_threads)
+    configure_torch(c.torch_threads)
     image = torch.randint(0, 255, (1, c.n_obs_steps, c.image_size, c.image_size, 3), dtype=torch.uint8)
     pose = torch.rand((1, c.n_obs_steps, 9))
     for label, prepare in (("eager", lambda m: m.eval()), ("traced (deployment)", lambda m: m.prepare_inference())):

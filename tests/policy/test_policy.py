@@ -64,6 +64,20 @@ def test_model_shapes_and_default_size():
     assert 3e6 < sum(p.numel() for p in DiffusionPolicy(PolicyConfig()).parameters()) < 1e7
 
 
+@pytest.mark.parametrize("prediction_type", ["sample", "epsilon"])
+def test_sampling_update_is_diffusers_ddim_step(prediction_type):
+    model = DiffusionPolicy(PolicyConfig(**{**TINY, "prediction_type": prediction_type}))
+    steps, alpha, alpha_prev = model.ddim_plan()
+    scheduler = model.sample_scheduler
+    scheduler.set_timesteps(model.config.num_inference_steps)
+    assert torch.equal(steps, scheduler.timesteps)
+    g = torch.Generator().manual_seed(0)
+    for k, t in enumerate(scheduler.timesteps):
+        x, output = torch.randn((3, 8, 9), generator=g), 1.5 * torch.randn((3, 8, 9), generator=g)  # some x0 clip
+        expected = scheduler.step(output, t, x).prev_sample
+        torch.testing.assert_close(model.ddim_step(output, x, alpha[k], alpha_prev[k]), expected, atol=1e-5, rtol=1e-5)
+
+
 def test_normalizer_round_trips_and_maps_positions_to_unit_box():
     model = DiffusionPolicy(PolicyConfig(**TINY))
     model.set_normalizer([-0.2, -0.1, 0.0], [0.2, 0.3, 0.4])

@@ -198,6 +198,7 @@ class DiffusionPolicy(nn.Module):
         self.train_scheduler = DDPMScheduler(**kwargs)
         self.sample_scheduler = DDIMScheduler(**kwargs)
         self._sampling_unet = None  # a traced, frozen copy for deployment (prepare_inference)
+        self._plan = None  # DDIM timesteps and alphas (ddim_plan), computed on first use
 
     def prepare_inference(self) -> "DiffusionPolicy":
         """Eval mode, and a TorchScript-traced, frozen U-Net for sampling (about 25% faster here).
@@ -264,16 +265,42 @@ class DiffusionPolicy(nn.Module):
         target = noise if self.config.prediction_type == "epsilon" else actions
         return F.mse_loss(self.unet(noisy, t, cond), target)
 
+    def ddim_plan(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(timesteps, alpha_bar_t, alpha_bar_prev) of the DDIM sampler, from diffusers' scheduler.
+
+        The schedule (betas, timestep spacing, the final alpha) is diffusers'; ``predict_action``
+        applies its deterministic (eta = 0) update with these numbers instead of calling
+        ``DDIMScheduler.step``, whose per-call bookkeeping cost 3 of the 40 ms budget here. A test
+        checks the two agree.
+        """
+        s = self.sample_scheduler
+        s.set_timesteps(self.config.num_inference_steps)
+        steps = s.timesteps.clone()
+        prev = steps - s.config.num_train_timesteps // s.num_inference_steps
+        alpha = s.alphas_cumprod[steps]
+        alpha_prev = torch.where(prev >= 0, s.alphas_cumprod[prev.clamp(min=0)], s.final_alpha_cumprod)
+        return steps, alpha, alpha_prev
+
+    def ddim_step(self, output, x, alpha, alpha_prev):
+        """One deterministic DDIM step from the network output at x (DDIMScheduler.step, eta = 0)."""
+        if self.config.prediction_type == "sample":
+            x0, eps = output, (x - alpha.sqrt() * output) / (1.0 - alpha).sqrt()
+        else:
+            x0, eps = (x - (1.0 - alpha).sqrt() * output) / alpha.sqrt(), output
+        r = self.sample_scheduler.config.clip_sample_range
+        return alpha_prev.sqrt() * x0.clamp(-r, r) + (1.0 - alpha_prev).sqrt() * eps
+
     @torch.no_grad()
     def predict_action(self, image, tool_pose, generator=None):
         """[B, To, H, W, 3], [B, To, 9] -> [B, T, 9] unnormalised; steps To-1 .. To-2+n_action are the ones to run."""
         cond = self.condition(image, tool_pose)
         b = tool_pose.shape[0]
         x = torch.randn((b, self.config.horizon, self.config.action_dim), generator=generator)
-        self.sample_scheduler.set_timesteps(self.config.num_inference_steps)
-        steps = self.sample_scheduler.timesteps
+        if self._plan is None:
+            self._plan = self.ddim_plan()
+        steps, alpha, alpha_prev = self._plan
         films = self.unet.films(steps.repeat_interleave(b), cond.repeat(len(steps), 1)).reshape(len(steps), b, -1)
         denoise = self._sampling_unet if self._sampling_unet is not None and b == 1 else self.unet.denoise
-        for k, t in enumerate(steps):
-            x = self.sample_scheduler.step(denoise(x, films[k]), t, x).prev_sample
+        for k in range(len(steps)):
+            x = self.ddim_step(denoise(x, films[k]), x, alpha[k], alpha_prev[k])
         return self.unnormalize(x)

@@ -32,6 +32,7 @@ from tia_drake.policy.checkpoint import CheckpointError, load_weights, save_chec
 from tia_drake.policy.configuration import PolicyConfig
 from tia_drake.policy.dataset import ReplayBuffer, SequenceSampler
 from tia_drake.policy.modeling import DiffusionPolicy
+from tia_drake.policy.runtime import configure_torch
 
 _FIELDS = ["step", "train_loss", "val_loss", "val_action_mm", "lr", "samples_per_s", "wall_s"]
 
@@ -43,25 +44,6 @@ class TrainResult:
     val_loss: float | None
     samples_per_s: float
     out: Path
-
-
-def _reuse_freed_memory() -> None:
-    """Keep freed activation buffers in the heap instead of returning them to the kernel.
-
-    glibc hands allocations above its mmap threshold (at most 32 MB) straight back to the kernel
-    when freed, so every training step page-faults its large activations in again: half the CPU
-    time went to the kernel here. A higher threshold makes a step about 20% faster (0.78 -> 0.62 s
-    for batch 64). No effect, and no error, where the C library is not glibc.
-    """
-    import ctypes
-    import ctypes.util
-
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        libc.mallopt(-3, 1 << 30)  # M_MMAP_THRESHOLD: 1 GiB
-        libc.mallopt(-1, (1 << 31) - 1)  # M_TRIM_THRESHOLD: never trim the top of the heap
-    except (OSError, AttributeError):
-        pass
 
 
 def learning_rate(config: PolicyConfig, step: int) -> float:
@@ -176,8 +158,7 @@ def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bo
     from tqdm import tqdm
 
     out = Path(out)
-    _reuse_freed_memory()
-    torch.set_num_threads(config.torch_threads)
+    configure_torch(config.torch_threads)
     torch.manual_seed(config.seed)
     buffer = ReplayBuffer(dataset, config.image_size)
     train_eps, val_eps = split_episodes(buffer.num_episodes, config)

@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from tia_drake.policy.checkpoint import load_policy
+from tia_drake.policy.runtime import configure_torch
 from tia_drake.policy.source import ActionChunk, Observation
 from tia_drake.systems.action_chunk_player import ActionChunkPlayer
 from tia_drake.frames import pose_to_vector9
@@ -40,7 +41,7 @@ class DiffusionPolicySource:
     def __init__(self, checkpoint: str | Path, seed: int = 0):
         self.model = load_policy(checkpoint)
         self.config = self.model.config
-        torch.set_num_threads(self.config.torch_threads)  # before tracing and warming up
+        configure_torch(self.config.torch_threads)  # before tracing and warming up
         self.model.prepare_inference()
         self.seed = int(seed)
 

@@ -1,0 +1,30 @@
+"""Process-wide torch settings for training and inference on this CPU."""
+
+from __future__ import annotations
+
+import torch
+
+
+def configure_torch(threads: int) -> None:
+    """``torch.set_num_threads(threads)`` and glibc heap reuse (below); call before building models."""
+    _reuse_freed_memory()
+    torch.set_num_threads(threads)
+
+
+def _reuse_freed_memory() -> None:
+    """Keep freed activation buffers in the heap instead of returning them to the kernel.
+
+    glibc hands allocations above its mmap threshold (at most 32 MB) straight back to the kernel
+    when freed, so every training step page-faults its large activations in again: half the CPU
+    time went to the kernel here. A higher threshold makes a step about 20% faster (0.78 -> 0.62 s
+    for batch 64). No effect, and no error, where the C library is not glibc.
+    """
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        libc.mallopt(-3, 1 << 30)  # M_MMAP_THRESHOLD: 1 GiB
+        libc.mallopt(-1, (1 << 31) - 1)  # M_TRIM_THRESHOLD: never trim the top of the heap
+    except (OSError, AttributeError):
+        pass
