@@ -24,6 +24,7 @@ def test_referee_wants_the_food_turned_over_in_the_pan_and_settled(food):
     assert task.succeeded(_objects(X_TaskPan, RigidTransform(over, [0.01, 0.02, 0.012])))
     assert not task.succeeded(_objects(X_TaskPan, RigidTransform([0.01, 0.02, 0.0])))  # right way up
     assert not task.succeeded(_objects(X_TaskPan, RigidTransform(over, [0.2, 0.0, -0.18])))  # on the table
+    assert not task.succeeded(_objects(X_TaskPan, RigidTransform(over, [0.05, 0.0, -0.18])))  # under the pan
     assert not task.succeeded(_objects(X_TaskPan, RigidTransform(over, [0.0, 0.0, 0.012]), np.array([0, 0, -1.0])))
     tilted = RotationMatrix.MakeYRotation(np.radians(100.0))  # on its edge against the lip
     assert not task.succeeded(_objects(X_TaskPan, RigidTransform(tilted, [0.06, 0.0, 0.03])))

@@ -214,10 +214,13 @@ def saucer() -> str:
 # ------------------------------------------------------------------ pan flipping
 # Foods: frame at the centre of the underside, +z up (the flip turns it to -z). Compliant
 # hydroelastic against the pans' rigid hydroelastic shells; each has its own mass and friction.
+# Soft moduli (3e4-1e5 Pa): a 35-110 g body on a stiffer field (5e5 and up) is in SAP's
+# near-rigid regime at the station's 2 ms step and sticks to an accelerating pan far beyond
+# its friction (an egg at mu 0.15 followed a 9 m/s^2 yank, slipping 7 mm instead of 60 mm).
 def _food_contact(modulus: float, mu: float, hint: float) -> str:
     return (f"<drake:compliant_hydroelastic/><drake:hydroelastic_modulus>{modulus:g}</drake:hydroelastic_modulus>"
             f"<drake:mesh_resolution_hint>{hint:g}</drake:mesh_resolution_hint>"
-            "<drake:hunt_crossley_dissipation>8.0</drake:hunt_crossley_dissipation>"
+            "<drake:hunt_crossley_dissipation>1.0</drake:hunt_crossley_dissipation>"
             f"<drake:mu_dynamic>{mu:g}</drake:mu_dynamic><drake:mu_static>{mu:g}</drake:mu_static>")
 
 
@@ -243,7 +246,7 @@ def _bun_mesh():
 
 def egg() -> str:
     f = FOODS["egg"]
-    contact = _food_contact(5e5, f["mu"], 0.01)
+    contact = _food_contact(5e4, f["mu"], 0.01)
     shapes = [Shape("white", ("cylinder", f["radius"], f["white"]), (0, 0, f["white"] / 2), rgba=(0.97, 0.96, 0.92, 1),
                     contact=contact),
               Shape("yolk", ("ellipsoid", f["yolk"][0], f["yolk"][0], f["yolk"][1]), (0.008, 0.005, f["white"]),
@@ -257,7 +260,7 @@ def burger_bun() -> str:
     f = FOODS["burger_bun"]
     m, r, h = f["mass"], f["radius"], f["height"]
     shapes = [Shape("bun", ("convex", "burger_bun.obj"), rgba=(0.85, 0.6, 0.3, 1),
-                    contact=_food_contact(3e5, f["mu"], 0.01))]
+                    contact=_food_contact(3e4, f["mu"], 0.01))]
     # a solid half-ellipsoid: centre of mass at 3h/8
     inertia = (m * (0.2 * r * r + (0.4 - 9 / 64) * h * h), m * (0.2 * r * r + (0.4 - 9 / 64) * h * h), 0.4 * m * r * r)
     return _model("burger_bun", "A burger bun's top: a dome, flat side down (compliant hydroelastic convex mesh).",
@@ -267,7 +270,7 @@ def burger_bun() -> str:
 def patty() -> str:
     f = FOODS["patty"]
     shapes = [Shape("patty", ("cylinder", f["radius"], f["height"]), (0, 0, f["height"] / 2),
-                    rgba=(0.42, 0.24, 0.16, 1), contact=_food_contact(1e6, f["mu"], 0.01)),
+                    rgba=(0.42, 0.24, 0.16, 1), contact=_food_contact(1e5, f["mu"], 0.01)),
               Shape("sear", ("cylinder", 0.7 * f["radius"], 0.0005), (0, 0, f["height"] + 0.0002),
                     rgba=(0.3, 0.15, 0.08, 1), collide=False)]  # the seared top shows which side is up
     return _model("patty", "A 3D-printed-style meat patty: a firm disc (compliant hydroelastic).",

@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 
@@ -63,6 +64,51 @@ class KeyframeTrajectory:
     def sample(self, times: np.ndarray) -> np.ndarray:
         """[N, 9] pose vectors at `times`."""
         return np.stack([pose_to_vector9(self.value(float(t))) for t in times])
+
+
+@dataclass(frozen=True)
+class Step:
+    """One minimum-jerk change of `amount` in one channel over [start, start + duration] (s, absolute)."""
+
+    start: float
+    duration: float
+    amount: float
+
+
+class LayeredMotion(KeyframeTrajectory):
+    """X_TaskTool(t) = X0 · offset(t): each channel of the offset (translation x, y, z in X0's frame;
+    tilt about an axis through a pivot) is a sum of minimum-jerk steps with its own timing.
+
+    Keyframe segments stop the tool at every keyframe; a flick does not stop: the tool pulls back
+    while it starts to rise and tip, so channels overlap in time. Subclasses KeyframeTrajectory
+    for ``sample`` and the time span (the keyframes are the motion's start and end).
+    """
+
+    def __init__(self, X0: RigidTransform, channels: dict[str, list[Step]], pivot=np.zeros(3),
+                 tilt_axis=np.array([0.0, 1.0, 0.0])):
+        unknown = set(channels) - {"x", "y", "z", "tilt"}
+        if unknown:
+            raise ValueError(f"unknown motion channels {sorted(unknown)}; expected x, y, z, tilt")
+        steps = [step for c in channels.values() for step in c]
+        if not steps or min(step.duration for step in steps) <= 0:
+            raise ValueError("a layered motion needs steps of positive duration")
+        self.X0, self.channels = X0, channels
+        self._pivot, self._axis = np.asarray(pivot, float), np.asarray(tilt_axis, float)
+        t0, t1 = min(s.start for s in steps), max(s.start + s.duration for s in steps)
+        super().__init__([Keyframe(t0, X0), Keyframe(t1, self._pose(t1))])
+
+    def _channel(self, name: str, t: float) -> float:
+        return sum(s.amount * float(minimum_jerk(np.clip((t - s.start) / s.duration, 0.0, 1.0)))
+                   for s in self.channels.get(name, []))
+
+    def _pose(self, t: float) -> RigidTransform:
+        p = np.array([self._channel(a, t) for a in "xyz"])
+        X_Pivot = RigidTransform(self._pivot)
+        tilt = RigidTransform(RotationMatrix(AngleAxis(self._channel("tilt", t), self._axis)))
+        return self.X0 @ RigidTransform(p) @ X_Pivot @ tilt @ X_Pivot.inverse()
+
+    def value(self, t: float) -> RigidTransform:
+        return self._pose(float(np.clip(t, self.start_time, self.end_time)))
 
 
 class PlanBuilder:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
-from tia_drake.tasks.base import ObjectState, PlanBuilder, SceneView, Task, TaskScene, frame_from_axes
+from tia_drake.tasks.base import LayeredMotion, ObjectState, PlanBuilder, SceneView, Step, Task, TaskScene, frame_from_axes
 from tia_drake.tools import tool_part_vertices
 
 PANS = ("pan_large", "pan_medium", "pan_small", "pan_tiny", "pan_square")
@@ -54,18 +54,20 @@ FOODS = {"egg": Food("egg", 0.042, 0.012, {"success": "12/12"}),
 
 @dataclass(frozen=True)
 class FlipMotion:
-    """The demonstrator's flip, in the pan's own frame at the start (x towards the handle, z up)."""
+    """The demonstrator's flip, in the pan's own frame at the start (x towards the handle, z up),
+    as overlapping minimum-jerk channels (times from the start of the flick, s; tilt > 0: far side up)."""
 
-    slide_tilt_deg: float = 0.0  # far side down first (0: no tilt)
-    slide_time: float = 0.3
-    push: float = 0.08  # m, the pan pushed forward (away from the handle) ...
-    push_time: float = 0.25  # ... and stopped: the food slides on towards the far lip
-    pull_back: float = 0.08  # m, then pulled back towards the handle (from the start) ...
-    pull_up: float = 0.04  # m, and up ...
-    pull_tilt_deg: float = -15.0  # ... while the far side tips up (negative: far side up)
-    pull_time: float = 0.2
-    follow: float = 0.05  # m, the pan follows the flying food further back ...
-    catch_time: float = 0.35  # ... coming level under it
+    back: float = 0.12  # m, the pan pulled back towards the handle: the food slides into the far lip ...
+    back_time: float = 0.25
+    up: float = 0.06  # m, ... and lifted while it does, throwing the food ...
+    up_start: float = 0.12
+    up_time: float = 0.18
+    tilt_deg: float = 30.0  # ... and tipped far side up about the hand, so the lip launches the far edge
+    tilt_start: float = 0.12
+    tilt_time: float = 0.18
+    follow: float = 0.34  # m, then the pan goes on back under the flying food ...
+    catch_start: float = 0.30
+    catch_time: float = 0.35  # ... comes level and down again to catch it
     rest_time: float = 1.0
 
 
@@ -82,14 +84,6 @@ def pan_grip(tool: str) -> np.ndarray:
     """Where the hand holds the pan (the handle's end), in the pan frame: the wrist tilts the pan about it."""
     v = tool_part_vertices(tool, "handle")
     return np.array([v[:, 0].max(), 0.0, v[:, 2].mean()])
-
-
-def _pitch(X: RigidTransform, grip: np.ndarray, far_down_deg: float, offset=(0.0, 0.0, 0.0)) -> RigidTransform:
-    """X tilted about the grip's y axis so that the far side (-x) goes down by the angle, and moved
-    by `offset` (in X's frame)."""
-    X_PanGrip = RigidTransform(grip)
-    tilt = RigidTransform(RotationMatrix.MakeYRotation(-np.radians(far_down_deg)))
-    return X @ RigidTransform(np.asarray(offset, float)) @ X_PanGrip @ tilt @ X_PanGrip.inverse()
 
 
 class PanFlip(Task):
@@ -150,19 +144,18 @@ class PanFlip(Task):
         if self._up(view.objects["food"]) < 0.0 or moving:
             return None if moving else plan.hold(0.1).build()  # flipped already, or still settling: wait
         m = self.motion
-        T = lambda seconds: seconds * rng.uniform(0.95, 1.05) / speed  # noqa: E731
+        T = lambda seconds: seconds * rng.uniform(0.95, 1.05) / speed  # noqa: E731 — a person's small variation
+        j = lambda s: rng.uniform(-s, s)  # noqa: E731
         X0 = frame_from_axes(X_TaskTool.rotation().col(0), np.array([0.0, 0.0, 1.0]), X_TaskTool.translation())
-        j = lambda s: rng.uniform(-s, s)  # noqa: E731 — a person's small variation
-        plan.to(X0, T(0.25))  # level, the food at rest
-        grip = pan_grip(self.tool)
-        if m.slide_tilt_deg:
-            plan.to(_pitch(X0, grip, m.slide_tilt_deg + j(1.0)), T(m.slide_time))
-        plan.to(_pitch(X0, grip, m.slide_tilt_deg, (-m.push, 0.0, 0.0)), m.push_time / speed)
-        plan.to(_pitch(X0, grip, m.pull_tilt_deg + j(1.0), (m.pull_back + j(0.005), 0.0, m.pull_up + j(0.003))),
-                m.pull_time / speed)
-        plan.to(_pitch(X0, grip, 0.0, (m.pull_back + m.follow, 0.0, 0.0)), T(m.catch_time))
-        plan.hold(T(m.rest_time))
-        return plan.build()
+        t0 = view.time + T(0.3)  # level, the food at rest
+        tilt = np.radians(m.tilt_deg + j(1.0))
+        up = m.up + j(0.003)
+        catch = t0 + T(m.catch_start)
+        channels = {"x": [Step(t0, T(m.back_time), m.back + j(0.005)), Step(catch, T(m.catch_time), m.follow)],
+                    "z": [Step(t0 + T(m.up_start), T(m.up_time), up), Step(catch, T(m.catch_time), -up)],
+                    "tilt": [Step(t0 + T(m.tilt_start), T(m.tilt_time), tilt), Step(catch, T(m.catch_time), -tilt)]}
+        channels["y"] = [Step(catch + T(m.catch_time), T(m.rest_time), 0.0)]  # held while the food settles
+        return LayeredMotion(X0, channels, pivot=pan_grip(self.tool))  # (the pan is level between flips)
 
     def needs_replan(self, planned_on: SceneView, now: SceneView, plan_done: bool = False) -> bool:
         return plan_done and self._up(now.objects["food"]) > 0.0  # not turned over yet: again
@@ -179,7 +172,7 @@ class PanFlip(Task):
     def succeeded(self, objects) -> bool:
         s = self._state(objects)
         return (s["food_up_cos"] < -0.7 and s["food_radius_in_pan"] < pan_rim_radius(self.tool)
-                and s["food_height_in_pan"] < self.food.height + 0.02 and s["food_speed_in_pan"] < 0.05)
+                and -0.01 < s["food_height_in_pan"] < self.food.height + 0.02 and s["food_speed_in_pan"] < 0.05)
 
     def metrics(self, objects) -> dict:
         return {**{k: round(v, 4) for k, v in self._state(objects).items()}, "pan": self.tool,
