@@ -16,17 +16,20 @@ from tia_drake.scenario import replace
 from tia_drake.simulate import run_scenario
 
 CONTACT = {"hammer": "point (cylinders)", "soccer": "point (sphere, boxes, cylinders)",
-           "scoop": "hydroelastic (compliant meatball, rigid spoon mesh and pan)"}
+           "scoop": "hydroelastic (compliant meatball, rigid spoon mesh and pan)",
+           **{f"flip_{food}": f"hydroelastic (compliant {food}, rigid pan mesh)" for food in ("egg", "bun", "patty")}}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3, help="episodes per task and robot")
+    parser.add_argument("--tasks", nargs="+", default=list(CONTACT), help="tasks (default: all)")
+    parser.add_argument("--robots", nargs="+", default=["ur5e", "gen3"], help="robots (default: both)")
     args = parser.parse_args()
     logging.getLogger("drake").setLevel(logging.ERROR)
-    print(f"{'task':7} {'robot':6} {'RTF median':>10} {'min':>6} {'max':>6} {'sim s':>6}  contact")
-    for task in CONTACT:
-        for robot in ("ur5e", "gen3"):
+    print(f"{'task':10} {'robot':6} {'RTF median':>10} {'min':>6} {'max':>6} {'sim s':>6}  contact")
+    for task in args.tasks:
+        for robot in args.robots:
             factors, simulated = [], []
             for seed in range(args.seeds):
                 scenario = replace(scenario_for(task, robot), seed=seed)
@@ -34,7 +37,7 @@ def main() -> None:
                 summary = run_scenario(scenario).summary
                 factors.append(summary["real_time_factor"])
                 simulated.append(summary["duration_s"])
-            print(f"{task:7} {robot:6} {statistics.median(factors):>10.2f} {min(factors):>6.2f} {max(factors):>6.2f} "
+            print(f"{task:10} {robot:6} {statistics.median(factors):>10.2f} {min(factors):>6.2f} {max(factors):>6.2f} "
                   f"{statistics.median(simulated):>6.1f}  {CONTACT[task]}")
 
 

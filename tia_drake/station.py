@@ -127,9 +127,15 @@ class Station:
             self.task.set_initial_state(self.plant, plant_context, self.task_scene, self.X_WTask, self.episode)
 
     def Perturb(self, root_context, rng) -> dict:
-        """Applies the task's perturbation now (between simulator steps); returns what it did."""
+        """Applies the task's perturbation now (between simulator steps); returns what it did.
+
+        Success counts from here on: the monitor's latch is cleared (an egg put back after the
+        robot flipped it must be flipped again; a meatball thrown in must be served too)."""
         plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
-        return self.task.perturb(self.plant, plant_context, self.task_scene, self.X_WTask, rng)
+        done = self.task.perturb(self.plant, plant_context, self.task_scene, self.X_WTask, rng)
+        self.monitor.GetMyMutableContextFromRoot(root_context).get_mutable_discrete_state(0).set_value(
+            np.array([0.0, -1.0, 0.0]))
+        return done
 
     def TaskStatus(self, root_context) -> dict:
         """Success so far and its first time (the monitor's latched state)."""

@@ -4,22 +4,24 @@ The pan is the tool (models/tools/pan_*: large, medium, small, tiny and square, 
 own X_ToolEef); the food lies in it at a seeded spot and heading. One mechanism serves the three
 foods; only the food's data differ (models/scenes/make_scenes.py FOODS: shape, mass, friction).
 
-Physics: the food is compliant hydroelastic (a thin disc, a disc with a yolk bump, a convex
-dome) and the pan's shell a rigid hydroelastic mesh, so contact sees the true curved lip — point
-contact would see the pan's convex hull, a lid. SAP at the station's 2 ms step is stable for
-it (the fastest motion, the flick, moves the pan about 2 mm per step).
+Physics: the food is compliant hydroelastic (a thin disc with a yolk bump, a convex dome, a
+firm disc) and the pan's shell a rigid hydroelastic mesh with a curved lip, so contact sees the
+true lip — point contact would see the pan's convex hull, a lid. The foods are soft (3e4-1e5
+Pa): light food on a stiffer field sticks to an accelerating pan at the station's 2 ms SAP step
+(see make_scenes.py). The flick lasts 0.2 s, so the flip scenarios send actions every 20 ms
+(diagrams/flip_*: 10 Hz linear interpolation flattened the pull to a third of its speed).
 
-How a person flips (and the demonstrator, from the food's and pan's visible poses only): tilt
-the far side of the pan down so the food slides against the far lip; then yank the pan back
-towards oneself and up. The curved lip pushes the food's leading edge up and back, so the
-food pitches over backwards while it flies; the pan, brought level again under it, catches it.
-The rotation comes from the lip's push on the edge, not from spinning the pan, so it stays
-within the arms' rated joint speeds (the Gen3's wrist: 1.2 rad/s).
+How a person flips (and the demonstrator, from the food's and pan's visible poses only): one
+flick, ``FlipMotion`` as overlapping minimum-jerk channels (``LayeredMotion``): pull the pan
+back towards oneself, so the food slides into the far lip; while it does, lift and tip the far
+side up about the hand, so the lip throws the food's leading edge up and over; go on back under
+the flying food and bring the pan level and down to catch it. The rotation comes from the lip's
+push on the edge (about 10 rad/s), not from spinning the pan.
 
 Success: the food's up axis points down (turned over, cos < -0.7), it lies in the pan (within
 the rim, on the floor) and has settled. Completion time: the first instant all of that holds.
-Perturbation: the food is put back the right way up at a new spot (the paper's "egg put back");
-the demonstrator, seeing it unflipped and settled, flips again.
+Perturbation: the food is put back the right way up (the paper's "egg put back"); the
+demonstrator, seeing it unflipped and settled, flips again.
 """
 
 from __future__ import annotations
@@ -147,7 +149,9 @@ class PanFlip(Task):
         T = lambda seconds: seconds * rng.uniform(0.95, 1.05) / speed  # noqa: E731 — a person's small variation
         j = lambda s: rng.uniform(-s, s)  # noqa: E731
         X0 = frame_from_axes(X_TaskTool.rotation().col(0), np.array([0.0, 0.0, 1.0]), X_TaskTool.translation())
-        t0 = view.time + T(0.3)  # level, the food at rest
+        home = X0.inverse() @ PAN_CENTRE  # after a flip the pan is a third of a metre back: return first
+        ready = T(0.8) if np.linalg.norm(home) > 0.01 else 0.0
+        t0 = view.time + ready + T(0.3)  # level, the food at rest
         tilt = np.radians(m.tilt_deg + j(1.0))
         up = m.up + j(0.003)
         catch = t0 + T(m.catch_start)
@@ -155,6 +159,9 @@ class PanFlip(Task):
                     "z": [Step(t0 + T(m.up_start), T(m.up_time), up), Step(catch, T(m.catch_time), -up)],
                     "tilt": [Step(t0 + T(m.tilt_start), T(m.tilt_time), tilt), Step(catch, T(m.catch_time), -tilt)]}
         channels["y"] = [Step(catch + T(m.catch_time), T(m.rest_time), 0.0)]  # held while the food settles
+        if ready:
+            for axis, d in zip("xyz", home):
+                channels[axis].insert(0, Step(view.time, ready, float(d)))
         return LayeredMotion(X0, channels, pivot=pan_grip(self.tool))  # (the pan is level between flips)
 
     def needs_replan(self, planned_on: SceneView, now: SceneView, plan_done: bool = False) -> bool:
