@@ -57,8 +57,9 @@ def _simulate(args) -> int:
           f"{s['wall_time_s']:.1f} s (real-time factor {s['real_time_factor']:.2f}); {track}")
     if scenario.task != "none":
         outcome = (f"success in {s['completion_time_s']:.2f} s" if s["success"] else "FAILED")
-        print(f"task {scenario.task}: {outcome} (paper: {s['paper']['success']}, "
-              f"{s['paper']['completion_time_s']:.1f} s)")
+        paper_time = s["paper"].get("completion_time_s")
+        print(f"task {scenario.task}: {outcome} (paper: {s['paper']['success']}"
+              + (f", {paper_time:.1f} s)" if paper_time else ")"))
     print(f"wrote {', '.join(str(p) for p in written)}")
     return 0
 
