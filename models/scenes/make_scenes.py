@@ -246,7 +246,7 @@ def _bun_mesh():
 
 def egg() -> str:
     f = FOODS["egg"]
-    contact = _food_contact(5e4, f["mu"], 0.01)
+    contact = _food_contact(5e4, f["mu"], 0.02)
     shapes = [Shape("white", ("cylinder", f["radius"], f["white"]), (0, 0, f["white"] / 2), rgba=(0.97, 0.96, 0.92, 1),
                     contact=contact),
               Shape("yolk", ("ellipsoid", f["yolk"][0], f["yolk"][0], f["yolk"][1]), (0.008, 0.005, f["white"]),
@@ -270,7 +270,7 @@ def burger_bun() -> str:
 def patty() -> str:
     f = FOODS["patty"]
     shapes = [Shape("patty", ("cylinder", f["radius"], f["height"]), (0, 0, f["height"] / 2),
-                    rgba=(0.42, 0.24, 0.16, 1), contact=_food_contact(1e5, f["mu"], 0.01)),
+                    rgba=(0.42, 0.24, 0.16, 1), contact=_food_contact(1e5, f["mu"], 0.02)),
               Shape("sear", ("cylinder", 0.7 * f["radius"], 0.0005), (0, 0, f["height"] + 0.0002),
                     rgba=(0.3, 0.15, 0.08, 1), collide=False)]  # the seared top shows which side is up
     return _model("patty", "A 3D-printed-style meat patty: a firm disc (compliant hydroelastic).",
