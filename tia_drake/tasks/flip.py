@@ -69,7 +69,8 @@ class FlipMotion:
     tilt_time: float = 0.18
     follow: float = 0.34  # m, then the pan goes on back under the flying food ...
     catch_start: float = 0.30
-    catch_time: float = 0.35  # ... comes level and down again to catch it
+    catch_time: float = 0.35  # ... comes level and down again to catch it ...
+    drop: float = 0.0  # m, ... this far below where it started (a longer fall turns the food further)
     rest_time: float = 1.0
 
 
@@ -156,7 +157,7 @@ class PanFlip(Task):
         up = m.up + j(0.003)
         catch = t0 + T(m.catch_start)
         channels = {"x": [Step(t0, T(m.back_time), m.back + j(0.005)), Step(catch, T(m.catch_time), m.follow)],
-                    "z": [Step(t0 + T(m.up_start), T(m.up_time), up), Step(catch, T(m.catch_time), -up)],
+                    "z": [Step(t0 + T(m.up_start), T(m.up_time), up), Step(catch, T(m.catch_time), -up - m.drop)],
                     "tilt": [Step(t0 + T(m.tilt_start), T(m.tilt_time), tilt), Step(catch, T(m.catch_time), -tilt)]}
         channels["y"] = [Step(catch + T(m.catch_time), T(m.rest_time), 0.0)]  # held while the food settles
         if ready:
