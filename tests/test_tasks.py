@@ -112,3 +112,13 @@ def test_task_scenarios_reject_a_mismatched_tool_and_an_unknown_task():
 def test_scene_view_positions():
     view = SceneView(0.0, {"a": RigidTransform([1.0, 2.0, 3.0])})
     np.testing.assert_array_equal(view.position("a"), [1.0, 2.0, 3.0])
+
+
+def test_oracle_table_counts_a_diverged_episode_as_failed_and_says_why():
+    from tia_drake.oracle import Episode, table
+
+    episodes = [Episode("flip_egg", "ur5e", "pan_tiny", 0, True, 1.2, 0.6, 4.0),
+                Episode("flip_egg", "ur5e", "pan_tiny", 1, False, None, 0.0, 0.0, "SceneGraph: non-finite pose")]
+    text = table(episodes)
+    assert "1/2 (50%)" in text and "1.20 s" in text and "0.60" in text
+    assert "not simulated to the end: flip_egg/ur5e/pan_tiny/seed 1: SceneGraph: non-finite pose" in text

@@ -25,6 +25,7 @@ class Episode:
     completion_time_s: float | None
     real_time_factor: float
     wall_time_s: float
+    error: str = ""  # the simulator's error when the episode could not be simulated to its end
 
 
 def scenario_for(task: str, robot: str):
@@ -47,7 +48,10 @@ def run_episode(job: tuple) -> Episode:
     scenario.meshcat.enabled = False
     if checkpoint:  # the trained policy instead of the demonstrator
         scenario.policy.source, scenario.policy.checkpoint = "checkpoint", str(checkpoint)
-    s = run_scenario(scenario).summary
+    try:
+        s = run_scenario(scenario).summary
+    except RuntimeError as e:  # the physics diverged (NaN poses): a failed episode, not a failed sweep
+        return Episode(task, robot, scenario.tool, seed, False, None, 0.0, 0.0, str(e).splitlines()[0][:200])
     return Episode(task, robot, scenario.tool, seed, bool(s["success"]), s["completion_time_s"], s["real_time_factor"],
                    s["wall_time_s"])
 
@@ -92,11 +96,14 @@ def table(results: list[Episode]) -> str:
         rate = f"{len(ok)}/{len(episodes)} ({100.0 * len(ok) / len(episodes):.0f}%)"
         median = f"{statistics.median(times):.2f} s" if times else "-"
         mean = f"{statistics.mean(times):.2f} s" if times else "-"
-        rtf = statistics.median(e.real_time_factor for e in episodes)
+        rtf = statistics.median([e.real_time_factor for e in episodes if not e.error] or [0.0])
         paper_time = f"{paper['completion_time_s']:.1f} s" if paper.get("completion_time_s") else "-"
         rows.append(f"{task:10} {robot:6} {tool:10} {rate:>14} {median:>12} {mean:>10} {paper['success']:>7} "
                     f"{paper_time:>11} {rtf:>5.2f}")
     failed = [f"{e.task}/{e.robot}/{e.tool}/seed {e.seed}" for e in results if not e.success]
     if failed:
         rows.append("failed: " + ", ".join(failed))
+    for e in results:
+        if e.error:
+            rows.append(f"not simulated to the end: {e.task}/{e.robot}/{e.tool}/seed {e.seed}: {e.error}")
     return "\n".join(rows)
