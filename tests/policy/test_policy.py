@@ -204,6 +204,27 @@ def test_checkpoint_drives_the_station(tmp_path):
     assert result.summary["success"] is False
 
 
+
+def test_first_inference_sees_the_rendered_first_frame(tmp_path):
+    """Not the camera's blank initial state: a black first frame sent a trained hammering policy to the
+    average nail position (1/20 instead of 19/20)."""
+    from tia_drake.oracle import scenario_for
+    from tia_drake.scenario import replace
+    from tia_drake.simulate import run_scenario
+    from tia_drake.systems.diffusion_policy import DiffusionPolicySource
+
+    save_checkpoint(tmp_path / "ck", DiffusionPolicy(PolicyConfig(**{**TINY, "image_size": 128})).eval())
+    source = DiffusionPolicySource(tmp_path / "ck")
+    seen = []
+    plan = source.plan
+    source.plan = lambda observation, state: (seen.append((observation.time, observation.image.mean())),
+                                              plan(observation, state))[1]
+    s = replace(scenario_for("hammer", "ur5e"), duration=0.2)
+    s.meshcat.enabled = False
+    run_scenario(s, source=source)
+    assert seen[0][0] == 0.0 and seen[0][1] > 20.0  # the table, board and nail, not zeros
+
+
 def test_policy_source_replans_once_per_executed_chunk(tmp_path):
     from pydrake.math import RigidTransform
 

@@ -15,6 +15,7 @@ A task is data plus a few small functions. The shared mechanism lives here:
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -190,7 +191,11 @@ class Task:
         """The task done with `tool` (a person knows the tool in their hand: the pan's size, say)."""
         if tool not in self.allowed_tools():
             raise ValueError(f"task {self.name!r} is done with {' | '.join(self.allowed_tools())}, not {tool!r}")
-        return self
+        if tool == self.tool:
+            return self
+        bound = copy.copy(self)  # tasks are data: a shallow copy with the other tool; the registry stays as it is
+        bound.tool = tool
+        return bound
 
     # ---- the episode -----------------------------------------------------------------------
     def sample(self, seed: int) -> dict:

@@ -26,7 +26,6 @@ demonstrator, seeing it unflipped and settled, flips again.
 
 from __future__ import annotations
 
-import copy
 import functools
 from dataclasses import dataclass
 
@@ -99,11 +98,6 @@ class PanFlip(Task):
         self.tool = tool
         self.motion = motion
         self.paper = {**self.food.paper, "completion_time_s": None, "human_demo_s_per_episode": 1.3}
-
-    def with_tool(self, tool: str) -> "PanFlip":
-        bound = copy.copy(super().with_tool(tool))
-        bound.tool = tool
-        return bound
 
     def sample(self, seed: int) -> dict:
         rng = np.random.default_rng([seed, 404])
