@@ -17,7 +17,8 @@ from tia_drake.simulate import run_scenario
 
 CONTACT = {"hammer": "point (cylinders)", "soccer": "point (sphere, boxes, cylinders)",
            "scoop": "hydroelastic (compliant meatball, rigid spoon mesh and pan)",
-           **{f"flip_{food}": f"hydroelastic (compliant {food}, rigid pan mesh)" for food in ("egg", "bun", "patty")}}
+           **{f"flip_{food}": f"hydroelastic (compliant {food}, rigid pan mesh)" for food in ("egg", "bun", "patty")},
+           "wine": "hydroelastic (compliant bottle, rigid hook mesh, rest and holder); point (pads, screws)"}
 
 
 def main() -> None:

@@ -134,12 +134,12 @@ class Station:
         plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
         done = self.task.perturb(self.plant, plant_context, self.task_scene, self.X_WTask, rng)
         self.monitor.GetMyMutableContextFromRoot(root_context).get_mutable_discrete_state(0).set_value(
-            np.array([0.0, -1.0, 0.0]))
+            TaskMonitor.CLEARED)
         return done
 
     def TaskStatus(self, root_context) -> dict:
         """Success so far and its first time (the monitor's latched state)."""
-        done, first, _ = self.monitor.GetMyContextFromRoot(root_context).get_discrete_state(0).value()
+        done, first = self.monitor.GetMyContextFromRoot(root_context).get_discrete_state(0).value()[:2]
         return {"success": bool(done), "completion_time_s": float(first) if done else None}
 
 

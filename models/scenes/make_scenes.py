@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tia_drake.scene_data import FOODS, WINE
+
 _HERE = Path(__file__).parent
 _RIGID_HYDRO = "<drake:rigid_hydroelastic/><drake:mesh_resolution_hint>0.01</drake:mesh_resolution_hint>"
 
@@ -224,11 +226,6 @@ def _food_contact(modulus: float, mu: float, hint: float) -> str:
             f"<drake:mu_dynamic>{mu:g}</drake:mu_dynamic><drake:mu_static>{mu:g}</drake:mu_static>")
 
 
-FOODS = dict(egg=dict(radius=0.042, white=0.006, yolk=(0.015, 0.006), mass=0.05, mu=0.15),
-             burger_bun=dict(radius=0.042, height=0.03, mass=0.035, mu=0.35),
-             patty=dict(radius=0.04, height=0.012, mass=0.11, mu=0.25))
-
-
 def _disc_inertia(m: float, r: float, h: float) -> tuple:
     return (m * (3 * r * r + h * h) / 12, m * (3 * r * r + h * h) / 12, m * r * r / 2)
 
@@ -278,12 +275,119 @@ def patty() -> str:
                          (0, 0, f["height"] / 2))])
 
 
-MESHES = {"burger_bun.obj": _bun_mesh}
+# ------------------------------------------------------------------ wine-bottle balancing
+# A 750 ml bottle (frame at the centre of its base, +z along its axis to the mouth): compliant
+# hydroelastic glass (body, shoulder frustum, neck) so the hook's cradle and the rack's hole press
+# on the true shapes. The rack is a free-standing gravity holder: a thick board with a square
+# hole that the neck goes through and a foot reaching under the bottle; it tips over unless the
+# neck is in deep enough that the bottle's weight sits over the foot. Four "screws" (pegs on the
+# table at the foot's edges) keep it from sliding when the neck pushes in.
+_GLASS = ("<drake:compliant_hydroelastic/><drake:hydroelastic_modulus>1e7</drake:hydroelastic_modulus>"
+          "<drake:mesh_resolution_hint>0.01</drake:mesh_resolution_hint>"
+          "<drake:hunt_crossley_dissipation>5.0</drake:hunt_crossley_dissipation>"
+          "<drake:mu_dynamic>0.5</drake:mu_dynamic><drake:mu_static>0.5</drake:mu_static>")
+_WOOD = (0.58, 0.40, 0.22, 1)
+
+
+def _shoulder_mesh():
+    """The bottle's shoulder: a frustum from the body's radius down to the neck's (convex)."""
+    import trimesh
+
+    w = WINE
+    a = np.linspace(0, 2 * np.pi, 48, endpoint=False)
+    ring = lambda r, z: np.column_stack([r * np.cos(a), r * np.sin(a), np.full_like(a, z)])  # noqa: E731
+    z0 = w["body_length"]
+    return trimesh.Trimesh(np.vstack([ring(w["body_radius"], z0),
+                                      ring(w["neck_radius"], z0 + w["shoulder_length"])])).convex_hull
+
+
+def wine_bottle() -> str:
+    w = WINE
+    L, r, nz = w["body_length"], w["body_radius"], w["body_length"] + w["shoulder_length"]
+    green, gold = (0.10, 0.25, 0.12, 1), (0.85, 0.7, 0.3, 1)
+    shapes = [Shape("body", ("cylinder", r, L), (0, 0, L / 2), rgba=green, contact=_GLASS),
+              Shape("shoulder", ("convex", "wine_shoulder.obj"), rgba=green, contact=_GLASS),
+              Shape("neck", ("cylinder", w["neck_radius"], w["neck_length"]), (0, 0, nz + w["neck_length"] / 2),
+                    rgba=green, contact=_GLASS),
+              Shape("lip", ("cylinder", w["neck_radius"] + 0.0015, 0.012), (0, 0, nz + w["neck_length"] - 0.006),
+                    rgba=green, collide=False),
+              Shape("label", ("cylinder", r + 0.0005, 0.08), (0, 0, 0.11), rgba=(0.93, 0.9, 0.8, 1), collide=False),
+              Shape("capsule", ("cylinder", w["neck_radius"] + 0.0008, 0.05), (0, 0, nz + w["neck_length"] - 0.025),
+                    rgba=gold, collide=False)]
+    m, length = w["mass"], nz + w["neck_length"]
+    inertia = (m * (3 * r * r + length**2) / 12, m * (3 * r * r + length**2) / 12, m * r * r / 2)
+    return _model("wine_bottle", "A 750 ml wine bottle (full): compliant hydroelastic body, shoulder and neck.",
+                  [_link("wine_bottle", shapes, m, inertia, (0, 0, w["com_z"]))])
+
+
+def wine_rack() -> str:
+    """Frame on the table under the board's centre; +y is the way the neck goes in (the foot reaches to -y)."""
+    w = WINE
+    bx, by, top = w["board"]
+    a, h = w["hole_half"], w["hole_height"]
+    fx, back, front, fz = w["foot"]
+    p = w["pad_radius"]
+    side, f1 = bx / 2 - a, p + fz  # the foot stands on its pads, p above the table
+    blocks = [("board_left", (side, by, top - f1), (-(a + side / 2), 0, (top + f1) / 2)),
+              ("board_right", (side, by, top - f1), (a + side / 2, 0, (top + f1) / 2)),
+              ("board_below", (2 * a, by, h - a - f1), (0, 0, (h - a + f1) / 2)),
+              ("board_above", (2 * a, by, top - h - a), (0, 0, (top + h + a) / 2)),
+              ("foot", (fx, back + front, fz), (0, (front - back) / 2, p + fz / 2))]
+    shapes = [Shape(n, ("box", *size), xyz, rgba=_WOOD, contact=_RIGID_HYDRO) for n, size, xyz in blocks]
+    # rubber pads under the foot's corners: four point contacts, so it stands (or tips) on a clear edge
+    pads = [(sx * (fx / 2 - 0.006), y, p) for sx in (-1, 1) for y in (-back + 0.006, front - 0.006)]
+    shapes += [Shape(f"pad{k}", ("sphere", p), xyz, rgba=(0.1, 0.1, 0.1, 1),
+                     contact="<drake:mu_dynamic>0.8</drake:mu_dynamic><drake:mu_static>0.8</drake:mu_static>")
+               for k, xyz in enumerate(pads)]
+    mass, first, com = 0.0, np.zeros(3), None
+    for _, size, xyz in blocks:
+        m = 700.0 * np.prod(size)
+        mass, first = mass + m, first + m * np.array(xyz)
+    com = first / mass
+    diag = tuple(mass * (bx**2 + top**2) / 12 * np.array([1.0, 1.0, 0.5]))
+    return _model("wine_rack", "A balancing wine holder: a pine board with a square hole for the neck on a foot "
+                  "that reaches under the bottle; it stays up only with the bottle in deep enough.",
+                  [_link("wine_rack", shapes, round(mass, 4), diag, tuple(np.round(com, 5)))])
+
+
+def wine_screws() -> str:
+    """Pegs on the table around the rack's foot (3 mm clearance); they stop sliding, not tipping."""
+    w = WINE
+    fx, back, front, fz = w["foot"]
+    r, gap = w["screw_radius"], 0.003
+    spots = [(sx * (fx / 2 + gap + r), y) for sx in (-1, 1) for y in (-back + 0.02, front - 0.02)]
+    spots += [(sx * 0.04, front + gap + r) for sx in (-1, 1)]
+    shapes = [Shape(f"screw{k}", ("cylinder", r, 0.012), (x, y, 0.006), rgba=(0.7, 0.7, 0.72, 1))
+              for k, (x, y) in enumerate(spots)]
+    return _model("wine_screws", "Screws in the table that keep the wine holder's foot in place.",
+                  [_link("wine_screws", shapes)])
+
+
+def bottle_rest() -> str:
+    """Two cradles for the lying bottle (frame on the table under its balance point, +y along the bottle);
+    the gap between them leaves room for the hook."""
+    w = WINE
+    rod, spread = 0.006, 0.025
+    z = w["rest_axis_height"] - np.sqrt((w["body_radius"] + rod) ** 2 - spread**2)
+    c = w["com_z"]
+    shapes = []
+    for k, y in enumerate((-c + 0.018, w["body_length"] - c - 0.018)):
+        for sx in (-1, 1):
+            shapes.append(Shape(f"rod{k}{'lr'[sx > 0]}", ("cylinder", rod, 0.035), (sx * spread, y, z),
+                                (np.pi / 2, 0, 0), rgba=_WOOD, contact=_RIGID_HYDRO))
+        shapes.append(Shape(f"block{k}", ("box", 2 * spread + 2 * rod, 0.035, z), (0, y, z / 2), rgba=_WOOD,
+                            collide=False))
+    return _model("bottle_rest", "Where the bottle lies at the start: two small wooden cradles.",
+                  [_link("bottle_rest", shapes)])
+
+
+MESHES = {"burger_bun.obj": _bun_mesh, "wine_shoulder.obj": _shoulder_mesh}
 
 
 SCENES = {"nail_board": nail_board, "soccer_ball": soccer_ball, "soccer_goal": soccer_goal,
           "soccer_player": soccer_player, "cooking_pan": cooking_pan, "serving_bowl": serving_bowl,
-          "meatball": meatball, "saucer": saucer, "egg": egg, "burger_bun": burger_bun, "patty": patty}
+          "meatball": meatball, "saucer": saucer, "egg": egg, "burger_bun": burger_bun, "patty": patty,
+          "wine_bottle": wine_bottle, "wine_rack": wine_rack, "wine_screws": wine_screws, "bottle_rest": bottle_rest}
 
 
 def main() -> None:

@@ -164,24 +164,28 @@ PANS = {"pan_large": dict(label="large", floor=0.085, lip_width=0.030, lip_heigh
 
 
 def hook() -> Tool:
-    bend_r, rod_r, shaft_len, tip_len = 0.028, 0.005, 0.30, 0.03
-    torus = trimesh.creation.torus(bend_r, rod_r, major_sections=48, minor_sections=12)
-    # Torus lies in its x-y plane; turn it into the x-z plane and keep the half with x < 0,
-    # centred at z = bend_r so that the inner bottom of the bend is the origin.
-    torus.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
-    torus.apply_translation([0, 0, bend_r + rod_r])
-    half = trimesh.creation.box(extents=[bend_r * 4, bend_r * 4, bend_r * 6],
-                                transform=_pose((-bend_r * 2, 0, bend_r)))
-    bend = torus.intersection(half)
-    zc = 2 * bend_r + rod_r
+    # A bottle hook bent into a broad U: a 120-degree cradle (inner radius 40 mm, 60 mm wide, 3 mm
+    # steel) that slides under a lying wine bottle at its balance point and carries it level, on a
+    # 300 mm rod. The cradle's axis is the tool's y axis; the rod leaves its rim along +x.
+    radius, t, width, arc_deg, rod_r, shaft_len = 0.040, 0.003, 0.06, 120.0, 0.005, 0.30
+    axis_z = radius  # the cradle's axis above the origin (its inner bottom)
+    turn_y = _pose((0.0, 0.0, axis_z), "y")
+    tube = trimesh.creation.cylinder(radius=radius + t, height=width, sections=64, transform=turn_y).difference(
+        trimesh.creation.cylinder(radius=radius, height=width + 0.01, sections=64, transform=turn_y))
+    rim_z = axis_z - radius * np.cos(np.radians(arc_deg / 2))  # the cradle's rims, above the origin
+    below = trimesh.creation.box(extents=[3 * radius, 2 * width, rim_z + t], transform=_pose((0, 0, (rim_z - t) / 2)))
+    bend = tube.intersection(below)
+    rim_x = float(np.sqrt((radius + t / 2) ** 2 - (axis_z - rim_z) ** 2))
+    zc = rim_z - rod_r
     return Tool(
-        "hook", "Steel hook for lifting a wine bottle by its neck: a 300 mm rod ending in a U-bend.",
-        "origin at the inner bottom of the U-bend (where a bottle neck rests); +z up; +x along the "
-        "shaft towards the grip",
+        "hook", "Steel bottle hook: a 300 mm rod ending in a broad U-bend, a 120-degree cradle (80 mm across, "
+        "60 mm wide) that carries a wine bottle level at its balance point.",
+        "origin at the inner bottom of the U-bend (where the bottle rests); +z up; +y along the cradle's axis; "
+        "+x along the rod towards the grip",
         shaft_len, zc,
         [Part("bend", bend, _STEEL, "steel"),
-         _cylinder_part("shaft", rod_r, shaft_len, (shaft_len / 2, 0, zc), "x", _STEEL, "steel"),
-         _cylinder_part("tip", rod_r, tip_len, (0, 0, rod_r + tip_len / 2 - 0.002), "z", _STEEL, "steel"),
+         _cylinder_part("shaft", rod_r, shaft_len - rim_x, (rim_x + (shaft_len - rim_x) / 2, 0, zc), "x",
+                        _STEEL, "steel"),
          _cylinder_part("grip", 0.014, 0.10, (shaft_len - 0.05, 0, zc), "x", _RUBBER, "plastic")])
 
 

@@ -12,6 +12,9 @@ from tia_drake.tasks.base import ObjectState, Task
 class TaskMonitor(LeafSystem):
     """Checks ``task.succeeded`` every `period` and latches the first success time.
 
+    A task with ``hold_time`` > 0 (wine balancing: "still for 3 s") succeeds once its condition
+    has held that long without a break; its completion time is the start of that unbroken span.
+
     .. pydrake_system::
         name: TaskMonitor
         input_ports:
@@ -20,9 +23,12 @@ class TaskMonitor(LeafSystem):
         output_ports:
         - status
 
-    ``status`` = [succeeded (0/1), first success time (s; -1 before), succeeding now (0/1)],
-    kept in discrete state so the result is part of the Context (resets with it).
+    ``status`` = [succeeded (0/1), first success time (s; -1 before), succeeding now (0/1),
+    since when the condition has held without a break (s; -1 while it does not)], kept in
+    discrete state so the result is part of the Context (resets with it).
     """
+
+    CLEARED = np.array([0.0, -1.0, 0.0, -1.0])  # the state before any success
 
     def __init__(self, task: Task, bodies: dict, X_WTask: RigidTransform, period: float = 0.02):
         super().__init__()
@@ -32,7 +38,7 @@ class TaskMonitor(LeafSystem):
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self._velocities = self.DeclareAbstractInputPort("body_spatial_velocities",
                                                          AbstractValue.Make([SpatialVelocity()]))
-        self._state = self.DeclareDiscreteState(np.array([0.0, -1.0, 0.0]))
+        self._state = self.DeclareDiscreteState(self.CLEARED)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
         self.DeclareStateOutputPort("status", self._state)
 
@@ -44,8 +50,10 @@ class TaskMonitor(LeafSystem):
                 for name, i in self._indices.items()}
 
     def _Update(self, context, discrete_state) -> None:
-        done, first, _ = context.get_discrete_state(self._state).value()
+        done, first, _, since = context.get_discrete_state(self._state).value()
+        t = context.get_time()
         now = bool(self._task.succeeded(self.object_states(context)))
-        if now and not done:
-            done, first = 1.0, context.get_time()
-        discrete_state.set_value(self._state, np.array([done, first, float(now)]))
+        since = (since if since >= 0 else t) if now else -1.0
+        if now and not done and t - since >= self._task.hold_time - 1e-9:
+            done, first = 1.0, since
+        discrete_state.set_value(self._state, np.array([done, first, float(now), since]))

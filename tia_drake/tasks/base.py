@@ -183,6 +183,7 @@ class Task:
     tools: tuple[str, ...] = ()  # every tool it can be done with (empty: just `tool`)
     paper: dict = {}  # the paper's numbers for this task (success, completion time, human demo time)
     duration: float = 10.0  # default episode length (s)
+    hold_time: float = 0.0  # success: ``succeeded`` must hold this long without a break (s)
 
     def allowed_tools(self) -> tuple[str, ...]:
         return self.tools or (self.tool,)

@@ -2,7 +2,7 @@
 
 The pan is the tool (models/tools/pan_*: large, medium, small, tiny and square, each with its
 own X_ToolEef); the food lies in it at a seeded spot and heading. One mechanism serves the three
-foods; only the food's data differ (models/scenes/make_scenes.py FOODS: shape, mass, friction).
+foods; only the food's data differ (tia_drake/scene_data.py FOODS: shape, mass, friction).
 
 Physics: the food is compliant hydroelastic (a thin disc with a yolk bump, a convex dome, a
 firm disc) and the pan's shell a rigid hydroelastic mesh with a curved lip, so contact sees the
@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
+from tia_drake import scene_data
 from tia_drake.tasks.base import LayeredMotion, ObjectState, PlanBuilder, SceneView, Step, Task, TaskScene, frame_from_axes
 from tia_drake.tools import tool_part_vertices
 
@@ -48,9 +49,9 @@ class Food:
     paper: dict
 
 
-FOODS = {"egg": Food("egg", 0.042, 0.012, {"success": "12/12"}),
-         "bun": Food("burger_bun", 0.042, 0.030, {"success": "9/12"}),
-         "patty": Food("patty", 0.040, 0.012, {"success": "10/12"})}
+FOODS = {key: Food(model, scene_data.FOODS[model]["radius"], scene_data.food_height(model), {"success": success})
+         for key, model, success in (("egg", "egg", "12/12"), ("bun", "burger_bun", "9/12"),
+                                     ("patty", "patty", "10/12"))}
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,14 @@ class FlipMotion:
     catch_time: float = 0.35  # ... comes level and down again to catch it ...
     drop: float = 0.0  # m, ... this far below where it started (a longer fall turns the food further)
     rest_time: float = 1.0
+    # Optional run-up for slow arms (0 = none): tip the far side up `gather_deg` so the food slides
+    # to the near wall, then far side down `slide_deg` so it slides the pan's length into the far
+    # lip, gaining speed from gravity; the flick starts `slide_lead` s into that slide.
+    gather_deg: float = 0.0
+    gather_time: float = 0.5
+    slide_deg: float = 0.0
+    slide_time: float = 0.4
+    slide_lead: float = 0.25
 
 
 @functools.cache
@@ -147,12 +156,20 @@ class PanFlip(Task):
         home = X0.inverse() @ PAN_CENTRE  # after a flip the pan is a third of a metre back: return first
         ready = T(0.8) if np.linalg.norm(home) > 0.01 else 0.0
         t0 = view.time + ready + T(0.3)  # level, the food at rest
+        run_up = []
+        if m.gather_deg or m.slide_deg:
+            gather, slide = np.radians(m.gather_deg), np.radians(m.slide_deg)
+            t_slide = t0 + T(m.gather_time) + T(0.2)
+            run_up = [Step(t0, T(m.gather_time), gather), Step(t_slide, T(m.slide_time), -gather - slide)]
+            t0 = t_slide + T(m.slide_lead)
         tilt = np.radians(m.tilt_deg + j(1.0))
         up = m.up + j(0.003)
         catch = t0 + T(m.catch_start)
         channels = {"x": [Step(t0, T(m.back_time), m.back + j(0.005)), Step(catch, T(m.catch_time), m.follow)],
                     "z": [Step(t0 + T(m.up_start), T(m.up_time), up), Step(catch, T(m.catch_time), -up - m.drop)],
-                    "tilt": [Step(t0 + T(m.tilt_start), T(m.tilt_time), tilt), Step(catch, T(m.catch_time), -tilt)]}
+                    "tilt": run_up + [Step(t0 + T(m.tilt_start), T(m.tilt_time),
+                                           tilt + (np.radians(m.slide_deg) if run_up else 0.0)),
+                                      Step(catch, T(m.catch_time), -tilt)]}
         channels["y"] = [Step(catch + T(m.catch_time), T(m.rest_time), 0.0)]  # held while the food settles
         if ready:
             for axis, d in zip("xyz", home):
