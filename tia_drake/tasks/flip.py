@@ -72,14 +72,6 @@ class FlipMotion:
     catch_time: float = 0.35  # ... comes level and down again to catch it ...
     drop: float = 0.0  # m, ... this far below where it started (a longer fall turns the food further)
     rest_time: float = 1.0
-    # Optional run-up for slow arms (0 = none): tip the far side up `gather_deg` so the food slides
-    # to the near wall, then far side down `slide_deg` so it slides the pan's length into the far
-    # lip, gaining speed from gravity; the flick starts `slide_lead` s into that slide.
-    gather_deg: float = 0.0
-    gather_time: float = 0.5
-    slide_deg: float = 0.0
-    slide_time: float = 0.4
-    slide_lead: float = 0.25
 
 
 @functools.cache
@@ -156,20 +148,12 @@ class PanFlip(Task):
         home = X0.inverse() @ PAN_CENTRE  # after a flip the pan is a third of a metre back: return first
         ready = T(0.8) if np.linalg.norm(home) > 0.01 else 0.0
         t0 = view.time + ready + T(0.3)  # level, the food at rest
-        run_up = []
-        if m.gather_deg or m.slide_deg:
-            gather, slide = np.radians(m.gather_deg), np.radians(m.slide_deg)
-            t_slide = t0 + T(m.gather_time) + T(0.2)
-            run_up = [Step(t0, T(m.gather_time), gather), Step(t_slide, T(m.slide_time), -gather - slide)]
-            t0 = t_slide + T(m.slide_lead)
         tilt = np.radians(m.tilt_deg + j(1.0))
         up = m.up + j(0.003)
         catch = t0 + T(m.catch_start)
         channels = {"x": [Step(t0, T(m.back_time), m.back + j(0.005)), Step(catch, T(m.catch_time), m.follow)],
                     "z": [Step(t0 + T(m.up_start), T(m.up_time), up), Step(catch, T(m.catch_time), -up - m.drop)],
-                    "tilt": run_up + [Step(t0 + T(m.tilt_start), T(m.tilt_time),
-                                           tilt + (np.radians(m.slide_deg) if run_up else 0.0)),
-                                      Step(catch, T(m.catch_time), -tilt)]}
+                    "tilt": [Step(t0 + T(m.tilt_start), T(m.tilt_time), tilt), Step(catch, T(m.catch_time), -tilt)]}
         channels["y"] = [Step(catch + T(m.catch_time), T(m.rest_time), 0.0)]  # held while the food settles
         if ready:
             for axis, d in zip("xyz", home):
