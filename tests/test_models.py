@@ -103,6 +103,15 @@ def test_task_scenes_are_what_the_generator_writes_and_parse():
     for name, make in module.MESHES.items():
         written = trimesh.exchange.obj.export_obj(make(), include_normals=True, include_texture=False)
         assert written == (MODELS_DIR / "scenes" / name).read_text(), name
+    import cv2
+
+    for name, make in module.FILES.items():  # the ChArUco board's texture (compared as pixels) and quad
+        data, path = make(), MODELS_DIR / "scenes" / name
+        if name.endswith(".png"):
+            decode = lambda b: cv2.imdecode(np.frombuffer(b, np.uint8), cv2.IMREAD_UNCHANGED)  # noqa: E731
+            np.testing.assert_array_equal(decode(data), decode(path.read_bytes()))
+        else:
+            assert data == path.read_text(), name
     for name, make in module.SCENES.items():
         assert make() == (MODELS_DIR / "scenes" / f"{name}.sdf").read_text(), name
         plant = MultibodyPlant(0.001)

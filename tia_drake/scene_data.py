@@ -24,3 +24,12 @@ WINE = dict(body_radius=0.037, body_length=0.20, shoulder_length=0.05, neck_radi
             pad_radius=0.004,  # rubber pads under the foot's corners
             rest_axis_height=0.08,  # the bottle's axis above the table on its rest
             screw_radius=0.005)
+
+
+# The ChArUco board that defines the task frame in human demonstrations (printed on card, lying
+# on the table on the person's side of the work area, where no task object covers it). OpenCV's
+# board frame has x along its rows of squares, y down the printed image and z into the card; the
+# board lies face up, its top-left corner at `top_left` (task x, y; the print `height` above the
+# table), its x along the task's x and its y along the task's -y.
+BOARD = dict(dictionary="DICT_4X4_50", squares=(6, 4), square=0.06, marker=0.045,
+             top_left=(-0.56, 0.12), height=0.0012, texture_px_per_square=160)

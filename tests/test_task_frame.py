@@ -1,0 +1,63 @@
+"""The ChArUco board as rendered in the simulator is found again by the detector at the right pose."""
+
+import logging
+
+import numpy as np
+import pytest
+from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera, MakeRenderEngineVtk,
+                              RenderCameraCore, RenderEngineVtkParams)
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.sensors import CameraInfo, RgbdSensor
+
+from tia_drake.frames import camera_look_at, pose_error
+from tia_drake.perception.task_frame import X_TaskBoard, charuco_board, detect_board
+from tia_drake.station import MakeParser
+
+logging.getLogger("drake").setLevel(logging.ERROR)
+WIDTH, HEIGHT, FOV_Y = 640, 480, np.radians(51.0)  # about 65 degrees across, like a D415
+
+
+def _render(X_TaskCamera: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
+    """The board (task frame = world) seen from `X_TaskCamera`; returns the RGB image and K."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.0), builder)
+    parser = MakeParser(plant)
+    parser.AddModels(url="package://tia_drake/scenes/table.sdf")  # where the station has it for X_WTask 0.45
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table"), RigidTransform([-0.45, 0.0, 0.0]))
+    parser.AddModels(url="package://tia_drake/scenes/charuco_board.sdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("charuco_board"))
+    plant.Finalize()
+    scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams()))
+    info = CameraInfo(WIDTH, HEIGHT, FOV_Y)
+    core = RenderCameraCore("vtk", info, ClippingRange(0.01, 10.0), RigidTransform())
+    sensor = builder.AddSystem(RgbdSensor(scene_graph.world_frame_id(), X_TaskCamera, ColorRenderCamera(core),
+                                          DepthRenderCamera(core, DepthRange(0.02, 9.0))))
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    rgba = sensor.color_image_output_port().Eval(sensor.GetMyContextFromRoot(context)).data
+    K = np.array([[info.focal_x(), 0, info.center_x()], [0, info.focal_y(), info.center_y()], [0, 0, 1]])
+    return np.array(rgba[..., :3]), K
+
+
+@pytest.mark.parametrize("eye", [[-0.95, -0.45, 0.55], [-0.40, 0.75, 0.60], [-1.0, 0.3, 0.6]])
+def test_the_rendered_board_gives_the_camera_pose_from_one_image(eye):
+    # One 640x480 image of a 36 x 24 cm board about a metre away: 0.2-0.3 px RMS corner error, which
+    # PnP turns into 1-3.4 mm (mostly along the line of sight) and 0.13-0.14 degrees here.
+    cols, rows = charuco_board().getChessboardSize()
+    board_centre = X_TaskBoard() @ (np.array([cols, rows, 0.0]) * charuco_board().getSquareLength() / 2)
+    X_TaskCamera = camera_look_at(np.array(eye), board_centre + [0.2, 0.0, 0.0])  # the work area beside it
+    image, K = _render(X_TaskCamera)
+    found = detect_board(image, K)
+    assert found.X_TaskCamera is not None and found.corners >= 0.8 * (cols - 1) * (rows - 1)
+    assert found.reprojection_rms_px < 0.5
+    position_error, angle_error = pose_error(found.X_TaskCamera, X_TaskCamera)
+    assert position_error < 5e-3 and np.degrees(angle_error) < 0.25
+
+
+def test_an_image_without_the_board_gets_no_pose():
+    image, K = _render(camera_look_at(np.array([0.6, 0.0, 0.5]), np.array([1.0, 0.0, 0.0])))  # looking away
+    found = detect_board(image, K)
+    assert found.X_TaskCamera is None and found.corners < 6 and np.isnan(found.reprojection_rms_px)
