@@ -107,9 +107,22 @@ def _oracle(args) -> int:
     return 0
 
 
-def _record(args) -> int:
+def _episode_bar(total: int, quiet: bool):
+    """A progress bar over kept episodes, and the callback `progress(seed, kept)` that moves it."""
     from tqdm import tqdm
 
+    bar = tqdm(total=total, unit="episode", disable=quiet)
+    discarded = [0]
+
+    def progress(seed, ok):
+        bar.update(1 if ok else 0)
+        discarded[0] += 0 if ok else 1
+        bar.set_postfix_str(f"seed {seed}, discarded {discarded[0]}")
+
+    return bar, progress
+
+
+def _record(args) -> int:
     from tia_drake.policy.robot_demos import record_robot_demos
 
     out = Path(args.out)
@@ -120,14 +133,7 @@ def _record(args) -> int:
     from tia_drake.oracle import scenario_for
 
     scenario_for(args.task, args.robot)  # a missing scenario fails here, before the bar starts
-    bar = tqdm(total=args.episodes, unit="episode", disable=args.quiet)
-    discarded = [0]
-
-    def progress(seed, ok):
-        bar.update(1 if ok else 0)
-        discarded[0] += 0 if ok else 1
-        bar.set_postfix_str(f"seed {seed}, discarded {discarded[0]}")
-
+    bar, progress = _episode_bar(args.episodes, args.quiet)
     try:
         stats = record_robot_demos(args.task, args.robot, args.episodes, out, args.seed_start, progress=progress)
     finally:
@@ -135,6 +141,25 @@ def _record(args) -> int:
     print(f"{args.task}/{args.robot}: kept {stats.kept} episodes ({stats.steps} steps at 10 Hz), "
           f"discarded {stats.discarded}; seeds {stats.seeds[0]}..{stats.seeds[-1]}")
     print(f"wrote {out}")
+    return 0
+
+
+def _collect(args) -> int:
+    from tia_drake.human.record import check_request, collect, prepare_out
+
+    check_request(args.task, args.episodes)  # before the bar: a bad request is one line
+    prepare_out(Path(args.out), args.overwrite)
+    bar, progress = _episode_bar(args.episodes, args.quiet)
+    try:
+        stats = collect(args.task, args.episodes, Path(args.out), args.seed, False, not args.no_playback,
+                        progress=progress)  # (--out is ready: prepare_out above)
+    finally:
+        bar.close()
+    attempts = stats.kept + stats.discarded
+    print(f"{args.task}: kept {stats.kept} demonstrations ({stats.demo_seconds:.1f} s of video at 10 Hz, two views), "
+          f"discarded {stats.discarded} of {attempts} ({100.0 * stats.discarded / attempts:.0f} %); "
+          f"{stats.wall_seconds / max(stats.demo_seconds, 1e-9):.2f} wall s per demonstration s")
+    print(f"wrote {args.out}/episode_0000 .. episode_{stats.kept - 1:04d}")
     return 0
 
 
@@ -197,6 +222,15 @@ def make_parser() -> argparse.ArgumentParser:
     record.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     record.add_argument("--quiet", action="store_true", help="no progress bar")
     record.set_defaults(func=_record)
+    col = sub.add_parser("collect", help="record simulated human demonstrations as two-view video")
+    col.add_argument("--task", required=True, help="task (hammer, soccer, scoop, flip_egg, flip_bun, flip_patty, wine)")
+    col.add_argument("--episodes", type=int, default=40, help="successful demonstrations to keep (default: 40)")
+    col.add_argument("--out", required=True, help="folder for episode_NNNN/ (e.g. demos/hammer)")
+    col.add_argument("--seed", type=int, default=0, help="first seed (default: 0); a failed demonstration moves on")
+    col.add_argument("--overwrite", action="store_true", help="replace episodes an earlier `tia collect` wrote there")
+    col.add_argument("--no-playback", action="store_true", help="skip each episode's playback.html")
+    col.add_argument("--quiet", action="store_true", help="no progress bar")
+    col.set_defaults(func=_collect)
     tr = sub.add_parser("train", help="train the diffusion policy on a zarr dataset")
     tr.add_argument("dataset", help="dataset.zarr (data/image, data/tool_pose, data/action, meta/episode_ends)")
     tr.add_argument("--out", required=True, help="run folder: checkpoint/, state/, metrics.csv, loss.png")
@@ -228,11 +262,12 @@ def main(argv: list[str] | None = None) -> int:
     from tia_drake.policy.checkpoint import CheckpointError
     from tia_drake.policy.configuration import PolicyConfigError
     from tia_drake.policy.dataset import DatasetError
+    from tia_drake.human.record import CollectError
     from tia_drake.scenario import ConfigError
 
     try:
         return args.func(args)
-    except (ConfigError, _Fail, CheckpointError, PolicyConfigError, DatasetError) as e:
+    except (ConfigError, _Fail, CheckpointError, PolicyConfigError, DatasetError, CollectError) as e:
         print(f"tia: error: {e}", file=sys.stderr)
         return 2
 

@@ -1,0 +1,137 @@
+"""Simulated human demonstrations: the hand rig does the task, the recording is ordinary video plus
+ground truth that agrees with it, and bad requests fail in one line without losing anything."""
+
+import json
+import logging
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import trimesh
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+
+from tia_drake.human.hand import HandLook
+from tia_drake.human.record import CollectError, collect
+from tia_drake.human.station import MakeHumanStation, tripod_cameras
+from tia_drake.scenario import MODELS_DIR
+
+logging.getLogger("drake").setLevel(logging.ERROR)
+
+
+def _tool_mesh(tool: str) -> trimesh.Trimesh:
+    """The tool's visual parts in its own frame, read from the model folder (not from the simulator)."""
+    return trimesh.util.concatenate([trimesh.load(p, force="mesh") for p in sorted((MODELS_DIR / "tools" / tool).glob("*.obj"))])
+
+
+def _project(mesh: trimesh.Trimesh, X_CameraTool: RigidTransform, K: np.ndarray, size) -> np.ndarray:
+    """Silhouette of `mesh` posed at X_CameraTool through the pinhole K (triangles filled)."""
+    p = (X_CameraTool.GetAsMatrix4() @ np.c_[mesh.vertices, np.ones(len(mesh.vertices))].T)[:3].T
+    uv = (p @ K.T)[:, :2] / p[:, 2:3]
+    mask = np.zeros(size, np.uint8)
+    for tri in np.round(uv[mesh.faces] * 16).astype(np.int32):  # 4 bits of sub-pixel precision
+        cv2.fillConvexPoly(mask, tri, 1, lineType=cv2.LINE_8, shift=4)
+    return mask.astype(bool)
+
+
+@pytest.fixture(scope="module")
+def hammer_episode(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("demos") / "hammer"
+    stats = collect("hammer", 1, out, seed=3, playback=True)
+    assert stats.kept == 1 and stats.discarded == 0
+    return out / "episode_0000"
+
+
+def test_an_episode_is_two_videos_intrinsics_meta_ground_truth_and_a_playback(hammer_episode):
+    names = sorted(p.name for p in hammer_episode.iterdir())
+    assert names == ["cameras.json", "ground_truth.npz", "meta.json", "playback.html", "view0.mp4", "view1.mp4"]
+    meta = json.loads((hammer_episode / "meta.json").read_text())
+    cameras = json.loads((hammer_episode / "cameras.json").read_text())
+    assert meta["task"] == "hammer" and meta["success"] and meta["frame_rate_hz"] == 10.0
+    assert all(set(v) == {"name", "width", "height", "K", "distortion"} for v in cameras["views"])  # no extrinsics
+    truth = np.load(hammer_episode / "ground_truth.npz")
+    for k, view in enumerate(cameras["views"]):
+        video = cv2.VideoCapture(str(hammer_episode / f"{view['name']}.mp4"))
+        frames = []
+        while (frame := video.read()[1]) is not None:
+            frames.append(frame)
+        assert len(frames) == meta["frames"] == truth["X_TaskTool"].shape[0] == truth["tool_mask"].shape[1]
+        assert frames[0].shape == (view["height"], view["width"], 3)
+        assert truth["hand_mask"][k].any(axis=(1, 2)).mean() > 0.5  # the hand is in view most of the time
+
+
+def test_the_ground_truth_tool_projects_onto_its_label_mask(hammer_episode):
+    cameras = json.loads((hammer_episode / "cameras.json").read_text())["views"]
+    truth = np.load(hammer_episode / "ground_truth.npz")
+    mesh = _tool_mesh(str(truth["tool"]))
+    ious = []
+    for k, view in enumerate(cameras):
+        K = np.array(view["K"])
+        for j in range(truth["X_TaskTool"].shape[0]):
+            tool = truth["tool_mask"][k, j]
+            if tool.sum() < 150:  # the tool (almost) out of view or hidden
+                continue
+            X_CameraTool = RigidTransform(truth["X_TaskCamera"][k, j]).inverse() @ RigidTransform(truth["X_TaskTool"][j])
+            projected = _project(mesh, X_CameraTool, K, tool.shape) & ~truth["hand_mask"][k, j]  # the hand in front
+            ious.append((projected & tool).sum() / (projected | tool).sum())
+    assert len(ious) > 20 and np.median(ious) >= 0.9 and np.min(ious) >= 0.8, (np.median(ious), np.min(ious))
+
+
+def test_the_hand_rig_does_each_task():
+    for task in ("flip_egg", "wine"):
+        station = MakeHumanStation(task=task, seed=1, cameras=[])
+        simulator = Simulator(station.diagram)
+        context = simulator.get_mutable_context()
+        station.SetInitialState(context)
+        simulator.AdvanceTo(station.task.duration if task != "wine" else 15.0)
+        assert station.status(context)["success"], task
+
+
+def test_same_seed_same_person_and_cameras_and_other_seeds_differ():
+    assert HandLook.from_seed(4) == HandLook.from_seed(4)
+    assert len({HandLook.from_seed(s) for s in range(12)}) > 6
+    a, b = tripod_cameras(4), tripod_cameras(4)
+    assert all(x.X_TaskCamera.IsExactlyEqualTo(y.X_TaskCamera) for x, y in zip(a, b))
+    for seed in range(20):
+        first, second = (c.X_TaskCamera for c in tripod_cameras(seed))
+        target = np.array([-0.12, 0.0, 0.08])
+        distances = [np.linalg.norm(X.translation() - target) for X in (first, second)]
+        assert all(0.55 < d < 1.25 for d in distances)
+        u, v = (X.translation()[:2] - target[:2] for X in (first, second))
+        apart = np.degrees(np.arccos(u @ v / np.linalg.norm(u) / np.linalg.norm(v)))
+        assert 25.0 < apart < 95.0
+
+
+def test_bad_requests_fail_in_one_line_and_keep_what_is_there(tmp_path, hammer_episode):
+    with pytest.raises(CollectError, match="unknown task"):
+        collect("juggling", 1, tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+    with pytest.raises(CollectError, match="already holds 1 episodes"):
+        collect("hammer", 1, hammer_episode.parent)
+    foreign = tmp_path / "foreign"
+    (foreign / "episode_0000").mkdir(parents=True)
+    (foreign / "episode_0000" / "notes.txt").write_text("mine")
+    with pytest.raises(CollectError, match="not written by"):
+        collect("hammer", 1, foreign, overwrite=True)
+    assert (foreign / "episode_0000" / "notes.txt").read_text() == "mine"
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    with pytest.raises(CollectError, match="cannot write there"):
+        collect("hammer", 1, blocker / "demos")
+    with pytest.raises(CollectError, match="is a file"):
+        collect("hammer", 1, blocker)
+
+
+def test_a_failed_demonstration_is_discarded_and_leaves_nothing(tmp_path, monkeypatch):
+    import tia_drake.human.record as record
+
+    real = record.record_episode
+
+    def clumsy(task, seed, folder, tempo, playback=True, meshcat=None):  # seed 0 swings far too slowly to finish
+        return real(task, seed, folder, tempo * (0.05 if seed == 0 else 1.0), playback, meshcat)
+
+    monkeypatch.setattr(record, "record_episode", clumsy)
+    stats = collect("hammer", 1, tmp_path / "demos", seed=0, playback=False)
+    assert stats.discarded >= 1 and stats.kept == 1 and stats.seeds[0] >= 1
+    assert sorted(p.name for p in (tmp_path / "demos").iterdir()) == ["episode_0000"]

@@ -1,0 +1,1 @@
+"""Simulated human demonstrations: a hand holding the tool, filmed by two RGB cameras."""

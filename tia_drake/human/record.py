@@ -1,0 +1,209 @@
+"""Recording human demonstrations as ordinary two-camera video (``tia collect``).
+
+Per episode, in ``<out>/episode_NNNN/`` (written in a hidden temporary folder, renamed when whole):
+
+* ``view0.mp4``, ``view1.mp4`` — 640x480 colour at 10 Hz (MPEG-4 part 2, ``mp4v``);
+* ``cameras.json`` — image size and intrinsics (K, zero distortion) per view: no extrinsics;
+* ``meta.json`` — task, tool, seed, frame rate, frame timestamps, the person's tempo and look;
+* ``ground_truth.npz`` — for scoring perception only: per frame ``X_TaskCamera`` [V, T, 4, 4],
+  ``X_TaskTool`` [T, 4, 4], ``hand_mask`` / ``tool_mask`` [V, T, H, W] (bool, from the render
+  labels), ``X_WTask``;
+* ``playback.html`` — the episode's meshcat recording (``--no-playback`` skips it).
+
+Frame j shows the scene at t = j / rate: its image is rendered by the periodic camera update at
+that instant, which reads the state the simulator holds right after ``AdvanceTo(t)`` — the state
+the ground truth is read from.
+
+A demonstration that fails its task is discarded (and counted) and the next seed recorded
+instead, as a person would redo it.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from tia_drake.files import replace_folder, temporary_folder, write_atomic
+from tia_drake.human.station import MakeHumanStation
+
+WRITER = "tia collect"
+RATE = 10.0  # Hz, frames of each view
+# A person's tempo relative to the task demonstrator's and its spread between episodes (+-).
+# At 1.0 the recordings last about the paper's collection times per episode (hammer 3.5 s vs 4.5,
+# soccer 2.7 vs 3.9, flips 1.7 vs 1.3, wine 14 vs 14.9); the scoop is quicker by hand (8.3 s ->
+# 7.3, 6.8 in the paper). Slower hammer blows would not drive the nail, so no task is slowed to
+# match. A flick is a practised ballistic move, not a tempo: +-15 % on it failed half the flips.
+HUMAN_TEMPO = {"scoop": (1.15, 0.15), "flip_egg": (1.0, 0.03), "flip_bun": (1.0, 0.03), "flip_patty": (1.0, 0.03)}
+AFTER_SUCCESS_S = 0.5  # the person stops this long after the task is done
+
+
+class CollectError(RuntimeError):
+    pass
+
+
+@dataclass
+class CollectStats:
+    kept: int = 0
+    discarded: int = 0
+    seeds: list[int] = field(default_factory=list)  # the kept episodes' seeds
+    demo_seconds: float = 0.0  # simulated seconds of the kept episodes
+    wall_seconds: float = 0.0  # all episodes, discarded ones included
+
+
+def _episode_folders(out: Path) -> list[Path]:
+    return sorted(p for p in out.glob("episode_*") if p.is_dir())
+
+
+def prepare_out(out: Path, overwrite: bool) -> None:
+    """Checks `out` can take a fresh set of episodes; with `overwrite`, removes only episodes this tool wrote."""
+    if out.exists() and not out.is_dir():
+        raise CollectError(f"--out {out}: is a file, expected a folder for the episodes")
+    existing = _episode_folders(out) if out.exists() else []
+    if existing and not overwrite:
+        raise CollectError(f"--out {out}: already holds {len(existing)} episodes; pass --overwrite to replace them")
+    for folder in existing:
+        try:
+            ours = json.loads((folder / "meta.json").read_text()).get("written_by") == WRITER
+        except (OSError, ValueError):
+            ours = False
+        if not ours:
+            raise CollectError(f"--out {out}: {folder.name} was not written by `{WRITER}`; refusing to delete it")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = temporary_folder(out / "probe")
+        probe.rmdir()
+    except OSError as e:
+        raise CollectError(f"--out {out}: cannot write there ({e.strerror})") from None
+    for folder in existing:
+        shutil.rmtree(folder)
+
+
+def _write_video(path: Path, frames: list[np.ndarray]) -> None:
+    height, width = frames[0].shape[:2]
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), RATE, (width, height))
+    if not writer.isOpened():
+        raise CollectError(f"{path}: OpenCV cannot write MPEG-4 video here")
+    for rgb in frames:
+        writer.write(np.ascontiguousarray(rgb[..., ::-1]))
+    writer.release()
+
+
+def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: bool = True, meshcat=None) -> dict:
+    """Simulates and writes one demonstration into `folder` (which must exist and be empty); returns meta."""
+    station = MakeHumanStation(task=task, seed=seed, rate=RATE, speed=tempo, meshcat=meshcat if playback else None)
+    simulator = Simulator(station.diagram)
+    context = simulator.get_mutable_context()
+    station.SetInitialState(context)
+    if station.visualizer is not None:
+        meshcat.Delete()
+        station.visualizer.StartRecording(set_transforms_while_recording=False)
+    simulator.Initialize()
+    plant_context = station.plant.GetMyContextFromRoot(context)
+    tool_poses, hand_index, tool_index = [], int(station.hand_body.index()), int(station.tool_body.index())
+    views = [([], [], []) for _ in station.cameras]  # rgb, hand mask, tool mask per view
+
+    def read_state():
+        X_WTool = station.plant.EvalBodyPoseInWorld(plant_context, station.tool_body)
+        tool_poses.append((station.X_WTask.inverse() @ X_WTool).GetAsMatrix4())
+
+    def read_images():
+        for image, (rgb, hand, tool) in zip(station.images, views):
+            image_context = image.GetMyContextFromRoot(context)
+            rgb.append(np.array(image.GetOutputPort("rgb").Eval(image_context)))
+            label = image.GetOutputPort("label").Eval(image_context)
+            hand.append(label == hand_index)
+            tool.append(label == tool_index)
+
+    read_state()  # t = 0
+    limit = station.task.duration
+    k, done_at = 0, None
+    while True:
+        k += 1
+        simulator.AdvanceTo(k / RATE)
+        read_images()  # frame k - 1, rendered at (k - 1) / RATE
+        status = station.status(context)
+        if status["success"] and done_at is None:
+            done_at = context.get_time()
+        if (done_at is not None and context.get_time() >= done_at + AFTER_SUCCESS_S) or k / RATE >= limit:
+            break
+        read_state()
+    frames = k  # frames 0 .. k-1
+    tool_poses = tool_poses[:frames]
+    for view, (rgb, _, _) in zip(station.cameras, views):
+        _write_video(folder / f"{view.name}.mp4", rgb)
+    cameras = {"views": [{"name": c.name, "width": c.width, "height": c.height, "K": c.K().round(6).tolist(),
+                          "distortion": [0.0] * 5} for c in station.cameras]}
+    write_atomic(folder / "cameras.json", json.dumps(cameras, indent=1) + "\n")
+    X_TaskCamera = np.stack([np.repeat(c.X_TaskCamera.GetAsMatrix4()[None], frames, axis=0) for c in station.cameras])
+    with open(folder / "ground_truth.npz", "wb") as f:
+        np.savez_compressed(f, X_TaskCamera=X_TaskCamera, X_TaskTool=np.stack(tool_poses),
+                            X_WTask=station.X_WTask.GetAsMatrix4(),
+                            hand_mask=np.stack([np.stack(v[1]) for v in views]),
+                            tool_mask=np.stack([np.stack(v[2]) for v in views]), tool=station.task.tool)
+    meta = {"written_by": WRITER, "task": task, "tool": station.task.tool, "seed": seed, "frame_rate_hz": RATE,
+            "frames": frames, "timestamps_s": [round(j / RATE, 6) for j in range(frames)],
+            "success": station.status(context)["success"], "completion_time_s": station.status(context)["completion_time_s"],
+            "tempo": tempo, "hand": {"skin_rgb": list(station.look.skin), "sleeve_rgb": list(station.look.sleeve)},
+            "episode": station.episode, "views": [c.name for c in station.cameras]}
+    write_atomic(folder / "meta.json", json.dumps(meta, indent=1) + "\n")
+    if station.visualizer is not None:
+        station.visualizer.StopRecording()
+        station.visualizer.PublishRecording()
+        write_atomic(folder / "playback.html", meshcat.StaticHtml())
+    return meta
+
+
+def check_request(task: str, episodes: int) -> None:
+    from tia_drake.tasks import TASKS
+
+    if task not in TASKS:
+        raise CollectError(f"--task {task}: unknown task; expected one of {', '.join(sorted(TASKS))}")
+    if episodes < 1:
+        raise CollectError(f"--episodes {episodes}: expected at least 1")
+
+
+def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool = False, playback: bool = True,
+            progress=None) -> CollectStats:
+    """Records `episodes` successful demonstrations of `task` into `out`, seeds from `seed` on."""
+    check_request(task, episodes)  # before anything is written
+    out = Path(out)
+    prepare_out(out, overwrite)
+    meshcat = None
+    if playback:
+        from tia_drake.simulate import MakeMeshcat
+
+        meshcat = MakeMeshcat(0)
+    stats = CollectStats()
+    s = seed
+    while stats.kept < episodes:
+        rng = np.random.default_rng([s, 1618])
+        mean, spread = HUMAN_TEMPO.get(task, (1.0, 0.15))
+        tempo = mean * rng.uniform(1.0 - spread, 1.0 + spread)
+        final = out / f"episode_{stats.kept:04d}"
+        tmp = temporary_folder(final)
+        start = time.perf_counter()
+        try:
+            meta = record_episode(task, s, tmp, tempo, playback, meshcat)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        stats.wall_seconds += time.perf_counter() - start
+        if meta["success"]:
+            replace_folder(tmp, final)
+            stats.kept += 1
+            stats.seeds.append(s)
+            stats.demo_seconds += meta["frames"] / RATE
+        else:
+            shutil.rmtree(tmp, ignore_errors=True)
+            stats.discarded += 1
+        if progress is not None:
+            progress(s, meta["success"])
+        s += 1
+    return stats

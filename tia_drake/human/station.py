@@ -1,0 +1,188 @@
+"""The human demonstration diagram: a hand rig holding the tool, the task scene, two tripod cameras.
+
+No robot. The task frame is the ChArUco board's (models/scenes/charuco_board.sdf, welded at
+X_WTask). The hand (tia_drake/human/hand.py) rides a six-joint chain — x, y, z, yaw, pitch, roll,
+rooted at the hand's start pose — whose PD actuators track set points from HandTargets, which
+turns the task demonstrator's commanded X_TaskTool (the same DemonstratorSource and
+ActionChunkPlayer the robot oracle uses) into joint angles. The tool is welded in the hand at the
+hand's grip, so it physically drives the nail, kicks, scoops, flips and lifts.
+
+Two RGB cameras on tripods (640x480, 65 degrees across by default) render colour and labels at the
+recording rate only (CameraImage); labels are body indices, so the hand and tool masks of the
+ground truth come straight from them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera, MakeRenderEngineVtk,
+                              Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, RenderCameraCore,
+                              RenderEngineVtkParams, Role)
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, StateInterpolatorWithDiscreteDerivative
+from pydrake.systems.sensors import CameraInfo, RgbdSensor
+
+from tia_drake.frames import camera_look_at
+from tia_drake.human.hand import HandLook, X_ToolHand, hand_sdf
+from tia_drake.oracle import scenario_for
+from tia_drake.policy.demonstrator import DemonstratorSource
+from tia_drake.shaking import AddShakingChain
+from tia_drake.station import MakeParser
+from tia_drake.systems.action_chunk_player import ActionChunkPlayer
+from tia_drake.systems.camera_image import CameraImage
+from tia_drake.systems.hand_targets import HandTargets
+from tia_drake.systems.relative_pose import ToolPoseInTask
+from tia_drake.systems.scene_observer import SceneObserver
+from tia_drake.systems.task_monitor import TaskMonitor
+from tia_drake.tasks import get_task
+from tia_drake.tools import tool_model_url
+
+X_WTASK = RigidTransform([0.45, 0.0, 0.0])  # where the robot stations put it: the same table area
+HAND_AXES = ("x", "y", "z", "yaw", "pitch", "roll")
+HAND_KP = (2.0e4, 2.0e4, 2.0e4, 400.0, 400.0, 400.0)  # N/m, N·m/rad: a firm wrist, small sag under load
+HAND_KD = (300.0, 300.0, 300.0, 8.0, 8.0, 8.0)
+_RENDERER = "vtk"
+
+
+@dataclass(frozen=True)
+class TripodCamera:
+    name: str
+    X_TaskCamera: RigidTransform  # Drake's camera frame: x right, y down, z along the view
+    width: int = 640
+    height: int = 480
+    fov_y_deg: float = 51.0  # 65 degrees across at 4:3, like a RealSense D415's colour camera
+
+    def info(self) -> CameraInfo:
+        return CameraInfo(self.width, self.height, np.radians(self.fov_y_deg))
+
+    def K(self) -> np.ndarray:
+        info = self.info()
+        return np.array([[info.focal_x(), 0.0, info.center_x()], [0.0, info.focal_y(), info.center_y()],
+                         [0.0, 0.0, 1.0]])
+
+
+def tripod_cameras(seed: int, target=(-0.12, 0.0, 0.08), width: int = 640, height: int = 480) -> list[TripodCamera]:
+    """Two seeded tripod viewpoints 0.6-1.2 m from the work area, 30-90 degrees apart, 30-55 degrees up,
+    on the far side and right of the table (the person stands at its -x end)."""
+    rng = np.random.default_rng([seed, 2718])
+    first = rng.uniform(-120.0, -60.0)
+    azimuths = [first, first + rng.choice([-1.0, 1.0]) * rng.uniform(30.0, 90.0)]
+    cameras = []
+    for k, azimuth in enumerate(azimuths):
+        distance, elevation = rng.uniform(0.6, 1.2), np.radians(rng.uniform(30.0, 55.0))
+        a = np.radians(azimuth)
+        t = np.asarray(target, float) + rng.uniform(-0.03, 0.03, 3)
+        eye = t + distance * np.array([np.cos(elevation) * np.cos(a), np.cos(elevation) * np.sin(a), np.sin(elevation)])
+        cameras.append(TripodCamera(f"view{k}", camera_look_at(eye, t), width, height))
+    return cameras
+
+
+@dataclass
+class HumanStation:
+    diagram: object
+    plant: object
+    task: object
+    episode: dict
+    task_scene: object
+    monitor: TaskMonitor
+    tool_body: object
+    hand_body: object
+    cameras: list[TripodCamera]
+    images: list[CameraImage]  # one per camera: rgb and label at the recording rate
+    X_WTask: RigidTransform
+    X_ToolHand: RigidTransform
+    look: HandLook
+    visualizer: MeshcatVisualizer | None = None
+    hand_chain: object = None
+    extra: dict = field(default_factory=dict)
+
+    def SetInitialState(self, root_context) -> None:
+        """What the plant's defaults cannot hold (a rolling ball's velocity); call on a fresh context."""
+        plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
+        self.task.set_initial_state(self.plant, plant_context, self.task_scene, self.X_WTask, self.episode)
+
+    def status(self, root_context) -> dict:
+        done, first = self.monitor.GetMyContextFromRoot(root_context).get_discrete_state(0).value()[:2]
+        return {"success": bool(done), "completion_time_s": float(first) if done else None}
+
+
+def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None = None, tool: str | None = None,
+                     rate: float = 10.0, speed: float = 1.0, meshcat: Meshcat | None = None) -> HumanStation:
+    """Builds the demonstration diagram for one episode of `task` (seeded: scene, hand, motion, cameras)."""
+    task_obj = get_task(task)
+    if tool is not None:
+        task_obj = task_obj.with_tool(tool)
+    tool = task_obj.tool
+    cameras = tripod_cameras(seed) if cameras is None else cameras
+    robot_scenario = scenario_for(task, "ur5e")  # the task's action chunking (a flip needs 20 ms actions)
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.002, discrete_contact_approximation="lagged"),
+                                           builder)
+    parser = MakeParser(plant)
+    for name, X in (("table", RigidTransform()), ("charuco_board", X_WTASK)):
+        parser.AddModels(url=f"package://tia_drake/scenes/{name}.sdf")
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(name), X)
+    (tool_instance,) = parser.AddModels(url=tool_model_url(tool))
+    tool_body = plant.GetBodyByName(tool, tool_instance)
+    episode = {**task_obj.sample(seed), "perturbation": False}
+    task_scene = task_obj.add_scene(plant, parser, X_WTASK, episode)
+
+    X_ToolHand_ = X_ToolHand(tool)
+    X_WHand0 = X_WTASK @ task_obj.start_pose(episode) @ X_ToolHand_
+    chain = AddShakingChain(plant, "human_arm", plant.world_frame(), X_WHand0, HAND_AXES, list(HAND_KP),
+                            list(HAND_KD), link_mass=0.1, end_mass=0.05)
+    look = HandLook.from_seed(seed)
+    (hand_instance,) = parser.AddModelsFromString(hand_sdf(tool, look), "sdf")
+    hand_body = plant.GetBodyByName("human_hand", hand_instance)
+    plant.WeldFrames(chain.end_body.body_frame(), hand_body.body_frame())
+    plant.WeldFrames(hand_body.body_frame(), tool_body.body_frame(), X_ToolHand_.inverse())
+    plant.Finalize()
+    task_obj.set_default_state(plant, task_scene, X_WTASK, episode)
+
+    targets = builder.AddNamedSystem("hand_targets", HandTargets(X_WHand0, X_WTASK, X_ToolHand_))
+    interpolator = builder.AddNamedSystem("hand_set_points", StateInterpolatorWithDiscreteDerivative(6, 0.002, True))
+    builder.Connect(targets.get_output_port(), interpolator.get_input_port())
+    builder.Connect(interpolator.get_output_port(), plant.get_desired_state_input_port(chain.instance))
+    zero = builder.AddNamedSystem("hand_zero_actuation", ConstantVectorSource(np.zeros(6)))
+    builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(chain.instance))
+
+    source = DemonstratorSource(task_obj, seed, robot_scenario.policy.chunk_steps, robot_scenario.policy.chunk_dt,
+                                speed)
+    player = builder.AddNamedSystem("action_chunk_player", ActionChunkPlayer(source, 1.0 / rate))
+    proprio = builder.AddSystem(ToolPoseInTask(plant, tool_body, X_WTASK))
+    builder.Connect(plant.get_body_poses_output_port(), proprio.get_input_port())
+    builder.Connect(proprio.get_output_port(), player.GetInputPort("X_TaskTool_measured"))
+    observer = builder.AddNamedSystem("scene_observer", SceneObserver(task_scene.bodies, X_WTASK))
+    builder.Connect(plant.get_body_poses_output_port(), observer.get_input_port())
+    builder.Connect(observer.get_output_port(), player.GetInputPort("objects"))
+    builder.Connect(player.get_output_port(), targets.get_input_port())
+    monitor = builder.AddNamedSystem("task_monitor", TaskMonitor(task_obj, task_scene.bodies, X_WTASK))
+    builder.Connect(plant.get_body_poses_output_port(), monitor.GetInputPort("body_poses"))
+    builder.Connect(plant.get_body_spatial_velocities_output_port(), monitor.GetInputPort("body_spatial_velocities"))
+    builder.ExportOutput(proprio.get_output_port(), "X_TaskTool")
+    builder.ExportOutput(player.get_output_port(), "X_TaskTool_commanded")
+
+    images = []
+    if cameras:
+        scene_graph.AddRenderer(_RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    for camera in cameras:
+        core = RenderCameraCore(_RENDERER, camera.info(), ClippingRange(0.01, 10.0), RigidTransform())
+        sensor = builder.AddNamedSystem(f"{camera.name}_sensor", RgbdSensor(
+            scene_graph.world_frame_id(), X_WTASK @ camera.X_TaskCamera, ColorRenderCamera(core),
+            DepthRenderCamera(core, DepthRange(0.02, 9.0))))
+        builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+        image = builder.AddNamedSystem(f"{camera.name}_image", CameraImage(camera.width, camera.height, 1.0 / rate))
+        builder.Connect(sensor.color_image_output_port(), image.GetInputPort("color_image"))
+        builder.Connect(sensor.label_image_output_port(), image.GetInputPort("label_image"))
+        images.append(image)
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
+                                                    MeshcatVisualizerParams(role=Role.kIllustration))
+    diagram = builder.Build()
+    return HumanStation(diagram, plant, task_obj, episode, task_scene, monitor, tool_body, hand_body, cameras, images,
+                        X_WTASK, X_ToolHand_, look, visualizer, chain)
