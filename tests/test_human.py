@@ -14,7 +14,7 @@ from pydrake.systems.analysis import Simulator
 
 from tia_drake.human.hand import HandLook
 from tia_drake.human.record import CollectError, collect
-from tia_drake.human.station import MakeHumanStation, tripod_cameras
+from tia_drake.human.station import MakeHumanStation, sees_board, tripod_cameras
 from tia_drake.scenario import MODELS_DIR
 
 logging.getLogger("drake").setLevel(logging.ERROR)
@@ -101,6 +101,7 @@ def test_same_seed_same_person_and_cameras_and_other_seeds_differ():
         u, v = (X.translation()[:2] - target[:2] for X in (first, second))
         apart = np.degrees(np.arccos(u @ v / np.linalg.norm(u) / np.linalg.norm(v)))
         assert 25.0 < apart < 95.0
+        assert all(sees_board(c) for c in tripod_cameras(seed))  # the whole board in both views
 
 
 def test_bad_requests_fail_in_one_line_and_keep_what_is_there(tmp_path, hammer_episode):

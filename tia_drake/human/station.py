@@ -30,6 +30,7 @@ from tia_drake.frames import camera_look_at
 from tia_drake.human.hand import HandLook, X_ToolHand, hand_sdf
 from tia_drake.oracle import scenario_for
 from tia_drake.policy.demonstrator import DemonstratorSource
+from tia_drake.scene_data import BOARD
 from tia_drake.shaking import AddShakingChain
 from tia_drake.station import MakeParser
 from tia_drake.systems.action_chunk_player import ActionChunkPlayer
@@ -65,20 +66,40 @@ class TripodCamera:
                          [0.0, 0.0, 1.0]])
 
 
+def board_corners_task() -> np.ndarray:
+    """The ChArUco board's four outer corners in the task frame."""
+    (x0, y0), z = BOARD["top_left"], BOARD["height"]
+    w, h = BOARD["squares"][0] * BOARD["square"], BOARD["squares"][1] * BOARD["square"]
+    return np.array([[x0, y0, z], [x0 + w, y0, z], [x0 + w, y0 - h, z], [x0, y0 - h, z]])
+
+
+def sees_board(camera: TripodCamera, margin_px: float = 10.0) -> bool:
+    p = (camera.X_TaskCamera.inverse().GetAsMatrix4() @ np.c_[board_corners_task(), np.ones(4)].T)[:3].T
+    if np.any(p[:, 2] <= 0.05):
+        return False
+    uv = (p @ camera.K().T)[:, :2] / p[:, 2:3]
+    return bool(np.all((uv >= margin_px) & (uv <= [camera.width - 1 - margin_px, camera.height - 1 - margin_px])))
+
+
 def tripod_cameras(seed: int, target=(-0.12, 0.0, 0.08), width: int = 640, height: int = 480) -> list[TripodCamera]:
     """Two seeded tripod viewpoints 0.6-1.2 m from the work area, 30-90 degrees apart, 30-55 degrees up,
-    on the far side and right of the table (the person stands at its -x end)."""
+    on the far side and right of the table (the person stands at its -x end), each with the whole
+    ChArUco board in view (a person setting up would re-aim a camera that misses it: redrawn)."""
     rng = np.random.default_rng([seed, 2718])
-    first = rng.uniform(-120.0, -60.0)
-    azimuths = [first, first + rng.choice([-1.0, 1.0]) * rng.uniform(30.0, 90.0)]
-    cameras = []
-    for k, azimuth in enumerate(azimuths):
-        distance, elevation = rng.uniform(0.6, 1.2), np.radians(rng.uniform(30.0, 55.0))
-        a = np.radians(azimuth)
-        t = np.asarray(target, float) + rng.uniform(-0.03, 0.03, 3)
-        eye = t + distance * np.array([np.cos(elevation) * np.cos(a), np.cos(elevation) * np.sin(a), np.sin(elevation)])
-        cameras.append(TripodCamera(f"view{k}", camera_look_at(eye, t), width, height))
-    return cameras
+    for _ in range(200):
+        first = rng.uniform(-120.0, -60.0)
+        azimuths = [first, first + rng.choice([-1.0, 1.0]) * rng.uniform(30.0, 90.0)]
+        cameras = []
+        for k, azimuth in enumerate(azimuths):
+            distance, elevation = rng.uniform(0.6, 1.2), np.radians(rng.uniform(30.0, 55.0))
+            a = np.radians(azimuth)
+            t = np.asarray(target, float) + rng.uniform(-0.03, 0.03, 3)
+            eye = t + distance * np.array([np.cos(elevation) * np.cos(a), np.cos(elevation) * np.sin(a),
+                                           np.sin(elevation)])
+            cameras.append(TripodCamera(f"view{k}", camera_look_at(eye, t), width, height))
+        if all(sees_board(c) for c in cameras):
+            return cameras
+    raise RuntimeError(f"seed {seed}: no tripod placement sees the whole board")
 
 
 @dataclass
