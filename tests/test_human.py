@@ -25,14 +25,15 @@ def _tool_mesh(tool: str) -> trimesh.Trimesh:
     return trimesh.util.concatenate([trimesh.load(p, force="mesh") for p in sorted((MODELS_DIR / "tools" / tool).glob("*.obj"))])
 
 
-def _project(mesh: trimesh.Trimesh, X_CameraTool: RigidTransform, K: np.ndarray, size) -> np.ndarray:
-    """Silhouette of `mesh` posed at X_CameraTool through the pinhole K (triangles filled)."""
+def _project(mesh: trimesh.Trimesh, X_CameraTool: RigidTransform, K: np.ndarray, size, s: int = 4) -> np.ndarray:
+    """Silhouette of `mesh` posed at X_CameraTool through the pinhole K: triangles filled at `s` x `s`
+    sub-pixels, a pixel in when more than half of it is covered (as a renderer samples pixel centres)."""
     p = (X_CameraTool.GetAsMatrix4() @ np.c_[mesh.vertices, np.ones(len(mesh.vertices))].T)[:3].T
     uv = (p @ K.T)[:, :2] / p[:, 2:3]
-    mask = np.zeros(size, np.uint8)
-    for tri in np.round(uv[mesh.faces] * 16).astype(np.int32):  # 4 bits of sub-pixel precision
-        cv2.fillConvexPoly(mask, tri, 1, lineType=cv2.LINE_8, shift=4)
-    return mask.astype(bool)
+    fine = np.zeros((size[0] * s, size[1] * s), np.uint8)
+    for tri in np.round((uv[mesh.faces] * s + (s - 1) / 2) * 16).astype(np.int32):  # 4 bits of sub-pixel precision
+        cv2.fillConvexPoly(fine, tri, 1, lineType=cv2.LINE_8, shift=4)
+    return fine.reshape(size[0], s, size[1], s).mean(axis=(1, 3)) > 0.5
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +76,7 @@ def test_the_ground_truth_tool_projects_onto_its_label_mask(hammer_episode):
             X_CameraTool = RigidTransform(truth["X_TaskCamera"][k, j]).inverse() @ RigidTransform(truth["X_TaskTool"][j])
             projected = _project(mesh, X_CameraTool, K, tool.shape) & ~truth["hand_mask"][k, j]  # the hand in front
             ious.append((projected & tool).sum() / (projected | tool).sum())
-    assert len(ious) > 20 and np.median(ious) >= 0.9 and np.min(ious) >= 0.8, (np.median(ious), np.min(ious))
+    assert len(ious) > 20 and np.median(ious) >= 0.97 and np.min(ious) >= 0.9, (np.median(ious), np.min(ious))
 
 
 def test_the_hand_rig_does_each_task():

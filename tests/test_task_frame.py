@@ -12,6 +12,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from tia_drake.frames import camera_look_at, pose_error
+from tia_drake.human.station import cv_intrinsics
 from tia_drake.perception.task_frame import X_TaskBoard, charuco_board, detect_board
 from tia_drake.station import MakeParser
 
@@ -38,14 +39,13 @@ def _render(X_TaskCamera: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     rgba = sensor.color_image_output_port().Eval(sensor.GetMyContextFromRoot(context)).data
-    K = np.array([[info.focal_x(), 0, info.center_x()], [0, info.focal_y(), info.center_y()], [0, 0, 1]])
-    return np.array(rgba[..., :3]), K
+    return np.array(rgba[..., :3]), cv_intrinsics(info)
 
 
 @pytest.mark.parametrize("eye", [[-0.95, -0.45, 0.55], [-0.40, 0.75, 0.60], [-1.0, 0.3, 0.6]])
 def test_the_rendered_board_gives_the_camera_pose_from_one_image(eye):
     # One 640x480 image of a 36 x 24 cm board about a metre away: 0.2-0.3 px RMS corner error, which
-    # PnP turns into 1-3.4 mm (mostly along the line of sight) and 0.13-0.14 degrees here.
+    # PnP turns into 0.9-3.2 mm (mostly along the line of sight) and 0.10-0.16 degrees here.
     cols, rows = charuco_board().getChessboardSize()
     board_centre = X_TaskBoard() @ (np.array([cols, rows, 0.0]) * charuco_board().getSquareLength() / 2)
     X_TaskCamera = camera_look_at(np.array(eye), board_centre + [0.2, 0.0, 0.0])  # the work area beside it

@@ -49,6 +49,12 @@ HAND_KD = (300.0, 300.0, 300.0, 8.0, 8.0, 8.0)
 _RENDERER = "vtk"
 
 
+def cv_intrinsics(info: CameraInfo) -> np.ndarray:
+    """K in OpenCV's convention (pixel centres at integer coordinates) from Drake's CameraInfo."""
+    return np.array([[info.focal_x(), 0.0, info.center_x() - 0.5], [0.0, info.focal_y(), info.center_y() - 0.5],
+                     [0.0, 0.0, 1.0]])
+
+
 @dataclass(frozen=True)
 class TripodCamera:
     name: str
@@ -61,9 +67,10 @@ class TripodCamera:
         return CameraInfo(self.width, self.height, np.radians(self.fov_y_deg))
 
     def K(self) -> np.ndarray:
-        info = self.info()
-        return np.array([[info.focal_x(), 0.0, info.center_x()], [0.0, info.focal_y(), info.center_y()],
-                         [0.0, 0.0, 1.0]])
+        """OpenCV's intrinsic matrix for this camera's images. Drake measures pixel coordinates from the
+        top-left pixel's corner, OpenCV from its centre: the principal point moves by half a pixel
+        (checked: a rendered box's edges, and the tool silhouette IoU 0.87 -> 0.99 with the shift)."""
+        return cv_intrinsics(self.info())
 
 
 def board_corners_task() -> np.ndarray:
