@@ -113,6 +113,14 @@ def test_ur5e_balances_the_bottle_and_a_shallow_insertion_tips_the_holder(monkey
     assert failed["success"] is False and (m["rack_tilt_deg"] > 5.0 or m["bottle_com_height"] < 0.06)
 
 
+def test_the_bottle_put_back_on_its_rest_is_lifted_again():
+    s = _scenario(seed=2)
+    s.duration, s.task_options.perturb_time = 30.0, 5.0  # taken off the hook on the way to the holder
+    r = run_scenario(s).summary
+    assert r["perturbation"]["time_s"] == pytest.approx(5.0) and "bottle_put_back_on_rest_at" in r["perturbation"]
+    assert r["success"] is True and r["completion_time_s"] > 13.0  # a second lift and insertion
+
+
 def test_same_seed_same_episode():
     runs = []
     for _ in range(2):

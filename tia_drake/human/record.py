@@ -147,9 +147,10 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
                             X_WTask=station.X_WTask.GetAsMatrix4(),
                             hand_mask=np.stack([np.stack(v[1]) for v in views]),
                             tool_mask=np.stack([np.stack(v[2]) for v in views]), tool=station.task.tool)
+    status = station.status(context)
     meta = {"written_by": WRITER, "task": task, "tool": station.task.tool, "seed": seed, "frame_rate_hz": RATE,
             "frames": frames, "timestamps_s": [round(j / RATE, 6) for j in range(frames)],
-            "success": station.status(context)["success"], "completion_time_s": station.status(context)["completion_time_s"],
+            "success": status["success"], "completion_time_s": status["completion_time_s"],
             "tempo": tempo, "hand": {"skin_rgb": list(station.look.skin), "sleeve_rgb": list(station.look.sleeve)},
             "episode": station.episode, "views": [c.name for c in station.cameras]}
     write_atomic(folder / "meta.json", json.dumps(meta, indent=1) + "\n")

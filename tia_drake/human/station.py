@@ -14,7 +14,7 @@ ground truth come straight from them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera, MakeRenderEngineVtk,
@@ -126,7 +126,6 @@ class HumanStation:
     look: HandLook
     visualizer: MeshcatVisualizer | None = None
     hand_chain: object = None
-    extra: dict = field(default_factory=dict)
 
     def SetInitialState(self, root_context) -> None:
         """What the plant's defaults cannot hold (a rolling ball's velocity); call on a fresh context."""
@@ -148,8 +147,8 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
     cameras = tripod_cameras(seed) if cameras is None else cameras
     robot_scenario = scenario_for(task, "ur5e")  # the task's action chunking (a flip needs 20 ms actions)
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.002, discrete_contact_approximation="lagged"),
-                                           builder)
+    plant_config = MultibodyPlantConfig(time_step=0.002, discrete_contact_approximation="lagged")  # as the robots'
+    plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     parser = MakeParser(plant)
     for name, X in (("table", RigidTransform()), ("charuco_board", X_WTASK)):
         parser.AddModels(url=f"package://tia_drake/scenes/{name}.sdf")

@@ -126,8 +126,8 @@ class PanFlip(Task):
         X_WPanLevel = RigidTransform(frame_from_axes(X_WPan.rotation().col(0), [0, 0, 1], [0, 0, 0]).rotation(),
                                      X_WPan.translation())
         plant.SetFreeBodyPose(plant_context, scene.bodies["food"], X_WPanLevel @ level)
-        plant.SetFreeBodySpatialVelocity(scene.bodies["food"], plant.EvalBodySpatialVelocityInWorld(
-            plant_context, scene.bodies["pan"]), plant_context)
+        plant.SetFreeBodySpatialVelocity(plant_context, scene.bodies["food"], plant.EvalBodySpatialVelocityInWorld(
+            plant_context, scene.bodies["pan"]))
         return {"food_put_back_in_pan_at": level.translation().tolist()}
 
     # ---- demonstrator ----------------------------------------------------------------------

@@ -12,14 +12,15 @@ neck no longer spans the board and slips out (tests/test_wine.py checks all thre
 
 Physics: the bottle's glass is compliant hydroelastic (body, shoulder frustum, neck; E 1e7 Pa,
 hunt-crossley dissipation 5 s/m) against the rigid hydroelastic hook cradle, rest rods and
-board, so the neck's two-point bearing in the hole (it tilts about 9 degrees nose-up, the body
+board, so the neck's two-point bearing in the hole (it tilts 9-14 degrees nose-up, the body
 hanging out) and the cradle's hold are the true shapes' contacts. The pads and screws use point
 contact. Stable at the station's 2 ms SAP step.
 
 Variation: the rest's spot (+-30 mm, +-20 mm; beside the holder's line) and heading (+-10
-degrees), the holder's spot along the table (+-30 mm). Success: the neck in the hole, the holder upright (within 2 degrees), the
-bottle off the table, the hook away from it, and both bottle and holder still — for 3 s without
-a break (``hold_time``). Completion time: the first instant of those 3 s.
+degrees), the holder's spot along the table (+-30 mm). Success: the neck in the hole, the holder
+upright (within 2 degrees), the bottle off the table, the hook away from it, and both bottle and
+holder still — for 3 s without a break (``hold_time``). Completion time: the first instant of
+those 3 s.
 Perturbation: the bottle is put back on its rest (wherever it was); the demonstrator, seeing it
 there, lifts it again.
 
@@ -128,8 +129,8 @@ class WineBalance(Task):
         x = X_TaskRest.rotation().col(0)
         episode = {"rest_xy": X_TaskRest.translation()[:2].tolist(), "rest_yaw": float(np.arctan2(x[1], x[0]))}
         plant.SetFreeBodyPose(plant_context, scene.bodies["bottle"], X_WTask @ self._X_TaskBottleOnRest(episode))
-        plant.SetFreeBodySpatialVelocity(scene.bodies["bottle"], SpatialVelocity(np.zeros(3), np.zeros(3)),
-                                         plant_context)
+        plant.SetFreeBodySpatialVelocity(plant_context, scene.bodies["bottle"],
+                                         SpatialVelocity(np.zeros(3), np.zeros(3)))
         return {"bottle_put_back_on_rest_at": episode["rest_xy"]}
 
     # ---- what a person sees ----------------------------------------------------------------
