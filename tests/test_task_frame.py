@@ -44,8 +44,8 @@ def _render(X_TaskCamera: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.parametrize("eye", [[-0.95, -0.45, 0.55], [-0.40, 0.75, 0.60], [-1.0, 0.3, 0.6]])
 def test_the_rendered_board_gives_the_camera_pose_from_one_image(eye):
-    # One 640x480 image of a 36 x 24 cm board about a metre away: 0.2-0.3 px RMS corner error, which
-    # PnP turns into 0.9-3.2 mm (mostly along the line of sight) and 0.10-0.16 degrees here.
+    # One 640x480 image of a 48 x 32 cm board about a metre away: 0.1-0.23 px RMS corner error, which
+    # PnP turns into 1.0-1.7 mm (mostly along the line of sight) and 0.06-0.07 degrees here.
     cols, rows = charuco_board().getChessboardSize()
     board_centre = X_TaskBoard() @ (np.array([cols, rows, 0.0]) * charuco_board().getSquareLength() / 2)
     X_TaskCamera = camera_look_at(np.array(eye), board_centre + [0.2, 0.0, 0.0])  # the work area beside it
@@ -54,7 +54,7 @@ def test_the_rendered_board_gives_the_camera_pose_from_one_image(eye):
     assert found.X_TaskCamera is not None and found.corners >= 0.8 * (cols - 1) * (rows - 1)
     assert found.reprojection_rms_px < 0.5
     position_error, angle_error = pose_error(found.X_TaskCamera, X_TaskCamera)
-    assert position_error < 5e-3 and np.degrees(angle_error) < 0.25
+    assert position_error < 2.5e-3 and np.degrees(angle_error) < 0.12
 
 
 def test_an_image_without_the_board_gets_no_pose():
