@@ -22,7 +22,8 @@ logging.getLogger("drake").setLevel(logging.ERROR)
 
 def _tool_mesh(tool: str) -> trimesh.Trimesh:
     """The tool's visual parts in its own frame, read from the model folder (not from the simulator)."""
-    return trimesh.util.concatenate([trimesh.load(p, force="mesh") for p in sorted((MODELS_DIR / "tools" / tool).glob("*.obj"))])
+    parts = sorted((MODELS_DIR / "tools" / tool).glob("*.obj"))
+    return trimesh.util.concatenate([trimesh.load(p, force="mesh") for p in parts])
 
 
 def _project(mesh: trimesh.Trimesh, X_CameraTool: RigidTransform, K: np.ndarray, size, s: int = 4) -> np.ndarray:
@@ -62,9 +63,10 @@ def test_an_episode_is_two_videos_intrinsics_meta_ground_truth_and_a_playback(ha
         assert truth["hand_mask"][k].any(axis=(1, 2)).mean() > 0.5  # the hand is in view most of the time
 
 
-def test_the_ground_truth_tool_projects_onto_its_label_mask(hammer_episode):
-    cameras = json.loads((hammer_episode / "cameras.json").read_text())["views"]
-    truth = np.load(hammer_episode / "ground_truth.npz")
+def _silhouette_ious(episode: Path) -> list[float]:
+    """Per frame and view: IoU of the ground-truth tool projected (hand in front removed) and its label mask."""
+    cameras = json.loads((episode / "cameras.json").read_text())["views"]
+    truth = np.load(episode / "ground_truth.npz")
     mesh = _tool_mesh(str(truth["tool"]))
     ious = []
     for k, view in enumerate(cameras):
@@ -73,10 +75,29 @@ def test_the_ground_truth_tool_projects_onto_its_label_mask(hammer_episode):
             tool = truth["tool_mask"][k, j]
             if tool.sum() < 150:  # the tool (almost) out of view or hidden
                 continue
-            X_CameraTool = RigidTransform(truth["X_TaskCamera"][k, j]).inverse() @ RigidTransform(truth["X_TaskTool"][j])
+            X_CameraTask = RigidTransform(truth["X_TaskCamera"][k, j]).inverse()
+            X_CameraTool = X_CameraTask @ RigidTransform(truth["X_TaskTool"][j])
             projected = _project(mesh, X_CameraTool, K, tool.shape) & ~truth["hand_mask"][k, j]  # the hand in front
             ious.append((projected & tool).sum() / (projected | tool).sum())
+    return ious
+
+
+def test_the_ground_truth_tool_projects_onto_its_label_mask(hammer_episode):
+    ious = _silhouette_ious(hammer_episode)
     assert len(ious) > 20 and np.median(ious) >= 0.97 and np.min(ious) >= 0.9, (np.median(ious), np.min(ious))
+
+
+def test_hand_held_cameras_sway_and_their_ground_truth_follows(tmp_path):
+    stats = collect("hammer", 1, tmp_path / "held", seed=5, playback=False, wobble_deg=1.0)
+    episode = tmp_path / "held" / "episode_0000"
+    truth = np.load(episode / "ground_truth.npz")
+    path = truth["X_TaskCamera"][:, :, :3, 3]
+    assert stats.kept == 1 and np.all(np.ptp(path, axis=1).max(axis=1) > 0.003)  # each camera moved
+    assert json.loads((episode / "meta.json").read_text())["camera_wobble_deg"] == 1.0
+    ious = _silhouette_ious(episode)  # per-frame camera poses: the projection still lands on the mask
+    assert len(ious) > 20 and np.median(ious) >= 0.97 and np.min(ious) >= 0.9, (np.median(ious), np.min(ious))
+    with pytest.raises(CollectError, match="--wobble"):
+        collect("hammer", 1, tmp_path / "x", wobble_deg=10.0)
 
 
 def test_the_hand_rig_does_each_task():
@@ -130,8 +151,8 @@ def test_a_failed_demonstration_is_discarded_and_leaves_nothing(tmp_path, monkey
 
     real = record.record_episode
 
-    def clumsy(task, seed, folder, tempo, playback=True, meshcat=None):  # seed 0 swings far too slowly to finish
-        return real(task, seed, folder, tempo * (0.05 if seed == 0 else 1.0), playback, meshcat)
+    def clumsy(task, seed, folder, tempo, *rest):  # seed 0 swings far too slowly to finish
+        return real(task, seed, folder, tempo * (0.05 if seed == 0 else 1.0), *rest)
 
     monkeypatch.setattr(record, "record_episode", clumsy)
     stats = collect("hammer", 1, tmp_path / "demos", seed=0, playback=False)

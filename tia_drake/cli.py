@@ -147,12 +147,12 @@ def _record(args) -> int:
 def _collect(args) -> int:
     from tia_drake.human.record import check_request, collect, prepare_out
 
-    check_request(args.task, args.episodes)  # before the bar: a bad request is one line
+    check_request(args.task, args.episodes, args.wobble)  # before the bar: a bad request is one line
     prepare_out(Path(args.out), args.overwrite)
     bar, progress = _episode_bar(args.episodes, args.quiet)
     try:
         stats = collect(args.task, args.episodes, Path(args.out), args.seed, False, not args.no_playback,
-                        progress=progress)  # (--out is ready: prepare_out above)
+                        progress=progress, wobble_deg=args.wobble)  # (--out is ready: prepare_out above)
     finally:
         bar.close()
     attempts = stats.kept + stats.discarded
@@ -229,6 +229,8 @@ def make_parser() -> argparse.ArgumentParser:
     col.add_argument("--seed", type=int, default=0, help="first seed (default: 0); a failed demonstration moves on")
     col.add_argument("--overwrite", action="store_true", help="replace episodes an earlier `tia collect` wrote there")
     col.add_argument("--no-playback", action="store_true", help="skip each episode's playback.html")
+    col.add_argument("--wobble", type=float, default=0.0,
+                     help="hand-held cameras: sway amplitude in degrees (and 5 mm per degree); default 0, tripods")
     col.add_argument("--quiet", action="store_true", help="no progress bar")
     col.set_defaults(func=_collect)
     tr = sub.add_parser("train", help="train the diffusion policy on a zarr dataset")

@@ -5,7 +5,8 @@ Per episode, in ``<out>/episode_NNNN/`` (written in a hidden temporary folder, r
 * ``view0.mp4``, ``view1.mp4`` — 640x480 colour at 10 Hz (MPEG-4 part 2, ``mp4v``);
 * ``cameras.json`` — image size and intrinsics (K, zero distortion) per view: no extrinsics;
 * ``meta.json`` — task, tool, seed, frame rate, frame timestamps, the person's tempo and look;
-* ``ground_truth.npz`` — for scoring perception only: per frame ``X_TaskCamera`` [V, T, 4, 4],
+* ``ground_truth.npz`` — for scoring perception only: per frame ``X_TaskCamera`` [V, T, 4, 4] (it
+  changes when the cameras are hand-held: ``--wobble``),
   ``X_TaskTool`` [T, 4, 4], ``hand_mask`` / ``tool_mask`` [V, T, H, W] (bool, from the render
   labels), ``X_WTask``;
 * ``playback.html`` — the episode's meshcat recording (``--no-playback`` skips it).
@@ -95,9 +96,11 @@ def _write_video(path: Path, frames: list[np.ndarray]) -> None:
     writer.release()
 
 
-def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: bool = True, meshcat=None) -> dict:
+def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: bool = True, meshcat=None,
+                   wobble_deg: float = 0.0) -> dict:
     """Simulates and writes one demonstration into `folder` (which must exist and be empty); returns meta."""
-    station = MakeHumanStation(task=task, seed=seed, rate=RATE, speed=tempo, meshcat=meshcat if playback else None)
+    station = MakeHumanStation(task=task, seed=seed, rate=RATE, speed=tempo, wobble_deg=wobble_deg,
+                               meshcat=meshcat if playback else None)
     simulator = Simulator(station.diagram)
     context = simulator.get_mutable_context()
     station.SetInitialState(context)
@@ -106,12 +109,16 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
         station.visualizer.StartRecording(set_transforms_while_recording=False)
     simulator.Initialize()
     plant_context = station.plant.GetMyContextFromRoot(context)
-    tool_poses, hand_index, tool_index = [], int(station.hand_body.index()), int(station.tool_body.index())
+    tool_poses, camera_poses = [], []
+    hand_index, tool_index = int(station.hand_body.index()), int(station.tool_body.index())
+    X_TaskW = station.X_WTask.inverse()
     views = [([], [], []) for _ in station.cameras]  # rgb, hand mask, tool mask per view
 
     def read_state():
         X_WTool = station.plant.EvalBodyPoseInWorld(plant_context, station.tool_body)
-        tool_poses.append((station.X_WTask.inverse() @ X_WTool).GetAsMatrix4())
+        tool_poses.append((X_TaskW @ X_WTool).GetAsMatrix4())
+        camera_poses.append([(X_TaskW @ station.plant.EvalBodyPoseInWorld(plant_context, body)).GetAsMatrix4()
+                             for body in station.camera_bodies])
 
     def read_images():
         for image, (rgb, hand, tool) in zip(station.images, views):
@@ -135,13 +142,13 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
             break
         read_state()
     frames = k  # frames 0 .. k-1
-    tool_poses = tool_poses[:frames]
+    tool_poses, camera_poses = tool_poses[:frames], camera_poses[:frames]
     for view, (rgb, _, _) in zip(station.cameras, views):
         _write_video(folder / f"{view.name}.mp4", rgb)
     cameras = {"views": [{"name": c.name, "width": c.width, "height": c.height, "K": c.K().round(6).tolist(),
                           "distortion": [0.0] * 5} for c in station.cameras]}
     write_atomic(folder / "cameras.json", json.dumps(cameras, indent=1) + "\n")
-    X_TaskCamera = np.stack([np.repeat(c.X_TaskCamera.GetAsMatrix4()[None], frames, axis=0) for c in station.cameras])
+    X_TaskCamera = np.array(camera_poses).transpose(1, 0, 2, 3)  # [V, T, 4, 4]
     with open(folder / "ground_truth.npz", "wb") as f:
         np.savez_compressed(f, X_TaskCamera=X_TaskCamera, X_TaskTool=np.stack(tool_poses),
                             X_WTask=station.X_WTask.GetAsMatrix4(),
@@ -151,7 +158,8 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
     meta = {"written_by": WRITER, "task": task, "tool": station.task.tool, "seed": seed, "frame_rate_hz": RATE,
             "frames": frames, "timestamps_s": [round(j / RATE, 6) for j in range(frames)],
             "success": status["success"], "completion_time_s": status["completion_time_s"],
-            "tempo": tempo, "hand": {"skin_rgb": list(station.look.skin), "sleeve_rgb": list(station.look.sleeve)},
+            "tempo": tempo, "camera_wobble_deg": wobble_deg,
+            "hand": {"skin_rgb": list(station.look.skin), "sleeve_rgb": list(station.look.sleeve)},
             "episode": station.episode, "views": [c.name for c in station.cameras]}
     write_atomic(folder / "meta.json", json.dumps(meta, indent=1) + "\n")
     if station.visualizer is not None:
@@ -161,9 +169,11 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
     return meta
 
 
-def check_request(task: str, episodes: int) -> None:
+def check_request(task: str, episodes: int, wobble_deg: float = 0.0) -> None:
     from tia_drake.tasks import TASKS
 
+    if not 0.0 <= wobble_deg <= 3.0:
+        raise CollectError(f"--wobble {wobble_deg}: expected 0 (tripods) to 3 degrees")
     if task not in TASKS:
         raise CollectError(f"--task {task}: unknown task; expected one of {', '.join(sorted(TASKS))}")
     if episodes < 1:
@@ -171,9 +181,9 @@ def check_request(task: str, episodes: int) -> None:
 
 
 def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool = False, playback: bool = True,
-            progress=None) -> CollectStats:
+            progress=None, wobble_deg: float = 0.0) -> CollectStats:
     """Records `episodes` successful demonstrations of `task` into `out`, seeds from `seed` on."""
-    check_request(task, episodes)  # before anything is written
+    check_request(task, episodes, wobble_deg)  # before anything is written
     out = Path(out)
     prepare_out(out, overwrite)
     meshcat = None
@@ -191,7 +201,7 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool 
         tmp = temporary_folder(final)
         start = time.perf_counter()
         try:
-            meta = record_episode(task, s, tmp, tempo, playback, meshcat)
+            meta = record_episode(task, s, tmp, tempo, playback, meshcat, wobble_deg)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise

@@ -31,7 +31,9 @@ from tia_drake.human.hand import HandLook, X_ToolHand, hand_sdf
 from tia_drake.oracle import scenario_for
 from tia_drake.policy.demonstrator import DemonstratorSource
 from tia_drake.scene_data import BOARD
-from tia_drake.shaking import AddShakingChain
+from tia_drake.scenario import AxisMotion, Disturbance
+from tia_drake.shaking import AddShakingChain, SetChainPositions
+from tia_drake.systems.disturbance_source import DisturbanceProfile, DisturbanceSource
 from tia_drake.station import MakeParser
 from tia_drake.systems.action_chunk_player import ActionChunkPlayer
 from tia_drake.systems.camera_image import CameraImage
@@ -44,6 +46,7 @@ from tia_drake.tools import tool_model_url
 
 X_WTASK = RigidTransform([0.45, 0.0, 0.0])  # where the robot stations put it: the same table area
 HAND_AXES = ("x", "y", "z", "yaw", "pitch", "roll")
+WOBBLE_AXES = ("x", "y", "z", "roll", "pitch", "yaw")  # a hand-held camera's sway, in the camera's frame
 HAND_KP = (2.0e4, 2.0e4, 2.0e4, 400.0, 400.0, 400.0)  # N/m, N·m/rad: a firm wrist, small sag under load
 HAND_KD = (300.0, 300.0, 300.0, 8.0, 8.0, 8.0)
 _RENDERER = "vtk"
@@ -62,6 +65,7 @@ class TripodCamera:
     width: int = 640
     height: int = 480
     fov_y_deg: float = 51.0  # 65 degrees across at 4:3, like a RealSense D415's colour camera
+    wobble_deg: float = 0.0  # hand-held: band-limited sway of this RMS-like amplitude per axis (and 5 mm per degree)
 
     def info(self) -> CameraInfo:
         return CameraInfo(self.width, self.height, np.radians(self.fov_y_deg))
@@ -81,6 +85,8 @@ def board_corners_task() -> np.ndarray:
 
 
 def sees_board(camera: TripodCamera, margin_px: float = 10.0) -> bool:
+    """The whole board in the image, `margin_px` in from the edges (more for a wobbling camera)."""
+    margin_px += 2.0 * camera.info().focal_x() * np.radians(camera.wobble_deg)
     p = (camera.X_TaskCamera.inverse().GetAsMatrix4() @ np.c_[board_corners_task(), np.ones(4)].T)[:3].T
     if np.any(p[:, 2] <= 0.05):
         return False
@@ -88,7 +94,8 @@ def sees_board(camera: TripodCamera, margin_px: float = 10.0) -> bool:
     return bool(np.all((uv >= margin_px) & (uv <= [camera.width - 1 - margin_px, camera.height - 1 - margin_px])))
 
 
-def tripod_cameras(seed: int, target=(-0.12, 0.0, 0.08), width: int = 640, height: int = 480) -> list[TripodCamera]:
+def tripod_cameras(seed: int, target=(-0.12, 0.0, 0.08), width: int = 640, height: int = 480,
+                   wobble_deg: float = 0.0) -> list[TripodCamera]:
     """Two seeded tripod viewpoints 0.6-1.2 m from the work area, 30-90 degrees apart, 30-55 degrees up,
     on the far side and right of the table (the person stands at its -x end), each with the whole
     ChArUco board in view (a person setting up would re-aim a camera that misses it: redrawn)."""
@@ -103,7 +110,7 @@ def tripod_cameras(seed: int, target=(-0.12, 0.0, 0.08), width: int = 640, heigh
             t = np.asarray(target, float) + rng.uniform(-0.03, 0.03, 3)
             eye = t + distance * np.array([np.cos(elevation) * np.cos(a), np.cos(elevation) * np.sin(a),
                                            np.sin(elevation)])
-            cameras.append(TripodCamera(f"view{k}", camera_look_at(eye, t), width, height))
+            cameras.append(TripodCamera(f"view{k}", camera_look_at(eye, t), width, height, wobble_deg=wobble_deg))
         if all(sees_board(c) for c in cameras):
             return cameras
     raise RuntimeError(f"seed {seed}: no tripod placement sees the whole board")
@@ -121,6 +128,7 @@ class HumanStation:
     hand_body: object
     cameras: list[TripodCamera]
     images: list[CameraImage]  # one per camera: rgb and label at the recording rate
+    camera_bodies: list  # one per camera: the body its sensor rides (welded for a tripod)
     X_WTask: RigidTransform
     X_ToolHand: RigidTransform
     look: HandLook
@@ -138,13 +146,14 @@ class HumanStation:
 
 
 def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None = None, tool: str | None = None,
-                     rate: float = 10.0, speed: float = 1.0, meshcat: Meshcat | None = None) -> HumanStation:
+                     rate: float = 10.0, speed: float = 1.0, wobble_deg: float = 0.0,
+                     meshcat: Meshcat | None = None) -> HumanStation:
     """Builds the demonstration diagram for one episode of `task` (seeded: scene, hand, motion, cameras)."""
     task_obj = get_task(task)
     if tool is not None:
         task_obj = task_obj.with_tool(tool)
     tool = task_obj.tool
-    cameras = tripod_cameras(seed) if cameras is None else cameras
+    cameras = tripod_cameras(seed, wobble_deg=wobble_deg) if cameras is None else cameras
     robot_scenario = scenario_for(task, "ur5e")  # the task's action chunking (a flip needs 20 ms actions)
     builder = DiagramBuilder()
     plant_config = MultibodyPlantConfig(time_step=0.002, discrete_contact_approximation="lagged")  # as the robots'
@@ -163,6 +172,10 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
     chain = AddShakingChain(plant, "human_arm", plant.world_frame(), X_WHand0, HAND_AXES, list(HAND_KP),
                             list(HAND_KD), link_mass=0.1, end_mass=0.05)
     look = HandLook.from_seed(seed)
+    # Camera mounts: welded (a tripod) or swaying on six PD joints (held in a hand).
+    mounts = [AddShakingChain(plant, f"{c.name}_mount", plant.world_frame(), X_WTASK @ c.X_TaskCamera,
+                              WOBBLE_AXES if c.wobble_deg > 0 else (), [5e4] * 6, [200.0] * 6, 0.05, 0.05)
+              for c in cameras]
     (hand_instance,) = parser.AddModelsFromString(hand_sdf(tool, look), "sdf")
     hand_body = plant.GetBodyByName("human_hand", hand_instance)
     plant.WeldFrames(chain.end_body.body_frame(), hand_body.body_frame())
@@ -176,6 +189,16 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
     builder.Connect(interpolator.get_output_port(), plant.get_desired_state_input_port(chain.instance))
     zero = builder.AddNamedSystem("hand_zero_actuation", ConstantVectorSource(np.zeros(6)))
     builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(chain.instance))
+    for camera, mount in zip(cameras, mounts):
+        if not mount.axes:
+            continue
+        sway = {a: AxisMotion(amplitude=camera.wobble_deg * (0.005 if a in "xyz" else 1.0)) for a in WOBBLE_AXES}
+        profile = DisturbanceProfile(Disturbance(kind="noise", axes=sway, band=[0.3, 1.5]), WOBBLE_AXES, seed + 17)
+        SetChainPositions(plant, mount, profile(0.0)[0])
+        shake = builder.AddNamedSystem(f"{camera.name}_wobble", DisturbanceSource(profile))
+        builder.Connect(shake.get_output_port(), plant.get_desired_state_input_port(mount.instance))
+        still = builder.AddNamedSystem(f"{camera.name}_zero_actuation", ConstantVectorSource(np.zeros(6)))
+        builder.Connect(still.get_output_port(), plant.get_actuation_input_port(mount.instance))
 
     source = DemonstratorSource(task_obj, seed, robot_scenario.policy.chunk_steps, robot_scenario.policy.chunk_dt,
                                 speed)
@@ -196,10 +219,10 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
     images = []
     if cameras:
         scene_graph.AddRenderer(_RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
-    for camera in cameras:
+    for camera, mount in zip(cameras, mounts):
         core = RenderCameraCore(_RENDERER, camera.info(), ClippingRange(0.01, 10.0), RigidTransform())
         sensor = builder.AddNamedSystem(f"{camera.name}_sensor", RgbdSensor(
-            scene_graph.world_frame_id(), X_WTASK @ camera.X_TaskCamera, ColorRenderCamera(core),
+            plant.GetBodyFrameIdOrThrow(mount.end_body.index()), RigidTransform(), ColorRenderCamera(core),
             DepthRenderCamera(core, DepthRange(0.02, 9.0))))
         builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
         image = builder.AddNamedSystem(f"{camera.name}_image", CameraImage(camera.width, camera.height, 1.0 / rate))
@@ -212,4 +235,4 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
                                                     MeshcatVisualizerParams(role=Role.kIllustration))
     diagram = builder.Build()
     return HumanStation(diagram, plant, task_obj, episode, task_scene, monitor, tool_body, hand_body, cameras, images,
-                        X_WTASK, X_ToolHand_, look, visualizer, chain)
+                        [m.end_body for m in mounts], X_WTASK, X_ToolHand_, look, visualizer, chain)
