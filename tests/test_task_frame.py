@@ -61,3 +61,35 @@ def test_an_image_without_the_board_gets_no_pose():
     image, K = _render(camera_look_at(np.array([0.6, 0.0, 0.5]), np.array([1.0, 0.0, 0.0])))  # looking away
     found = detect_board(image, K)
     assert found.X_TaskCamera is None and found.corners < 6 and np.isnan(found.reprojection_rms_px)
+
+
+def test_a_recorded_view_is_tracked_frame_by_frame_and_bad_videos_fail_clearly(tmp_path):
+    import json
+
+    import cv2
+
+    from tia_drake.human.record import collect
+    from tia_drake.perception.task_frame import PerceptionError, track_task_frame
+
+    collect("hammer", 1, tmp_path / "held", seed=2, playback=False, wobble_deg=1.0)  # hand-held: the camera moves
+    episode = tmp_path / "held" / "episode_0000"
+    views = json.loads((episode / "cameras.json").read_text())["views"]
+    truth = np.load(episode / "ground_truth.npz")["X_TaskCamera"]
+    for k, view in enumerate(views):
+        track = track_task_frame(episode / f"{view['name']}.mp4", np.array(view["K"]))
+        assert track.X_TaskCamera.shape == truth[k].shape and track.seen.mean() > 0.5
+        errors = [pose_error(RigidTransform(track.X_TaskCamera[j]), RigidTransform(truth[k, j]))[0]
+                  for j in np.flatnonzero(track.seen)]
+        assert np.median(errors) < 0.01  # per frame, through mp4 compression, while the camera sways
+        assert np.all(np.isnan(track.reprojection_rms_px[~track.seen]))
+    with pytest.raises(PerceptionError, match="video not found"):
+        track_task_frame(tmp_path / "missing.mp4", np.eye(3))
+    (tmp_path / "corrupt.mp4").write_bytes(b"\x00\x00\x00\x18ftypmp42" + b"\x13" * 2000)
+    with pytest.raises(PerceptionError, match="corrupt|cannot read|not a video"):
+        track_task_frame(tmp_path / "corrupt.mp4", np.eye(3))
+    blank = cv2.VideoWriter(str(tmp_path / "no_board.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 10, (640, 480))
+    for _ in range(3):
+        blank.write(np.full((480, 640, 3), 128, np.uint8))
+    blank.release()
+    with pytest.raises(PerceptionError, match="not seen in any of its 3 frames"):
+        track_task_frame(tmp_path / "no_board.mp4", np.array(views[0]["K"]))

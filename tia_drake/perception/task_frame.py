@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -61,3 +62,52 @@ def detect_board(image: np.ndarray, K: np.ndarray, distortion: np.ndarray | None
     rms = float(np.sqrt(np.mean(np.sum((projected.reshape(-1, 2) - image_points.reshape(-1, 2)) ** 2, axis=1))))
     X_CameraBoard = RigidTransform(RotationMatrix(cv2.Rodrigues(rvec)[0]), tvec.ravel())
     return BoardPose(X_TaskBoard() @ X_CameraBoard.inverse(), n, rms)
+
+
+class PerceptionError(RuntimeError):
+    """Input perception cannot use: a missing or unreadable video, no board in it."""
+
+
+def read_video(path: str | Path):
+    """The frames of a video file as RGB (H, W, 3) uint8 arrays, in order."""
+    path = Path(path)
+    if not path.is_file():
+        raise PerceptionError(f"{path}: video not found")
+    video = cv2.VideoCapture(str(path))
+    if not video.isOpened():
+        raise PerceptionError(f"{path}: not a video OpenCV can read")
+    count = 0
+    while True:
+        ok, frame = video.read()
+        if not ok:
+            break
+        count += 1
+        yield np.ascontiguousarray(frame[..., ::-1])
+    video.release()
+    if count == 0:
+        raise PerceptionError(f"{path}: no frames could be decoded (empty or corrupt video)")
+
+
+@dataclass(frozen=True)
+class TaskFrameTrack:
+    """X_TaskCamera for every frame of one view (the camera may move); nan where the board was not seen."""
+
+    X_TaskCamera: np.ndarray  # [T, 4, 4]
+    seen: np.ndarray  # [T] bool: a pose was found in this frame
+    corners: np.ndarray  # [T] chessboard corners found
+    reprojection_rms_px: np.ndarray  # [T], nan where not seen
+
+
+def track_task_frame(video: str | Path, K: np.ndarray, distortion: np.ndarray | None = None) -> TaskFrameTrack:
+    """Detects the board in every frame of `video`; frames without it are flagged, never guessed."""
+    poses, corners, errors = [], [], []
+    for image in read_video(video):
+        found = detect_board(image, K, distortion)
+        poses.append(found.X_TaskCamera.GetAsMatrix4() if found.X_TaskCamera is not None else np.full((4, 4), np.nan))
+        corners.append(found.corners)
+        errors.append(found.reprojection_rms_px)
+    seen = ~np.isnan(np.array(poses)[:, 0, 0])
+    if not seen.any():
+        raise PerceptionError(f"{video}: the task frame's ChArUco board ({BOARD['squares'][0]}x{BOARD['squares'][1]} "
+                              f"{BOARD['dictionary']}) is not seen in any of its {len(poses)} frames")
+    return TaskFrameTrack(np.array(poses), seen, np.array(corners), np.array(errors))
