@@ -1,0 +1,60 @@
+"""A recorded episode opens as perception's input, and every inconsistency is one clear error."""
+
+import json
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+
+from tia_drake.human.record import collect
+from tia_drake.perception.episode import open_episode
+from tia_drake.perception.task_frame import PerceptionError
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demos") / "soccer"
+    collect("soccer", 1, out, seed=1, playback=False)
+    return out / "episode_0000"
+
+
+def _copy(recorded, tmp_path):
+    folder = tmp_path / "episode"
+    shutil.copytree(recorded, folder)
+    return folder
+
+
+def test_a_recorded_episode_opens_with_both_views(recorded):
+    episode = open_episode(recorded)
+    meta = json.loads((recorded / "meta.json").read_text())
+    assert [v.name for v in episode.views] == ["view0", "view1"] and episode.frames == meta["frames"]
+    assert episode.views[0].K.shape == (3, 3) and episode.views[0].width == 640
+
+
+def test_inconsistent_recordings_fail_in_one_line(recorded, tmp_path):
+    folder = _copy(recorded, tmp_path)
+    cameras = json.loads((folder / "cameras.json").read_text())
+    cameras["views"][1]["width"] = 800
+    (folder / "cameras.json").write_text(json.dumps(cameras))
+    with pytest.raises(PerceptionError, match="frames are 640x480, but cameras.json says 800x480"):
+        open_episode(folder)
+    (folder / "cameras.json").write_text("{not json")
+    with pytest.raises(PerceptionError, match="cameras.json: malformed"):
+        open_episode(folder)
+    (folder / "cameras.json").unlink()
+    with pytest.raises(PerceptionError, match="cameras.json: not found"):
+        open_episode(folder)
+    folder = _copy(recorded, tmp_path / "short")
+    short = cv2.VideoWriter(str(folder / "view1.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 10, (640, 480))
+    for _ in range(3):
+        short.write(np.zeros((480, 640, 3), np.uint8))
+    short.release()
+    with pytest.raises(PerceptionError, match="videos differ in length"):
+        open_episode(folder)
+    (folder / "view1.mp4").write_bytes((folder / "view0.mp4").read_bytes()[:300])  # truncated
+    with pytest.raises(PerceptionError, match="view1.mp4: (no frames|not a video)"):
+        open_episode(folder)
+    (folder / "view1.mp4").unlink()
+    with pytest.raises(PerceptionError, match="view1.mp4: video not found"):
+        open_episode(folder)
