@@ -11,10 +11,9 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 
-from tia_drake.perception.task_frame import PerceptionError
+from tia_drake.perception.task_frame import PerceptionError, read_video
 
 
 @dataclass(frozen=True)
@@ -35,20 +34,12 @@ class RecordedEpisode:
 
 
 def _count_frames(view: View) -> int:
-    video = cv2.VideoCapture(str(view.video))
-    if not video.isOpened():
-        raise PerceptionError(f"{view.video}: not a video OpenCV can read")
     count = 0
-    while True:
-        ok, frame = video.read()
-        if not ok:
-            break
+    for frame in read_video(view.video):
         if count == 0 and frame.shape[:2] != (view.height, view.width):
             raise PerceptionError(f"{view.video}: frames are {frame.shape[1]}x{frame.shape[0]}, but cameras.json says "
                                   f"{view.width}x{view.height}")
         count += 1
-    if count == 0:
-        raise PerceptionError(f"{view.video}: no frames could be decoded (empty or corrupt video)")
     return count
 
 
@@ -63,8 +54,8 @@ def open_episode(folder: str | Path) -> RecordedEpisode:
     except FileNotFoundError:
         raise PerceptionError(f"{path}: not found (expected the views' image sizes and intrinsics)") from None
     except (ValueError, KeyError, TypeError) as e:
-        raise PerceptionError(f"{path}: malformed ({e}); expected {{'views': [{{name, width, height, K, distortion}}]}}") \
-            from None
+        expected = "{'views': [{name, width, height, K, distortion}, ...]}"
+        raise PerceptionError(f"{path}: malformed ({e}); expected {expected}") from None
     if len(views) < 2:
         raise PerceptionError(f"{path}: {len(views)} view(s); two-view reconstruction needs two")
     for view in views:
