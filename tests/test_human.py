@@ -8,25 +8,19 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-import trimesh
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
 from tia_drake.human.hand import HandLook
 from tia_drake.human.record import CollectError, collect
 from tia_drake.human.station import MakeHumanStation, sees_board, tripod_cameras
+from tia_drake.perception.tool_model import load_tool_mesh
 from tia_drake.scenario import MODELS_DIR
 
 logging.getLogger("drake").setLevel(logging.ERROR)
 
 
-def _tool_mesh(tool: str) -> trimesh.Trimesh:
-    """The tool's visual parts in its own frame, read from the model folder (not from the simulator)."""
-    parts = sorted((MODELS_DIR / "tools" / tool).glob("*.obj"))
-    return trimesh.util.concatenate([trimesh.load(p, force="mesh") for p in parts])
-
-
-def _project(mesh: trimesh.Trimesh, X_CameraTool: RigidTransform, K: np.ndarray, size, s: int = 4) -> np.ndarray:
+def _project(mesh, X_CameraTool: RigidTransform, K: np.ndarray, size, s: int = 4) -> np.ndarray:
     """Silhouette of `mesh` posed at X_CameraTool through the pinhole K: triangles filled at `s` x `s`
     sub-pixels, a pixel in when more than half of it is covered (as a renderer samples pixel centres)."""
     p = (X_CameraTool.GetAsMatrix4() @ np.c_[mesh.vertices, np.ones(len(mesh.vertices))].T)[:3].T
@@ -67,7 +61,7 @@ def _silhouette_ious(episode: Path) -> list[float]:
     """Per frame and view: IoU of the ground-truth tool projected (hand in front removed) and its label mask."""
     cameras = json.loads((episode / "cameras.json").read_text())["views"]
     truth = np.load(episode / "ground_truth.npz")
-    mesh = _tool_mesh(str(truth["tool"]))
+    mesh = load_tool_mesh(MODELS_DIR / "tools" / str(truth["tool"]))  # the tool's part meshes, from the models
     ious = []
     for k, view in enumerate(cameras):
         K = np.array(view["K"])

@@ -33,3 +33,10 @@ WINE = dict(body_radius=0.037, body_length=0.20, shoulder_length=0.05, neck_radi
 # table), its x along the task's x and its y along the task's -y.
 BOARD = dict(dictionary="DICT_4X4_50", squares=(6, 4), square=0.08, marker=0.06,
              top_left=(-0.64, 0.16), height=0.0012, texture_px_per_square=160)
+
+
+def board_corners() -> list[tuple[float, float, float]]:
+    """The board print's outer corners in the task frame: top-left, top-right, bottom-right, bottom-left."""
+    (x0, y0), z = BOARD["top_left"], BOARD["height"]
+    w, h = BOARD["squares"][0] * BOARD["square"], BOARD["squares"][1] * BOARD["square"]
+    return [(x0, y0, z), (x0 + w, y0, z), (x0 + w, y0 - h, z), (x0, y0 - h, z)]

@@ -30,7 +30,7 @@ from tia_drake.frames import camera_look_at
 from tia_drake.human.hand import HandLook, X_ToolHand, hand_sdf
 from tia_drake.oracle import scenario_for
 from tia_drake.policy.demonstrator import DemonstratorSource
-from tia_drake.scene_data import BOARD
+from tia_drake.scene_data import board_corners
 from tia_drake.scenario import AxisMotion, Disturbance
 from tia_drake.shaking import AddShakingChain, SetChainPositions
 from tia_drake.systems.disturbance_source import DisturbanceProfile, DisturbanceSource
@@ -77,17 +77,10 @@ class TripodCamera:
         return cv_intrinsics(self.info())
 
 
-def board_corners_task() -> np.ndarray:
-    """The ChArUco board's four outer corners in the task frame."""
-    (x0, y0), z = BOARD["top_left"], BOARD["height"]
-    w, h = BOARD["squares"][0] * BOARD["square"], BOARD["squares"][1] * BOARD["square"]
-    return np.array([[x0, y0, z], [x0 + w, y0, z], [x0 + w, y0 - h, z], [x0, y0 - h, z]])
-
-
 def sees_board(camera: TripodCamera, margin_px: float = 10.0) -> bool:
     """The whole board in the image, `margin_px` in from the edges (more for a wobbling camera)."""
     margin_px += 2.0 * camera.info().focal_x() * np.radians(camera.wobble_deg)
-    p = (camera.X_TaskCamera.inverse().GetAsMatrix4() @ np.c_[board_corners_task(), np.ones(4)].T)[:3].T
+    p = (camera.X_TaskCamera.inverse().GetAsMatrix4() @ np.c_[np.array(board_corners()), np.ones(4)].T)[:3].T
     if np.any(p[:, 2] <= 0.05):
         return False
     uv = (p @ camera.K().T)[:, :2] / p[:, 2:3]
