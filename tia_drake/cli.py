@@ -233,6 +233,14 @@ def make_parser() -> argparse.ArgumentParser:
                      help="hand-held cameras: sway amplitude in degrees (and 5 mm per degree); default 0, tripods")
     col.add_argument("--quiet", action="store_true", help="no progress bar")
     col.set_defaults(func=_collect)
+
+    proc = sub.add_parser("process", help="two-view human video -> tool poses in the task frame -> dataset.zarr")
+    proc.add_argument("demos", help="folder of episode_NNNN/ recordings (e.g. demos/hammer)")
+    proc.add_argument("--out", required=True, help="dataset.zarr to write (stages cached in <out>.cache/)")
+    proc.add_argument("--tool-model", default=None, help="tool mesh file or folder (default: models/tools/<meta tool>)")
+    proc.add_argument("--score", action="store_true", help="grade against each episode's ground_truth.npz")
+    proc.add_argument("--quiet", action="store_true", help="no progress bar")
+    proc.set_defaults(func=_process)
     tr = sub.add_parser("train", help="train the diffusion policy on a zarr dataset")
     tr.add_argument("dataset", help="dataset.zarr (data/image, data/tool_pose, data/action, meta/episode_ends)")
     tr.add_argument("--out", required=True, help="run folder: checkpoint/, state/, metrics.csv, loss.png")
@@ -257,6 +265,23 @@ def make_parser() -> argparse.ArgumentParser:
     play.add_argument("--port", type=int, default=0, help="port on 127.0.0.1 (default: a free one)")
     play.set_defaults(func=_playback)
     return parser
+
+
+def _process(args) -> int:
+    from tia_drake.perception.pipeline import process
+    from tia_drake.perception.score import score
+    from tia_drake.perception.task_frame import PerceptionError
+
+    try:
+        summary, results = process(args.demos, args.out, args.tool_model, args.quiet)
+        print(f"{args.out}: {summary['steps']} steps in {summary['buffer_episodes']} runs from {summary['episodes']} "
+              f"episodes x 2 views; {summary['frames_lost']} frames without a tool pose; cache {summary['cache']}")
+        if args.score:
+            print(score(results, args.tool_model, Path(args.out)))
+    except PerceptionError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

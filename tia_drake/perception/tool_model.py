@@ -1,5 +1,8 @@
 """The tool's 3-D model as perception reads it: one mesh file (OBJ, PLY, STL) or a folder of part
-meshes, in metres, in the tool's own frame.
+meshes, in metres, in the tool's own frame, and the colours its surface shows.
+
+Colours come from the model itself: a folder with an SDF gives each part's diffuse colour (the
+project's generated tools), a textured or coloured mesh its texture's dominant colours (a scan).
 
 Scans often come in millimetres. A mesh several metres across is not a hand tool: it is refused
 with a message that says so, and `scale` (0.001 for millimetres) rescales a mesh the caller knows.
@@ -7,7 +10,11 @@ with a message that says so, and `scale` (0.001 for millimetres) rescales a mesh
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
 from pathlib import Path
+
+import cv2
 
 import numpy as np
 import trimesh
@@ -38,3 +45,49 @@ def load_tool_mesh(path: str | Path, scale: float | None = None) -> trimesh.Trim
         raise PerceptionError(f"{path}: the mesh is {extent:.4g} units across, so it is in {unit}, not metres "
                               f"(pass scale=0.001 for millimetres)")
     return mesh
+
+
+@dataclass(frozen=True)
+class ToolModel:
+    mesh: trimesh.Trimesh  # metres, tool frame
+    colours: tuple[tuple[float, float, float], ...]  # the surface's albedo colours, RGB in [0, 1]
+
+
+def _sdf_colours(folder: Path) -> list[tuple[float, float, float]]:
+    colours = []
+    for sdf in sorted(folder.glob("*.sdf")):
+        try:
+            root = ET.parse(sdf).getroot()
+        except ET.ParseError as e:
+            raise PerceptionError(f"{sdf}: not readable XML ({e})") from None
+        for diffuse in root.iter("diffuse"):
+            rgb = tuple(float(v) for v in diffuse.text.split()[:3])
+            if rgb not in colours:
+                colours.append(rgb)
+    return colours
+
+
+def _mesh_colours(path: Path, count: int = 3) -> list[tuple[float, float, float]]:
+    """The `count` dominant colours of a textured or vertex-coloured mesh (none for a plain one)."""
+    try:
+        visual = trimesh.load(path, force="mesh").visual
+        rgb = np.asarray(visual.to_color().vertex_colors, float)[:, :3] / 255.0
+    except (AttributeError, ValueError, IndexError):
+        return []
+    if len(rgb) < count or np.ptp(rgb, axis=0).max() < 1e-3 and np.allclose(rgb[0], 102 / 255, atol=0.01):
+        return []  # trimesh's default grey: the mesh carries no colour
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
+    cv2.setRNGSeed(0)
+    _, _, centres = cv2.kmeans(rgb.astype(np.float32), count, None, criteria, 3, cv2.KMEANS_PP_CENTERS)
+    return [tuple(float(c) for c in centre) for centre in centres]
+
+
+def load_tool_model(path: str | Path, scale: float | None = None) -> ToolModel:
+    """The tool mesh (see load_tool_mesh) and its colours; a model without colours is refused."""
+    path = Path(path)
+    mesh = load_tool_mesh(path, scale)
+    colours = _sdf_colours(path) if path.is_dir() else _mesh_colours(path)
+    if not colours:
+        raise PerceptionError(f"{path}: the tool model has no colours (expected an SDF with <diffuse> materials "
+                              f"beside the part meshes, or a textured mesh)")
+    return ToolModel(mesh, tuple(colours))

@@ -1,0 +1,124 @@
+"""The tool pose that makes the mesh's occluding contour meet the tool mask's outline in every view.
+
+A two-sided contour ICP in the images: model contour points (projected) are paired with the
+nearest pixel of the observed outline, and observed outline pixels with the nearest projected
+contour point; the pose is then solved by robust least squares over those pairs, and the pairing
+repeated. Outline pixels next to an occluder (the hand) or the image border are not the tool's
+silhouette and are left out, as are model points the occluder hides: a tool half covered by the
+hand is fitted on the half that shows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+from tia_drake.perception.silhouette import MeshModel, contour_points, project, render_silhouette, transform
+
+
+@dataclass(frozen=True)
+class SilhouetteView:
+    K: np.ndarray
+    X_TaskCamera: np.ndarray  # 4x4
+    tool_mask: np.ndarray  # bool (H, W): pixels of the tool
+    occluder_mask: np.ndarray  # bool (H, W): pixels of things in front of the tool (the hand)
+
+
+@dataclass(frozen=True)
+class ContourFit:
+    X_TaskTool: np.ndarray  # 4x4
+    rms_px: float  # of the inlier pairs at the end
+    inliers: float  # fraction of model contour points within reach of the outline
+    iou: float  # mean over views of the silhouette's IoU with the tool mask, occluded pixels ignored
+
+
+def _outline(view: SilhouetteView, margin: int = 2) -> np.ndarray:
+    """(M, 2) pixel coordinates (x, y) of the tool mask's outline that is the tool's own silhouette."""
+    mask = view.tool_mask.astype(np.uint8)
+    edge = mask - cv2.erode(mask, np.ones((3, 3), np.uint8))
+    blocked = cv2.dilate(view.occluder_mask.astype(np.uint8), np.ones((2 * margin + 3,) * 2, np.uint8))
+    edge[blocked > 0] = 0
+    edge[:margin], edge[-margin:], edge[:, :margin], edge[:, -margin:] = 0, 0, 0, 0
+    y, x = np.nonzero(edge)
+    return np.stack([x, y], axis=1).astype(float)
+
+
+def _pose(x: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:
+    """X0 moved by a rotation vector x[:3] about the tool point `centre_T` and a translation x[3:] (task frame)."""
+    R = Rotation.from_rotvec(x[:3]).as_matrix()
+    X = X0.copy()
+    c = transform(X0, centre_T[None])[0]
+    X[:3, :3] = R @ X0[:3, :3]
+    X[:3, 3] = R @ (X0[:3, 3] - c) + c + x[3:]
+    return X
+
+
+def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteView) -> float:
+    X_CameraTool = np.linalg.inv(view.X_TaskCamera) @ X_TaskTool
+    rendered = render_silhouette(model, X_CameraTool, view.K, view.tool_mask.shape).astype(bool)
+    seen = ~view.occluder_mask
+    union = ((rendered | view.tool_mask) & seen).sum()
+    return float(((rendered & view.tool_mask) & seen).sum() / union) if union else 0.0
+
+
+def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.ndarray, iterations: int = 12,
+                 reach_px: float = 12.0, scale_px: float = 1.5) -> ContourFit:
+    outlines = [_outline(v) for v in views]
+    trees = [cKDTree(o) if len(o) else None for o in outlines]
+    X = np.array(X_TaskTool, float)
+    rms, inliers = float("nan"), 0.0
+    for it in range(iterations):
+        reach = max(reach_px * (0.7 ** it), 3.0)
+        pairs = []  # per view: (model points T [n,3], targets px [n,2])
+        matched, total = 0, 0
+        for view, outline, tree in zip(views, outlines, trees):
+            if tree is None:
+                continue
+            X_CameraTool = np.linalg.inv(view.X_TaskCamera) @ X
+            P = contour_points(model, X_CameraTool)
+            uv = project(view.K, transform(X_CameraTool, P))
+            h, w = view.tool_mask.shape
+            inside = (uv[:, 0] >= 0) & (uv[:, 0] < w - 1) & (uv[:, 1] >= 0) & (uv[:, 1] < h - 1)
+            ij = np.clip(np.round(uv).astype(int), 0, [w - 1, h - 1])
+            hidden = view.occluder_mask[ij[:, 1], ij[:, 0]]
+            keep = inside & ~hidden
+            total += keep.sum()
+            d, k = tree.query(uv[keep], distance_upper_bound=reach)
+            ok = np.isfinite(d)
+            matched += ok.sum()
+            model_pts, targets = [P[keep][ok]], [outline[k[ok]]]
+            # the other side: every outline pixel pulls its nearest projected contour point
+            if keep.any():
+                d2, k2 = cKDTree(uv[keep]).query(outline, distance_upper_bound=reach)
+                ok2 = np.isfinite(d2)
+                model_pts.append(P[keep][k2[ok2]])
+                targets.append(outline[ok2])
+            pairs.append((view, np.concatenate(model_pts), np.concatenate(targets)))
+        inliers = matched / max(total, 1)
+        if not pairs or sum(len(p[1]) for p in pairs) < 12:
+            break
+        X0, centre = X.copy(), model.centroid
+
+        def residuals(x):
+            Xi = _pose(x, X0, centre)
+            out = []
+            for view, P, target in pairs:
+                uv = project(view.K, transform(np.linalg.inv(view.X_TaskCamera) @ Xi, P))
+                out.append((uv - target).ravel())
+            return np.concatenate(out)
+
+        sol = least_squares(residuals, np.zeros(6), loss="soft_l1", f_scale=scale_px, x_scale=[0.05] * 3 + [0.005] * 3,
+                            max_nfev=30)
+        X = _pose(sol.x, X0, centre)
+        r = sol.fun.reshape(-1, 2)
+        good = np.linalg.norm(r, axis=1) < 3 * scale_px
+        rms = float(np.sqrt(np.mean(np.sum(r[good] ** 2, axis=1)))) if good.any() else float("nan")
+        if np.linalg.norm(sol.x[:3]) < 1e-4 and np.linalg.norm(sol.x[3:]) < 5e-5:
+            break
+    iou = float(np.mean([silhouette_iou(model, X, v) for v in views]))
+    return ContourFit(X, rms, float(inliers), iou)

@@ -1,0 +1,173 @@
+"""`tia process demos/TASK --out datasets/TASK.zarr`: two-view human videos to a policy's replay buffer.
+
+Per episode: the task frame in every frame of both views (task_frame), the hand masks
+(segmentation), the tool's pose (tool_tracking). Each episode's results are cached in
+``<out>.cache/episode_NNNN.npz`` (written atomically), so a rerun resumes where it stopped and
+`--score` reads them again. The dataset then holds, for every view and every step with a pose now
+and next: the view's frame with the hand's pixels filled by the static background behind them,
+cropped square about the image centre and area-resized to 128x128 (crop then resize, as the
+paper), ``tool_pose`` = X_TaskTool at t and ``action`` = X_TaskTool at t+1 (xyz + rotation_6d).
+A lost frame ends a run of steps; the attributes name each buffer episode's source episode, view
+and first frame.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from tia_drake.files import write_atomic
+from tia_drake.perception.episode import RecordedEpisode, open_episode
+from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background
+from tia_drake.perception.task_frame import PerceptionError, read_video, track_task_frame
+from tia_drake.perception.tool_model import load_tool_model
+from tia_drake.perception.tool_tracking import LOST, ToolTracker
+
+CACHE_VERSION = 1
+IMAGE_SIDE = 128
+TOOLS = Path(__file__).resolve().parents[2] / "models" / "tools"
+
+
+@dataclass(frozen=True)
+class EpisodePerception:
+    folder: Path
+    X_TaskCamera: np.ndarray  # [V, T, 4, 4], nan where the board was not seen
+    reprojection_rms_px: np.ndarray  # [V, T]
+    hand_masks: np.ndarray  # [V, T, H, W] bool
+    X_TaskTool: np.ndarray  # [T, 4, 4], nan where lost
+    status: np.ndarray  # [T]
+    iou: np.ndarray  # [T]
+
+
+def episode_folders(demos: str | Path) -> list[Path]:
+    demos = Path(demos)
+    if not demos.is_dir():
+        raise PerceptionError(f"{demos}: not a folder of recordings (expected episode_NNNN/ folders from `tia collect`)")
+    folders = sorted(p for p in demos.iterdir() if p.is_dir() and p.name.startswith("episode_"))
+    if not folders:
+        raise PerceptionError(f"{demos}: no episode_NNNN/ folders in it")
+    return folders
+
+
+def tool_model_path(folder: Path, override: str | Path | None) -> Path:
+    if override is not None:
+        return Path(override)
+    try:
+        tool = json.loads((folder / "meta.json").read_text())["tool"]
+    except (FileNotFoundError, ValueError, KeyError):
+        raise PerceptionError(f"{folder / 'meta.json'}: no 'tool' entry naming the tool; pass --tool-model") from None
+    return TOOLS / tool
+
+
+def read_frames(episode: RecordedEpisode) -> list[np.ndarray]:
+    return [np.stack(list(read_video(view.video))) for view in episode.views]
+
+
+def perceive(folder: Path, tool_model: Path, progress=None) -> EpisodePerception:
+    """Runs every stage on one recording."""
+    episode = open_episode(folder)
+    frames = read_frames(episode)
+    tracks = [track_task_frame(view.video, view.K, view.distortion) for view in episode.views]
+    X_TaskCamera = np.stack([t.X_TaskCamera for t in tracks])
+    segmenter = ColourSegmenter(Appearance.from_meta(folder / "meta.json"))
+    hands = [segmenter.hand_masks(f) for f in frames]
+    tracker = ToolTracker(load_tool_model(tool_model))
+    tool = tracker.track(frames, [v.K for v in episode.views], X_TaskCamera, hands, progress)
+    return EpisodePerception(folder, X_TaskCamera, np.stack([t.reprojection_rms_px for t in tracks]), np.stack(hands),
+                             tool.X_TaskTool, tool.status, tool.iou)
+
+
+def save(result: EpisodePerception, path: Path) -> None:
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, version=CACHE_VERSION, X_TaskCamera=result.X_TaskCamera,
+                        reprojection_rms_px=result.reprojection_rms_px, hand_shape=np.array(result.hand_masks.shape),
+                        hand_bits=np.packbits(result.hand_masks), X_TaskTool=result.X_TaskTool, status=result.status,
+                        iou=result.iou)
+    write_atomic(path, buffer.getvalue())
+
+
+def load(path: Path, folder: Path) -> EpisodePerception | None:
+    """The cached result, or None when it is missing, from another version or unreadable (then redone)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if int(z["version"]) != CACHE_VERSION:
+                return None
+            shape = tuple(z["hand_shape"])
+            hands = np.unpackbits(z["hand_bits"], count=int(np.prod(shape))).reshape(shape).astype(bool)
+            return EpisodePerception(folder, z["X_TaskCamera"], z["reprojection_rms_px"], hands, z["X_TaskTool"],
+                                     z["status"], z["iou"])
+    except (OSError, KeyError, ValueError):
+        return None
+
+
+def crop_resize(image: np.ndarray, side: int = IMAGE_SIDE) -> np.ndarray:
+    """The centred square crop of the frame, area-resized to side x side."""
+    h, w = image.shape[:2]
+    s = min(h, w)
+    y0, x0 = (h - s) // 2, (w - s) // 2
+    return cv2.resize(image[y0:y0 + s, x0:x0 + s], (side, side), interpolation=cv2.INTER_AREA)
+
+
+def masked_steps(result: EpisodePerception, frames: list[np.ndarray]):
+    """Yields (view, first frame, images [L,128,128,3], tool_pose [L,9], action [L,9]) per run of steps."""
+    from pydrake.math import RigidTransform
+
+    from tia_drake.frames import pose_to_vector9
+
+    valid = result.status != LOST
+    usable = valid[:-1] & valid[1:]  # a step needs the pose now and the next one
+    pose9 = np.array([pose_to_vector9(RigidTransform(X)) if ok else np.full(9, np.nan)
+                      for X, ok in zip(result.X_TaskTool, valid)])
+    runs, start = [], None
+    for t, ok in enumerate(list(usable) + [False]):
+        if ok and start is None:
+            start = t
+        elif not ok and start is not None:
+            runs.append((start, t))
+            start = None
+    for v, view_frames in enumerate(frames):
+        still = background(view_frames, result.hand_masks[v])
+        for a, b in runs:
+            images = []
+            for t in range(a, b):
+                image = np.where(result.hand_masks[v, t][..., None], still, view_frames[t])
+                images.append(crop_resize(image))
+            yield v, a, np.stack(images), pose9[a:b], pose9[a + 1:b + 1]
+
+
+def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = None,
+            quiet: bool = False) -> tuple[dict, list[EpisodePerception]]:
+    """Perceives every episode under `demos` (resuming from the cache) and writes the replay buffer `out`."""
+    from tqdm import tqdm
+
+    from tia_drake.policy.dataset import Episode, write_dataset
+
+    folders = episode_folders(demos)
+    out = Path(out)
+    cache = out.with_name(out.name + ".cache")
+    episodes, sources, lost, results = [], [], {}, []
+    bar = tqdm(folders, desc=f"process {Path(demos).name}", disable=quiet, unit="episode")
+    for folder in bar:
+        path = cache / f"{folder.name}.npz"
+        result = load(path, folder)
+        if result is None:
+            result = perceive(folder, tool_model_path(folder, tool_model))
+            save(result, path)
+        results.append(result)
+        lost[folder.name] = int((result.status == LOST).sum())
+        frames = read_frames(open_episode(folder))
+        for view, first, images, tool_pose, action in masked_steps(result, frames):
+            episodes.append(Episode(images, tool_pose, action))
+            sources.append({"episode": folder.name, "view": f"view{view}", "first_frame": first})
+    attrs = {"source": "human video (tia process)", "demos": str(demos), "image": "hand-filled, centre crop, "
+             f"area-resized to {IMAGE_SIDE}", "augmentation": "none", "rate_hz": 10.0, "episodes": sources,
+             "frames_lost": lost}
+    write_dataset(out, episodes, attrs)
+    summary = {"episodes": len(folders), "buffer_episodes": len(episodes),
+               "steps": sum(len(e.action) for e in episodes), "frames_lost": sum(lost.values()), "cache": str(cache)}
+    return summary, results

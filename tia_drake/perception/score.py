@@ -1,0 +1,101 @@
+"""`tia process --score`: perception's results against each episode's ground_truth.npz.
+
+The ground truth is read here and only here — after perception has run, to grade it. Per episode
+and for the whole task: the task frame's error (each view's X_TaskCamera, position mm and angle
+deg, over the frames where the board was seen), the tool's translation and rotation error
+(median and 95th percentile over all frames, the least over the tool's symmetries), the ADD-S AUC
+up to 10 cm (lost frames count as misses), the hand masks' median IoU, and the frames lost.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from tia_drake.files import write_atomic
+from tia_drake.perception.pipeline import EpisodePerception, tool_model_path
+from tia_drake.perception.silhouette import MeshModel, transform
+from tia_drake.perception.task_frame import PerceptionError
+from tia_drake.perception.tool_model import load_tool_mesh
+from tia_drake.perception.tool_tracking import LOST, pose_error
+
+ADD_MAX = 0.10  # m
+
+
+def add_s(model: MeshModel, X_est: np.ndarray, X_true: np.ndarray) -> float:
+    """ADD-S: mean distance from each model point under the estimate to the nearest under the truth."""
+    from scipy.spatial import cKDTree
+
+    a, b = transform(X_est, model.vertices), transform(X_true, model.vertices)
+    return float(np.mean(cKDTree(b).query(a)[0]))
+
+
+def auc(errors: np.ndarray, limit: float = ADD_MAX) -> float:
+    """Area under the accuracy-vs-threshold curve on [0, limit], normalised to 1."""
+    thresholds = np.linspace(0.0, limit, 101)
+    accuracy = [(errors <= t).mean() for t in thresholds]
+    return float(np.trapezoid(accuracy, thresholds) / limit)
+
+
+def score_episode(result: EpisodePerception, model: MeshModel) -> dict:
+    path = result.folder / "ground_truth.npz"
+    if not path.is_file():
+        raise PerceptionError(f"{path}: not found (scoring needs the recording's ground truth)")
+    with np.load(path, allow_pickle=False) as truth:
+        camera_true, tool_true, hand_true = truth["X_TaskCamera"], truth["X_TaskTool"], truth["hand_mask"]
+    cam = [pose_error(result.X_TaskCamera[v, t], camera_true[v, t])
+           for v in range(len(camera_true)) for t in range(camera_true.shape[1])
+           if not np.isnan(result.X_TaskCamera[v, t]).any()]
+    found = result.status != LOST
+    tool = np.array([pose_error(result.X_TaskTool[t], tool_true[t], model.symmetries) for t in np.nonzero(found)[0]])
+    adds = np.full(len(found), np.inf)
+    adds[found] = [add_s(model, result.X_TaskTool[t], tool_true[t]) for t in np.nonzero(found)[0]]
+    ious = []
+    for est, true in zip(result.hand_masks.reshape(-1, *result.hand_masks.shape[2:]), hand_true.reshape(-1, *hand_true.shape[2:])):
+        union = (est | true).sum()
+        ious.append((est & true).sum() / union if union else 1.0)
+    cam = np.array(cam) if cam else np.full((1, 2), np.nan)
+    tool = tool if len(tool) else np.full((1, 2), np.nan)
+    return {"episode": result.folder.name, "frames": int(len(found)),
+            "task_frame_mm": float(np.median(cam[:, 0]) * 1000), "task_frame_deg": float(np.median(cam[:, 1])),
+            "tool_mm_median": float(np.median(tool[:, 0]) * 1000), "tool_mm_p95": float(np.percentile(tool[:, 0], 95) * 1000),
+            "tool_deg_median": float(np.median(tool[:, 1])), "tool_deg_p95": float(np.percentile(tool[:, 1], 95)),
+            "add_s_auc": auc(adds), "hand_iou_median": float(np.median(ious)), "frames_lost": int((~found).sum()),
+            "_errors": (cam, tool, adds, np.array(ious))}
+
+
+COLUMNS = [("episode", "{}"), ("frames", "{}"), ("task_frame_mm", "{:.2f}"), ("task_frame_deg", "{:.3f}"),
+           ("tool_mm_median", "{:.1f}"), ("tool_mm_p95", "{:.1f}"), ("tool_deg_median", "{:.2f}"),
+           ("tool_deg_p95", "{:.1f}"), ("add_s_auc", "{:.3f}"), ("hand_iou_median", "{:.3f}"), ("frames_lost", "{}")]
+
+
+def score(results: list[EpisodePerception], tool_model: str | Path | None, out: Path) -> str:
+    """Scores every episode, writes ``<out>.score.json`` and ``.md``, and returns the table."""
+    models: dict[Path, MeshModel] = {}
+    rows = []
+    for result in results:
+        path = tool_model_path(result.folder, tool_model)
+        if path not in models:
+            models[path] = MeshModel.from_trimesh(load_tool_mesh(path))
+        rows.append(score_episode(result, models[path]))
+    cam = np.concatenate([r["_errors"][0] for r in rows])
+    tool = np.concatenate([r["_errors"][1] for r in rows])
+    adds = np.concatenate([r["_errors"][2] for r in rows])
+    ious = np.concatenate([r["_errors"][3] for r in rows])
+    total = {"episode": "all", "frames": sum(r["frames"] for r in rows),
+             "task_frame_mm": float(np.nanmedian(cam[:, 0]) * 1000), "task_frame_deg": float(np.nanmedian(cam[:, 1])),
+             "tool_mm_median": float(np.nanmedian(tool[:, 0]) * 1000),
+             "tool_mm_p95": float(np.nanpercentile(tool[:, 0], 95) * 1000),
+             "tool_deg_median": float(np.nanmedian(tool[:, 1])), "tool_deg_p95": float(np.nanpercentile(tool[:, 1], 95)),
+             "add_s_auc": auc(adds), "hand_iou_median": float(np.median(ious)),
+             "frames_lost": sum(r["frames_lost"] for r in rows)}
+    rows = [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows] + [total]
+    header = "| " + " | ".join(name for name, _ in COLUMNS) + " |"
+    lines = [header, "|" + "---|" * len(COLUMNS)]
+    lines += ["| " + " | ".join(fmt.format(r[name]) for name, fmt in COLUMNS) + " |" for r in rows]
+    table = "\n".join(lines)
+    write_atomic(out.with_name(out.name + ".score.json"), json.dumps(rows, indent=1))
+    write_atomic(out.with_name(out.name + ".score.md"), table + "\n")
+    return table

@@ -1,0 +1,123 @@
+"""Embodiment segmentation: which pixels of a view are the person's hand and arm, which may be the tool.
+
+Behind `SegmentationBackend` (a SAM-style model can replace it); the default is a colour model with
+morphology. It is prompted, as a SAM model is prompted with a click, by the colours of what it
+looks for: the person's skin and sleeve (`Appearance`: `meta.json`'s "hand" entry, which
+`tia collect` writes and a user of a real recording writes by sampling one pixel of each) and the
+tool's own colours (from the tool model). A colour matches a prompt when its chromaticity is
+close and its brightness is what shading can make of the albedo — a lookup table over the RGB
+cube, so a frame costs one indexing. The hand mask is then opened and closed, grown over the
+1-2 px of blended colour at its rim, and kept only where a connected region moves somewhere in
+the video (a static brown table part the colour of skin is not a hand).
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import cv2
+import numpy as np
+
+from tia_drake.perception.task_frame import PerceptionError
+
+RGB = tuple[float, float, float]
+LEVELS = 64  # lookup-table bins per channel (4 intensity levels a bin)
+
+
+@dataclass(frozen=True)
+class Appearance:
+    """The colour prompt for the person: albedo RGB in [0, 1] of the skin and the sleeve."""
+
+    skin: RGB
+    sleeve: RGB
+
+    @staticmethod
+    def from_meta(path: str | Path) -> "Appearance":
+        path = Path(path)
+        try:
+            hand = json.loads(path.read_text())["hand"]
+            return Appearance(tuple(map(float, hand["skin_rgb"])), tuple(map(float, hand["sleeve_rgb"])))
+        except FileNotFoundError:
+            raise PerceptionError(f"{path}: not found (expected the demonstrator's skin and sleeve colours)") from None
+        except (ValueError, KeyError, TypeError) as e:
+            raise PerceptionError(f"{path}: no usable 'hand' entry ({e}); expected "
+                                  f"{{'hand': {{'skin_rgb': [r, g, b], 'sleeve_rgb': [r, g, b]}}}} in [0, 1]") from None
+
+
+def colour_table(albedos: list[RGB], chroma_tol: float = 0.035, shade: tuple[float, float] = (0.15, 1.15)) -> np.ndarray:
+    """[LEVELS]^3 bool: the RGB bins whose colour a lit surface of one of `albedos` can show."""
+    q = (np.arange(LEVELS) * (256 // LEVELS) + (128 // LEVELS)) / 255.0
+    c = np.stack(np.meshgrid(q, q, q, indexing="ij"), -1).reshape(-1, 3)
+    s = c.sum(axis=1)
+    chroma = c / np.maximum(s, 1e-6)[:, None]
+    table = np.zeros(len(c), bool)
+    for albedo in albedos:
+        a = np.asarray(albedo, float)
+        if a.sum() < 0.6:  # a dark surface: its chromaticity is noise, match the shaded colour itself
+            shades = np.outer(np.linspace(*shade, 12), a)
+            table |= np.min(np.linalg.norm(c[:, None] - shades[None], axis=2), axis=1) < 1.5 * chroma_tol
+        else:
+            ratio = s / a.sum()
+            table |= (np.linalg.norm(chroma - a / a.sum(), axis=1) < chroma_tol) & (ratio > shade[0]) & \
+                (ratio < shade[1]) & (s > 0.12)
+    return table.reshape(LEVELS, LEVELS, LEVELS)
+
+
+def lookup(table: np.ndarray, image: np.ndarray) -> np.ndarray:
+    shift = 8 - int(np.log2(LEVELS))
+    return table[image[..., 0] >> shift, image[..., 1] >> shift, image[..., 2] >> shift]
+
+
+def background(frames: np.ndarray, exclude: np.ndarray | None = None) -> np.ndarray:
+    """A view's static background: the per-pixel median over (a subsample of) its frames, leaving out
+    the pixels `exclude` marks ([T, H, W] bool, e.g. the hand) where any frame shows something else."""
+    step = max(1, len(frames) // 24)
+    if exclude is None:
+        return np.median(frames[::step], axis=0).astype(np.uint8)
+    stack = frames[::step].astype(np.float32)
+    stack[exclude[::step]] = np.nan
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a pixel the hand covers in every frame
+        still = np.nanmedian(stack, axis=0)
+    plain = np.median(frames[::step], axis=0)
+    return np.where(np.isnan(still), plain, still).astype(np.uint8)
+
+
+def moving(image: np.ndarray, still: np.ndarray, threshold: int = 20) -> np.ndarray:
+    return np.abs(image.astype(np.int16) - still).max(axis=-1) > threshold
+
+
+class SegmentationBackend(Protocol):
+    def hand_masks(self, frames: np.ndarray) -> np.ndarray:
+        """[T, H, W] bool hand-and-arm masks of one view's [T, H, W, 3] RGB frames."""
+
+
+class ColourSegmenter:
+    """The default backend: a colour model of the prompted skin and sleeve, with morphology."""
+
+    def __init__(self, appearance: Appearance, rim_px: int = 2, min_moving_px: int = 30):
+        self.table = colour_table([appearance.skin, appearance.sleeve])
+        self.rim = np.ones((2 * rim_px + 1,) * 2, np.uint8)
+        self.min_moving_px = min_moving_px
+
+    def hand_mask(self, image: np.ndarray, still: np.ndarray) -> np.ndarray:
+        m = lookup(self.table, image).astype(np.uint8)
+        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+        m = cv2.dilate(m, self.rim)
+        count, labels = cv2.connectedComponents(m)
+        if count <= 1:
+            return m.astype(bool)
+        moved = np.bincount(labels[moving(image, still)], minlength=count)
+        size = np.bincount(labels.ravel(), minlength=count)
+        keep = moved >= np.maximum(self.min_moving_px, 0.02 * size)
+        keep[0] = False
+        return keep[labels]
+
+    def hand_masks(self, frames: np.ndarray) -> np.ndarray:
+        still = background(frames)
+        return np.stack([self.hand_mask(f, still) for f in frames])

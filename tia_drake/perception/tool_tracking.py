@@ -1,0 +1,211 @@
+"""The tool's 6-D pose in every frame: X_TaskTool from two views, the tool model and the hand masks.
+
+Per frame and view the tool's evidence is the pixels of the tool's colours that are not the hand.
+A first frame (and any frame after a loss) is initialised globally, with no hint: the tool's
+3-D position from the two views (triangulated SIFT matches on the tool, else the tool regions'
+centres), then a search over rotations scored by the two-view silhouette IoU, and the best few
+refined by the contour fit. Later frames start from the last pose and a constant-velocity
+prediction, look only near it, and are refined the same way. A fit whose silhouette no longer
+matches (IoU below `lost_iou`) triggers a global re-initialisation; a frame where that fails too
+is flagged lost, never guessed. The camera poses come in per frame (X_TaskCamera), so
+X_TaskTool = X_TaskCamera · X_CameraTool holds even for a moving camera.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from tia_drake.perception.contour_fit import SilhouetteView, fit_contours
+from tia_drake.perception.segmentation import background, colour_table, lookup, moving
+from tia_drake.perception.silhouette import MeshModel, project, render_silhouette, transform
+from tia_drake.perception.stereo import FeatureStereo, StereoBackend, projection_matrix, triangulate
+from tia_drake.perception.tool_model import ToolModel
+
+TRACKED, INITIALISED, LOST = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class ToolTrack:
+    X_TaskTool: np.ndarray  # [T, 4, 4], nan where lost
+    status: np.ndarray  # [T] TRACKED, INITIALISED (global search) or LOST
+    iou: np.ndarray  # [T] mean two-view silhouette IoU of the fit
+
+
+def _iou(a: np.ndarray, b: np.ndarray, ignore: np.ndarray) -> float:
+    union = ((a | b) & ~ignore).sum()
+    return float(((a & b) & ~ignore).sum() / union) if union else 0.0
+
+
+class ToolTracker:
+    def __init__(self, tool: ToolModel, stereo: StereoBackend | None = None, rotations: int = 1500,
+                 roi_px: int = 24, lost_iou: float = 0.55, seed: int = 0):
+        self.model = MeshModel.from_trimesh(tool.mesh)
+        self.table = colour_table(list(tool.colours), chroma_tol=0.04, shade=(0.2, 1.6))
+        self.stereo = stereo or FeatureStereo()
+        self.rotations = Rotation.random(rotations, random_state=seed).as_matrix()
+        self.roi = np.ones((2 * roi_px + 1,) * 2, np.uint8)
+        self.lost_iou = lost_iou
+
+    # -- evidence -------------------------------------------------------------------------
+    def _evidence(self, image: np.ndarray, hand: np.ndarray, still: np.ndarray) -> np.ndarray:
+        """Pixels of the tool's colours that differ from the static background and are not the hand,
+        grown over the blended rim; where nothing moves (a tool at rest all along) the colours alone."""
+        changed = moving(image, still, threshold=12) & ~hand
+        core = lookup(self.table, image) & ~hand
+        core = cv2.morphologyEx(core.astype(np.uint8), cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
+        strict = cv2.morphologyEx((core.astype(bool) & changed).astype(np.uint8), cv2.MORPH_OPEN,
+                                  np.ones((3, 3), np.uint8))
+        if strict.sum() < 40:  # nothing of the tool's colours moved: a tool at rest, seen by colour alone
+            strict, changed = core, ~hand
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(strict)
+        if count > 2:  # specks of compression noise and small moving things are not the tool
+            area = stats[1:, cv2.CC_STAT_AREA]
+            strict = np.isin(labels, 1 + np.nonzero(area >= 0.15 * area.max())[0]).astype(np.uint8)
+        return cv2.dilate(strict, np.ones((5, 5), np.uint8)).astype(bool) & changed
+
+    def _silhouettes(self, X_TaskTool, Ks, X_TaskCameras, shape, scale=1.0):
+        out = []
+        for K, X_TC in zip(Ks, X_TaskCameras):
+            Ks_ = np.diag([scale, scale, 1.0]) @ K
+            out.append(render_silhouette(self.model, np.linalg.inv(X_TC) @ X_TaskTool, Ks_, shape).astype(bool))
+        return out
+
+    def _fit(self, X0, images, hands, colours, Ks, X_TaskCameras):
+        """Contour fit from X0, looking only near X0's silhouette; returns (X, mean IoU)."""
+        views = []
+        near = self._silhouettes(X0, Ks, X_TaskCameras, hands[0].shape)
+        for K, X_TC, colour, hand, sil in zip(Ks, X_TaskCameras, colours, hands, near):
+            roi = cv2.dilate(sil.astype(np.uint8), self.roi).astype(bool)
+            views.append(SilhouetteView(K, X_TC, colour & roi, hand))
+        fit = fit_contours(self.model, views, X0)
+        return fit.X_TaskTool, fit.iou
+
+    # -- global initialisation ----------------------------------------------------------------
+    def _centre(self, images, evidence, Ks, X_TaskCameras) -> np.ndarray | None:
+        centres = []
+        for mask in evidence:
+            y, x = np.nonzero(mask)
+            if len(x) < 20:
+                return None
+            centres.append([[x.mean(), y.mean()]])
+        if len(centres) != 2:
+            return None
+        P = [projection_matrix(K, X) for K, X in zip(Ks, X_TaskCameras)]
+        p, error = triangulate(P[0], P[1], centres[0], centres[1])
+        if error[0] > 25.0:
+            return None
+        # the triangulated tool points, where they are many, know the depth better than region centres
+        found = self.stereo.points(tuple(images), tuple(Ks), tuple(X_TaskCameras), tuple(evidence))
+        near = found.p_Task[np.linalg.norm(found.p_Task - p[0], axis=1) < self.model.radius]
+        return np.median(near, axis=0) if len(near) >= 8 else p[0]
+
+    def _placed(self, R, centre, Ks, X_TaskCameras, targets, hidden, shape, scale):
+        """The pose with rotation R whose silhouettes' centroids fall on `targets` (one pixel per view),
+        found by moving `centre` once: render, measure the offset per view, triangulate the corrected
+        centroids."""
+        X = np.eye(4)
+        X[:3, :3], X[:3, 3] = R, centre - R @ self.model.centroid
+        sils = self._silhouettes(X, Ks, X_TaskCameras, shape, scale)
+        corrected = []
+        for sil, K, X_TC, target, occluded in zip(sils, Ks, X_TaskCameras, targets, hidden):
+            y, x = np.nonzero(sil & ~occluded)
+            if len(x) == 0:
+                return X, sils
+            uv = project(np.diag([scale, scale, 1.0]) @ K, transform(np.linalg.inv(X_TC), centre[None]))[0]
+            corrected.append([(uv + target - [x.mean(), y.mean()]) / scale])
+        P = [projection_matrix(K, X_TC) for K, X_TC in zip(Ks, X_TaskCameras)]
+        p, _ = triangulate(P[0], P[1], corrected[0], corrected[1])
+        X[:3, 3] = p[0] - R @ self.model.centroid
+        return X, self._silhouettes(X, Ks, X_TaskCameras, shape, scale)
+
+    def initialise(self, images, hands, evidence, Ks, X_TaskCameras, keep: int = 8):
+        centre = self._centre(images, evidence, Ks, X_TaskCameras)
+        if centre is None:
+            return None, 0.0
+        scale = 0.5
+        h, w = hands[0].shape
+        small = (int(h * scale), int(w * scale))
+        shrink = [cv2.resize(e.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for e in evidence]
+        hidden = [cv2.resize(m.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for m in hands]
+        targets = [np.array([np.nonzero(e)[1].mean(), np.nonzero(e)[0].mean()]) for e in shrink]
+        scores, placed = np.zeros(len(self.rotations)), []
+        for i, R in enumerate(self.rotations):
+            X, sils = self._placed(R, centre, Ks, X_TaskCameras, targets, hidden, small, scale)
+            placed.append(X)
+            scores[i] = np.mean([_iou(s, e, o) for s, e, o in zip(sils, shrink, hidden)])
+        best, best_iou = None, -1.0
+        for i in np.argsort(-scores)[:keep]:
+            Xf, iou = self._fit(placed[i], images, hands, evidence, Ks, X_TaskCameras)
+            if iou > best_iou:
+                best, best_iou = Xf, iou
+        return best, best_iou
+
+    def equivalent(self, X: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
+        """Of the poses a symmetric tool looks the same in, the one nearest `previous` (continuity); with
+        no previous pose the one whose tool z axis points lowest in the task frame (a hammer's face down)."""
+        options = [X @ S for S in self.model.symmetries]
+        if previous is None:
+            return min(options, key=lambda Y: Y[2, 2])
+        return min(options, key=lambda Y: np.linalg.norm(Y[:3, :3] - previous[:3, :3]))
+
+    # -- the whole episode ------------------------------------------------------------------------
+    def track(self, frames: list[np.ndarray], Ks: list[np.ndarray], X_TaskCamera: np.ndarray,
+              hand_masks: list[np.ndarray], progress=None) -> ToolTrack:
+        """`frames`: per view [T, H, W, 3]; X_TaskCamera [V, T, 4, 4] (nan where the board was unseen);
+        hand_masks: per view [T, H, W] bool."""
+        T = len(frames[0])
+        stills = [background(f, m) for f, m in zip(frames, hand_masks)]
+        poses = np.full((T, 4, 4), np.nan)
+        status = np.full(T, LOST)
+        ious = np.zeros(T)
+        history: list[np.ndarray] = []
+        for t in range(T):
+            cams = [X_TaskCamera[v, t] for v in range(len(frames))]
+            if any(np.isnan(c).any() for c in cams):
+                history = []  # no camera pose, no tool pose; start afresh after
+                continue
+            images = [f[t] for f in frames]
+            hands = [m[t] for m in hand_masks]
+            colours = [self._evidence(im, hm, s) for im, hm, s in zip(images, hands, stills)]
+            best, best_iou, how = None, -1.0, TRACKED
+            starts = history[-1:]
+            if len(history) >= 2:
+                starts.append((history[-1] @ np.linalg.inv(history[-2])) @ history[-1])
+            for X0 in starts:
+                X, iou = self._fit(X0, images, hands, colours, Ks, cams)
+                if iou > best_iou:
+                    best, best_iou = X, iou
+            if best_iou < self.lost_iou:
+                X, iou = self.initialise(images, hands, colours, Ks, cams)
+                if iou > best_iou:
+                    best, best_iou, how = X, iou, INITIALISED
+            if best is not None:
+                best = self.equivalent(best, history[-1] if history else None)
+            if best is not None and best_iou >= self.lost_iou * 0.75:
+                poses[t], status[t], ious[t] = best, how, best_iou
+                history = (history + [best])[-2:]
+            else:
+                history = []
+            if progress is not None:
+                progress()
+        return ToolTrack(poses, status, ious)
+
+
+def pose_error(X_est: np.ndarray, X_true: np.ndarray, symmetries=(np.eye(4),)) -> tuple[float, float]:
+    """(translation m, rotation deg) between two 4x4 poses, the least over the tool's symmetries."""
+    best = (np.inf, np.inf)
+    for S in symmetries:
+        X = X_est @ S
+        dp = float(np.linalg.norm(X[:3, 3] - X_true[:3, 3]))
+        dR = float(np.degrees(Rotation.from_matrix(X[:3, :3] @ X_true[:3, :3].T).magnitude()))
+        best = min(best, (dp, dR), key=lambda e: e[0] / 0.003 + e[1] / 2.0)
+    return best
+
+
+def add_error(model: MeshModel, X_est: np.ndarray, X_true: np.ndarray) -> float:
+    """ADD: mean distance (m) between the model's vertices under the two poses."""
+    return float(np.mean(np.linalg.norm(transform(X_est, model.vertices) - transform(X_true, model.vertices), axis=1)))
