@@ -21,6 +21,9 @@ from scipy.spatial.transform import Rotation
 from tia_drake.perception.silhouette import MeshModel, contour_points, project, render_silhouette, transform
 
 
+HALF_PIXEL = 0.5
+
+
 @dataclass(frozen=True)
 class SilhouetteView:
     K: np.ndarray
@@ -45,7 +48,11 @@ def _outline(view: SilhouetteView, margin: int = 2) -> np.ndarray:
     edge[blocked > 0] = 0
     edge[:margin], edge[-margin:], edge[:, :margin], edge[:, -margin:] = 0, 0, 0, 0
     y, x = np.nonzero(edge)
-    return np.stack([x, y], axis=1).astype(float)
+    # the silhouette's edge lies about half a pixel outside the centres of its outermost pixels
+    smooth = cv2.GaussianBlur(mask.astype(np.float32), (5, 5), 1.0)
+    gx, gy = cv2.Sobel(smooth, cv2.CV_32F, 1, 0)[y, x], cv2.Sobel(smooth, cv2.CV_32F, 0, 1)[y, x]
+    norm = np.maximum(np.hypot(gx, gy), 1e-6)
+    return np.stack([x - HALF_PIXEL * gx / norm, y - HALF_PIXEL * gy / norm], axis=1).astype(float)
 
 
 def _pose(x: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:
@@ -66,8 +73,8 @@ def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteVie
     return float(((rendered & view.tool_mask) & seen).sum() / union) if union else 0.0
 
 
-def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.ndarray, iterations: int = 12,
-                 reach_px: float = 12.0, scale_px: float = 1.5) -> ContourFit:
+def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.ndarray, iterations: int = 30,
+                 reach_px: float = 20.0, scale_px: float = 0.7, spacing: float = 0.001) -> ContourFit:
     outlines = [_outline(v) for v in views]
     trees = [cKDTree(o) if len(o) else None for o in outlines]
     X = np.array(X_TaskTool, float)
@@ -80,13 +87,17 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
             if tree is None:
                 continue
             X_CameraTool = np.linalg.inv(view.X_TaskCamera) @ X
-            P = contour_points(model, X_CameraTool)
+            P = contour_points(model, X_CameraTool, spacing)
             uv = project(view.K, transform(X_CameraTool, P))
             h, w = view.tool_mask.shape
             inside = (uv[:, 0] >= 0) & (uv[:, 0] < w - 1) & (uv[:, 1] >= 0) & (uv[:, 1] < h - 1)
             ij = np.clip(np.round(uv).astype(int), 0, [w - 1, h - 1])
             hidden = view.occluder_mask[ij[:, 1], ij[:, 0]]
-            keep = inside & ~hidden
+            # rim edges behind the tool itself project inside its silhouette: only the outline counts
+            sil = render_silhouette(model, X_CameraTool, view.K, (h, w))
+            rim = (sil - cv2.erode(sil, np.ones((3, 3), np.uint8))) == 0
+            to_rim = cv2.distanceTransform(rim.astype(np.uint8), cv2.DIST_L2, 3)
+            keep = inside & ~hidden & (to_rim[ij[:, 1], ij[:, 0]] <= 1.5)
             total += keep.sum()
             d, k = tree.query(uv[keep], distance_upper_bound=reach)
             ok = np.isfinite(d)

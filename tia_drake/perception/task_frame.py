@@ -25,6 +25,8 @@ class BoardPose:
     X_TaskCamera: RigidTransform | None  # None: the board was not seen well enough
     corners: int  # chessboard corners found
     reprojection_rms_px: float  # of the found corners under the pose (nan without a pose)
+    object_points: np.ndarray | None = None  # [n, 3] board-frame corners found, and where: [n, 2] pixels
+    image_points: np.ndarray | None = None
 
 
 @functools.cache
@@ -61,7 +63,8 @@ def detect_board(image: np.ndarray, K: np.ndarray, distortion: np.ndarray | None
     projected, _ = cv2.projectPoints(object_points, rvec, tvec, K, dist)
     rms = float(np.sqrt(np.mean(np.sum((projected.reshape(-1, 2) - image_points.reshape(-1, 2)) ** 2, axis=1))))
     X_CameraBoard = RigidTransform(RotationMatrix(cv2.Rodrigues(rvec)[0]), tvec.ravel())
-    return BoardPose(X_TaskBoard() @ X_CameraBoard.inverse(), n, rms)
+    return BoardPose(X_TaskBoard() @ X_CameraBoard.inverse(), n, rms, object_points.reshape(-1, 3),
+                     image_points.reshape(-1, 2))
 
 
 class PerceptionError(RuntimeError):
@@ -98,16 +101,59 @@ class TaskFrameTrack:
     reprojection_rms_px: np.ndarray  # [T], nan where not seen
 
 
-def track_task_frame(video: str | Path, K: np.ndarray, distortion: np.ndarray | None = None) -> TaskFrameTrack:
-    """Detects the board in every frame of `video`; frames without it are flagged, never guessed."""
-    poses, corners, errors = [], [], []
-    for image in read_video(video):
-        found = detect_board(image, K, distortion)
-        poses.append(found.X_TaskCamera.GetAsMatrix4() if found.X_TaskCamera is not None else np.full((4, 4), np.nan))
-        corners.append(found.corners)
-        errors.append(found.reprojection_rms_px)
-    seen = ~np.isnan(np.array(poses)[:, 0, 0])
+def _still_spans(poses: np.ndarray, seen: np.ndarray, metres: float, degrees: float) -> list[list[int]]:
+    """Runs of seen frames whose poses stay within (metres, degrees) of the run's first frame."""
+    spans: list[list[int]] = []
+    for t in np.nonzero(seen)[0]:
+        if spans:
+            ref = poses[spans[-1][0]]
+            angle = np.degrees(np.arccos(np.clip((np.trace(ref[:3, :3].T @ poses[t][:3, :3]) - 1) / 2, -1, 1)))
+            if np.linalg.norm(ref[:3, 3] - poses[t][:3, 3]) < metres and angle < degrees:
+                spans[-1].append(int(t))
+                continue
+        spans.append([int(t)])
+    return spans
+
+
+def _fuse(found: list[BoardPose], span: list[int], K, dist) -> tuple[np.ndarray, float] | None:
+    """One pose from the corners of every frame in `span` (a camera that did not move), if they agree."""
+    obj = np.concatenate([found[t].object_points for t in span])
+    img = np.concatenate([found[t].image_points for t in span])
+    X_CameraBoard = (X_TaskBoard().inverse() @ RigidTransform(np.nanmedian([found[t].X_TaskCamera.GetAsMatrix4()
+                                                                              for t in span], axis=0))).inverse()
+    rvec = cv2.Rodrigues(X_CameraBoard.rotation().matrix())[0]
+    tvec = np.array(X_CameraBoard.translation(), float).reshape(3, 1)
+    rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, dist, rvec, tvec)
+    projected, _ = cv2.projectPoints(obj, rvec, tvec, K, dist)
+    rms = float(np.sqrt(np.mean(np.sum((projected.reshape(-1, 2) - img) ** 2, axis=1))))
+    alone = np.mean([found[t].reprojection_rms_px for t in span])
+    if rms > 1.5 * alone + 0.3:  # the corners disagree more than one frame's noise: the camera moved
+        return None
+    X = X_TaskBoard() @ RigidTransform(RotationMatrix(cv2.Rodrigues(rvec)[0]), tvec.ravel()).inverse()
+    return X.GetAsMatrix4(), rms
+
+
+def track_frames(images, K: np.ndarray, distortion: np.ndarray | None = None, name: str = "video",
+                 still_mm: float = 8.0, still_deg: float = 0.5) -> TaskFrameTrack:
+    """Detects the board in every frame; frames without it are flagged, never guessed. Where the camera
+    stood still (consecutive poses within the frame-to-frame noise, and one pose explains all their
+    corners as well as each frame's own does), the frames share one pose fitted to all their corners."""
+    found = [detect_board(image, K, distortion) for image in images]
+    poses = np.array([f.X_TaskCamera.GetAsMatrix4() if f.X_TaskCamera is not None else np.full((4, 4), np.nan)
+                      for f in found]).reshape(-1, 4, 4)
+    errors = np.array([f.reprojection_rms_px for f in found])
+    seen = ~np.isnan(poses[:, 0, 0])
     if not seen.any():
-        raise PerceptionError(f"{video}: the task frame's ChArUco board ({BOARD['squares'][0]}x{BOARD['squares'][1]} "
+        raise PerceptionError(f"{name}: the task frame's ChArUco board ({BOARD['squares'][0]}x{BOARD['squares'][1]} "
                               f"{BOARD['dictionary']}) is not seen in any of its {len(poses)} frames")
-    return TaskFrameTrack(np.array(poses), seen, np.array(corners), np.array(errors))
+    dist = np.zeros(5) if distortion is None else np.asarray(distortion, float)
+    for span in _still_spans(poses, seen, still_mm / 1000, still_deg):
+        fused = _fuse(found, span, K, dist) if len(span) > 1 else None
+        if fused is not None:
+            poses[span], errors[span] = fused
+    return TaskFrameTrack(poses, seen, np.array([f.corners for f in found]), errors)
+
+
+def track_task_frame(video: str | Path, K: np.ndarray, distortion: np.ndarray | None = None) -> TaskFrameTrack:
+    """track_frames over the frames of a video file."""
+    return track_frames(read_video(video), K, distortion, str(video))

@@ -1,0 +1,55 @@
+"""The colour-prompted hand segmentation and the process command's refusals, on synthetic inputs."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tia_drake.perception.pipeline import crop_resize, episode_folders
+from tia_drake.perception.segmentation import Appearance, ColourSegmenter
+from tia_drake.perception.task_frame import PerceptionError
+
+SKIN, SLEEVE, TABLE = (0.80, 0.60, 0.45), (0.15, 0.25, 0.55), (0.47, 0.44, 0.38)
+
+
+def shaded(mask_shape, albedo, shade):
+    return (np.asarray(albedo)[None, None] * shade[..., None] * 255).astype(np.uint8)
+
+
+def test_a_moving_arm_is_found_and_a_still_patch_of_its_colour_is_not():
+    h, w, frames = 120, 160, 6
+    yy, xx = np.mgrid[:h, :w]
+    shade = 0.6 + 0.35 * (xx / w)  # light falling off across the image
+    truth, video = [], []
+    for t in range(frames):
+        image = shaded((h, w), TABLE, np.full((h, w), 0.9))
+        arm = (np.abs(yy - (40 + 6 * t) - 0.3 * (xx - 80)) < 9) & (xx > 30 + 5 * t)  # the sleeve
+        hand = (np.abs(yy - (40 + 6 * t) - 0.3 * (xx - 80)) < 7) & (xx <= 30 + 5 * t) & (xx > 12 + 5 * t)
+        still = (yy < 14) & (xx > 120)  # a skin-coloured box that never moves, apart from the arm
+        for region, albedo in ((arm, SLEEVE), (hand, SKIN), (still, SKIN)):
+            image[region] = shaded((h, w), albedo, shade)[region]
+        video.append(image)
+        truth.append(arm | hand)
+    masks = ColourSegmenter(Appearance(SKIN, SLEEVE), rim_px=0).hand_masks(np.stack(video))
+    for found, true in zip(masks, truth):
+        assert (found & true).sum() / (found | true).sum() > 0.95
+    assert not masks[:, :12, 125:].any()
+
+
+def test_bad_prompts_and_folders_fail_in_one_line(tmp_path):
+    with pytest.raises(PerceptionError, match="not found"):
+        Appearance.from_meta(tmp_path / "meta.json")
+    (tmp_path / "meta.json").write_text(json.dumps({"task": "hammer"}))
+    with pytest.raises(PerceptionError, match="no usable 'hand' entry"):
+        Appearance.from_meta(tmp_path / "meta.json")
+    with pytest.raises(PerceptionError, match="not a folder of recordings"):
+        episode_folders(tmp_path / "nowhere")
+    with pytest.raises(PerceptionError, match="no episode_NNNN"):
+        episode_folders(tmp_path)
+
+
+def test_crop_then_resize_keeps_the_centre_square():
+    image = np.zeros((480, 640, 3), np.uint8)
+    image[:, 80:560] = 200  # the centred 480 x 480 square
+    out = crop_resize(image)
+    assert out.shape == (128, 128, 3) and (out == 200).all()

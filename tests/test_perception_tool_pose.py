@@ -1,0 +1,96 @@
+"""Two-view geometry and the tool's pose on synthetic inputs with known answers."""
+
+import cv2
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from tia_drake.perception.contour_fit import SilhouetteView, fit_contours
+from tia_drake.perception.silhouette import MeshModel, project, render_silhouette, transform
+from tia_drake.perception.stereo import fundamental_matrix, projection_matrix, triangulate
+from tia_drake.perception.tool_model import load_tool_mesh, load_tool_model
+from tia_drake.perception.tool_tracking import pose_error
+from tia_drake.scenario import MODELS_DIR
+
+K = np.array([[503.17, 0.0, 319.0], [0.0, 503.17, 239.0], [0.0, 0.0, 1.0]])
+
+
+def look_at(eye, target=(0.0, 0.0, 0.1)) -> np.ndarray:
+    """X_TaskCamera of an OpenCV camera (z forward, y down) at `eye` looking at `target`."""
+    eye, target = np.asarray(eye, float), np.asarray(target, float)
+    z = (target - eye) / np.linalg.norm(target - eye)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    X = np.eye(4)
+    X[:3, :3], X[:3, 3] = np.c_[x, np.cross(z, x), z], eye
+    return X
+
+
+CAMERAS = [look_at([0.55, -0.55, 0.55]), look_at([0.6, 0.45, 0.5])]
+
+
+def pose(rpy_deg, xyz) -> np.ndarray:
+    X = np.eye(4)
+    X[:3, :3], X[:3, 3] = Rotation.from_euler("xyz", rpy_deg, degrees=True).as_matrix(), xyz
+    return X
+
+
+def test_triangulation_and_the_epipolar_constraint_recover_known_points():
+    rng = np.random.default_rng(0)
+    points = rng.uniform([-0.2, -0.2, 0.0], [0.2, 0.2, 0.3], (50, 3))
+    P = [projection_matrix(K, X) for X in CAMERAS]
+    uv = [(np.c_[points, np.ones(50)] @ Pi.T) for Pi in P]
+    uv = [x[:, :2] / x[:, 2:] for x in uv]
+    found, error = triangulate(P[0], P[1], uv[0], uv[1])
+    np.testing.assert_allclose(found, points, atol=1e-9)
+    assert error.max() < 1e-6
+    F = fundamental_matrix(K, CAMERAS[0], K, CAMERAS[1])
+    residual = np.einsum("ni,ij,nj->n", np.c_[uv[1], np.ones(50)], F, np.c_[uv[0], np.ones(50)])
+    assert np.abs(residual).max() < 1e-9 * np.abs(F).max() * 1e6
+    # a pixel off the epipolar line is noticed
+    wrong = np.einsum("i,ij,j->", np.r_[uv[1][0] + [0, 5.0], 1], F, np.r_[uv[0][0], 1])
+    assert abs(wrong) > 100 * np.abs(residual).max()
+
+
+@pytest.mark.parametrize("hand_covers_half", [False, True])
+def test_the_contour_fit_finds_a_known_pose_from_two_silhouettes(hand_covers_half):
+    model = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hammer"))
+    X_true = pose([20.0, -30.0, 40.0], [0.02, -0.03, 0.15])
+    views = []
+    for X_TC in CAMERAS:
+        mask = render_silhouette(model, np.linalg.inv(X_TC) @ X_true, K, (480, 640)).astype(bool)
+        hand = np.zeros_like(mask)
+        if hand_covers_half:  # a hand over the handle's grip half: those pixels say nothing of the tool
+            ys, xs = np.nonzero(mask)
+            grip = project(K, transform(np.linalg.inv(X_TC) @ X_true, np.array([[0.28, 0.0, -0.05]])))[0]
+            near = np.argsort(np.linalg.norm(np.c_[xs, ys] - grip, axis=1))[: len(xs) // 2]
+            hand[ys[near], xs[near]] = True
+            hand = cv2.dilate(hand.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+        views.append(SilhouetteView(K, X_TC, mask & ~hand, hand))
+    start = pose([24.0, -26.0, 37.0], [0.028, -0.036, 0.157])  # 1 cm and ~5 degrees off
+    fit = fit_contours(model, views, start)
+    dp, dr = pose_error(fit.X_TaskTool, X_true, model.symmetries)
+    # measured: 0.9 mm / 0.44 deg unoccluded, from the truth itself it settles 1.3 mm / 0.4 deg away (a bias
+    # of the pixel outline against the exact contour, left to find)
+    assert dp < 0.002 and dr < (2.0 if hand_covers_half else 1.0), (dp, dr)  # half hidden: 0.8 mm, 1.3 deg
+    assert fit.iou > 0.85
+    before = pose_error(start, X_true, model.symmetries)
+    assert before[0] > 0.008 and before[1] > 3.0
+
+
+def test_symmetries_are_found_only_where_the_mesh_has_them():
+    hammer = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hammer"))
+    spoon = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "spoon"))
+    assert len(spoon.symmetries) == 1  # identity only: the bowl opens one way
+    assert len(hammer.symmetries) == 2  # the claw-less head looks the same both ways round
+    S = hammer.symmetries[1]
+    np.testing.assert_allclose(S[:3, :3], np.diag([1.0, -1.0, -1.0]), atol=1e-9)  # a half-turn about the handle
+    np.testing.assert_allclose(S[:3, 3], [0.0, 0.0, -0.10], atol=2e-3)  # about the handle's axis (z = -5 cm)
+    X = pose([10.0, 20.0, 30.0], [0.1, 0.0, 0.2])
+    assert pose_error(X @ S, X, hammer.symmetries) == pytest.approx((0.0, 0.0), abs=1e-6)
+    assert pose_error(X @ S, X)[1] == pytest.approx(180.0, abs=0.5)
+
+
+def test_tool_colours_come_from_the_model():
+    hammer = load_tool_model(MODELS_DIR / "tools" / "hammer")
+    assert set(hammer.colours) == {(0.62, 0.64, 0.68), (0.55, 0.36, 0.18)}  # steel head, wooden handle
