@@ -129,7 +129,7 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
         r = sol.fun.reshape(-1, 2)
         good = np.linalg.norm(r, axis=1) < 3 * scale_px
         rms = float(np.sqrt(np.mean(np.sum(r[good] ** 2, axis=1)))) if good.any() else float("nan")
-        if np.linalg.norm(sol.x[:3]) < 1e-4 and np.linalg.norm(sol.x[3:]) < 5e-5:
+        if np.linalg.norm(sol.x[:3]) < 1e-5 and np.linalg.norm(sol.x[3:]) < 5e-6:
             break
     iou = float(np.mean([silhouette_iou(model, X, v) for v in views]))
     return ContourFit(X, rms, float(inliers), iou)

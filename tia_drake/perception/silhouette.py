@@ -27,6 +27,7 @@ class MeshModel:
     radius: float  # of the bounding sphere about the centroid
     centroid: np.ndarray  # [3]
     symmetries: tuple[np.ndarray, ...]  # 4x4 S (identity first) with the mesh's surface at S·surface
+    long_axis: np.ndarray  # [3] unit: the surface's principal axis of largest spread (a handle's direction)
 
     @staticmethod
     def from_trimesh(mesh: trimesh.Trimesh) -> "MeshModel":
@@ -38,7 +39,12 @@ class MeshModel:
                          np.asarray(adjacency), np.asarray(mesh.face_normals, float),
                          np.asarray(mesh.triangles_center, float),
                          float(np.max(np.linalg.norm(mesh.vertices - centroid, axis=1))), centroid,
-                         find_symmetries(mesh))
+                         find_symmetries(mesh), long_axis(mesh))
+
+
+def long_axis(mesh: trimesh.Trimesh) -> np.ndarray:
+    points = trimesh.sample.sample_surface(mesh, 5000, seed=0)[0]
+    return np.linalg.eigh(np.cov((points - points.mean(axis=0)).T))[1][:, -1]
 
 
 def find_symmetries(mesh: trimesh.Trimesh, tolerance: float = 0.001) -> tuple[np.ndarray, ...]:
@@ -76,13 +82,27 @@ def project(K: np.ndarray, points_C: np.ndarray) -> np.ndarray:
 
 
 def render_silhouette(model: MeshModel, X_CameraTool: np.ndarray, K: np.ndarray, shape: tuple[int, int],
-                      subpixel_bits: int = 2) -> np.ndarray:
-    """uint8 mask (1 inside) of the mesh's projection into an image of `shape` (H, W)."""
+                      supersample: int = 4) -> np.ndarray:
+    """uint8 mask (1 inside) of the mesh's projection into an image of `shape` (H, W): a pixel is inside
+    when at least half of it is covered (for straight edges: when its centre is), like a camera's label
+    image. Drawn `supersample` times finer within the projection's bounding box, then area-averaged."""
     uv = project(K, transform(X_CameraTool, model.vertices))
-    scale = 1 << subpixel_bits
-    tris = np.round(uv[model.faces] * scale).astype(np.int32)
+    h, w = shape
     mask = np.zeros(shape, np.uint8)
-    cv2.fillPoly(mask, list(tris), 1, lineType=cv2.LINE_8, shift=subpixel_bits)
+    x0, y0 = np.maximum(np.floor(uv.min(axis=0)).astype(int) - 1, 0)
+    x1, y1 = np.minimum(np.ceil(uv.max(axis=0)).astype(int) + 2, [w, h])
+    if x1 <= x0 or y1 <= y0:
+        return mask
+    n = supersample
+    fine = np.zeros(((y1 - y0) * n, (x1 - x0) * n), np.uint8)
+    # fine pixel (i, j) has its centre at coarse (x0 - 0.5 + (j + 0.5) / n, ...)
+    corners = ((uv - [x0 - 0.5, y0 - 0.5]) * n - 0.5) * 4
+    eye = np.linalg.inv(X_CameraTool)[:3, 3]  # faces turned away are covered by those turned to the camera
+    front = np.einsum("ij,ij->i", model.face_normals, eye - model.face_centres) > 0
+    for triangle in np.round(corners[model.faces[front]]).astype(np.int32):  # one by one: fillPoly's even-odd
+        cv2.fillConvexPoly(fine, triangle, 255, lineType=cv2.LINE_8, shift=2)  # rule would cancel overlaps
+    coarse = cv2.resize(fine, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
+    mask[y0:y1, x0:x1] = coarse >= 128
     return mask
 
 

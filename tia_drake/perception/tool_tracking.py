@@ -42,30 +42,31 @@ def _iou(a: np.ndarray, b: np.ndarray, ignore: np.ndarray) -> float:
 
 class ToolTracker:
     def __init__(self, tool: ToolModel, stereo: StereoBackend | None = None, rotations: int = 1500,
-                 roi_px: int = 24, lost_iou: float = 0.55, seed: int = 0):
+                 roi_px: int = 24, lost_iou: float = 0.55, good_iou: float = 0.7, seed: int = 0):
         self.model = MeshModel.from_trimesh(tool.mesh)
         self.table = colour_table(list(tool.colours), chroma_tol=0.04, shade=(0.2, 1.6))
         self.stereo = stereo or FeatureStereo()
         self.rotations = Rotation.random(rotations, random_state=seed).as_matrix()
         self.roi = np.ones((2 * roi_px + 1,) * 2, np.uint8)
-        self.lost_iou = lost_iou
+        self.lost_iou, self.good_iou = lost_iou, good_iou
 
     # -- evidence -------------------------------------------------------------------------
     def _evidence(self, image: np.ndarray, hand: np.ndarray, still: np.ndarray) -> np.ndarray:
-        """Pixels of the tool's colours that differ from the static background and are not the hand,
-        grown over the blended rim; where nothing moves (a tool at rest all along) the colours alone."""
-        changed = moving(image, still, threshold=12) & ~hand
+        """Where the tool is, with no pose to go by: the regions that differ from the hand-free background,
+        are not the hand and hold pixels of the tool's colours (specks and small moving things left out).
+        Where nothing of the tool's colours changed (a tool at rest all along), its colours alone."""
         core = lookup(self.table, image) & ~hand
-        core = cv2.morphologyEx(core.astype(np.uint8), cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
-        strict = cv2.morphologyEx((core.astype(bool) & changed).astype(np.uint8), cv2.MORPH_OPEN,
-                                  np.ones((3, 3), np.uint8))
-        if strict.sum() < 40:  # nothing of the tool's colours moved: a tool at rest, seen by colour alone
-            strict, changed = core, ~hand
-        count, labels, stats, _ = cv2.connectedComponentsWithStats(strict)
-        if count > 2:  # specks of compression noise and small moving things are not the tool
-            area = stats[1:, cv2.CC_STAT_AREA]
-            strict = np.isin(labels, 1 + np.nonzero(area >= 0.15 * area.max())[0]).astype(np.uint8)
-        return cv2.dilate(strict, np.ones((5, 5), np.uint8)).astype(bool) & changed
+        changed = cv2.morphologyEx((moving(image, still, threshold=12) & ~hand).astype(np.uint8), cv2.MORPH_OPEN,
+                                   np.ones((2, 2), np.uint8))
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(changed)
+        tool_coloured = np.bincount(labels[core], minlength=count)
+        tool_coloured[0] = 0
+        if tool_coloured.max() < 40:
+            return cv2.morphologyEx(core.astype(np.uint8), cv2.MORPH_OPEN, np.ones((2, 2), np.uint8)) > 0
+        area = stats[:, cv2.CC_STAT_AREA]
+        keep = (tool_coloured >= 0.15 * tool_coloured.max()) & (tool_coloured >= 0.2 * area)
+        keep[0] = False
+        return keep[labels]
 
     def _silhouettes(self, X_TaskTool, Ks, X_TaskCameras, shape, scale=1.0):
         out = []
@@ -73,6 +74,12 @@ class ToolTracker:
             Ks_ = np.diag([scale, scale, 1.0]) @ K
             out.append(render_silhouette(self.model, np.linalg.inv(X_TC) @ X_TaskTool, Ks_, shape).astype(bool))
         return out
+
+    def _near_evidence(self, image: np.ndarray, hand: np.ndarray, still: np.ndarray) -> np.ndarray:
+        """The evidence a fit near a known pose uses (within its region of interest): every pixel that
+        differs from the hand-free background and is not the hand. No colour test: video blurs a thin
+        handle's chroma into its background's, and its shaded side is no longer its albedo's colour."""
+        return moving(image, still, threshold=12) & ~hand
 
     def _fit(self, X0, images, hands, colours, Ks, X_TaskCameras):
         """Contour fit from X0, looking only near X0's silhouette; returns (X, mean IoU)."""
@@ -122,7 +129,35 @@ class ToolTracker:
         X[:3, 3] = p[0] - R @ self.model.centroid
         return X, self._silhouettes(X, Ks, X_TaskCameras, shape, scale)
 
-    def initialise(self, images, hands, evidence, Ks, X_TaskCameras, keep: int = 8):
+    def _axis(self, evidence, Ks, X_TaskCameras) -> np.ndarray | None:
+        """The tool's long axis in the task frame: each view's principal line of the tool's pixels spans a
+        plane through its camera; the two planes meet along the axis (None when they are near parallel)."""
+        normals = []
+        for mask, K, X_TC in zip(evidence, Ks, X_TaskCameras):
+            y, x = np.nonzero(mask)
+            if len(x) < 20:
+                return None
+            c = np.array([x.mean(), y.mean()])
+            d = np.linalg.eigh(np.cov(np.c_[x, y].T))[1][:, -1]
+            rays = np.linalg.inv(K) @ np.array([[*c, 1.0], [*(c + 50 * d), 1.0]]).T
+            normals.append(X_TC[:3, :3] @ np.cross(rays[:, 0], rays[:, 1]))
+        a = np.cross(normals[0] / np.linalg.norm(normals[0]), normals[1] / np.linalg.norm(normals[1]))
+        return a / np.linalg.norm(a) if np.linalg.norm(a) > 0.2 else None
+
+    def _candidates(self, evidence, Ks, X_TaskCameras, rolls: int = 72) -> np.ndarray:
+        """Rotations to try: the model's long axis laid along the seen axis (either way round) at every
+        `rolls`-th turn about it, then the seeded random set (for a view where the axis is not seen)."""
+        axis = self._axis(evidence, Ks, X_TaskCameras)
+        if axis is None:
+            return self.rotations
+        found = []
+        for direction in (axis, -axis):
+            R0 = Rotation.align_vectors([direction], [self.model.long_axis])[0].as_matrix()
+            for angle in np.linspace(0.0, 2 * np.pi, rolls, endpoint=False):
+                found.append(Rotation.from_rotvec(angle * direction).as_matrix() @ R0)
+        return np.concatenate([np.array(found), self.rotations])
+
+    def initialise(self, images, hands, evidence, Ks, X_TaskCameras, near=None, keep: int = 8):
         centre = self._centre(images, evidence, Ks, X_TaskCameras)
         if centre is None:
             return None, 0.0
@@ -132,16 +167,22 @@ class ToolTracker:
         shrink = [cv2.resize(e.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for e in evidence]
         hidden = [cv2.resize(m.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for m in hands]
         targets = [np.array([np.nonzero(e)[1].mean(), np.nonzero(e)[0].mean()]) for e in shrink]
-        scores, placed = np.zeros(len(self.rotations)), []
-        for i, R in enumerate(self.rotations):
-            X, sils = self._placed(R, centre, Ks, X_TaskCameras, targets, hidden, small, scale)
-            placed.append(X)
-            scores[i] = np.mean([_iou(s, e, o) for s, e, o in zip(sils, shrink, hidden)])
+        candidates = self._candidates(evidence, Ks, X_TaskCameras)
         best, best_iou = None, -1.0
-        for i in np.argsort(-scores)[:keep]:
-            Xf, iou = self._fit(placed[i], images, hands, evidence, Ks, X_TaskCameras)
-            if iou > best_iou:
-                best, best_iou = Xf, iou
+        for group in (candidates[: len(candidates) - len(self.rotations)], self.rotations):
+            if not len(group):
+                continue
+            scores, placed = np.zeros(len(group)), []
+            for i, R in enumerate(group):
+                X, sils = self._placed(R, centre, Ks, X_TaskCameras, targets, hidden, small, scale)
+                placed.append(X)
+                scores[i] = np.mean([_iou(s, e, o) for s, e, o in zip(sils, shrink, hidden)])
+            for i in np.argsort(-scores)[:keep]:
+                Xf, iou = self._fit(placed[i], images, hands, evidence if near is None else near, Ks, X_TaskCameras)
+                if iou > best_iou:
+                    best, best_iou = Xf, iou
+            if best_iou >= self.good_iou:  # the axis-guided search did it; no need for the random set
+                break
         return best, best_iou
 
     def equivalent(self, X: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
@@ -171,16 +212,17 @@ class ToolTracker:
             images = [f[t] for f in frames]
             hands = [m[t] for m in hand_masks]
             colours = [self._evidence(im, hm, s) for im, hm, s in zip(images, hands, stills)]
+            near = [self._near_evidence(im, hm, s) for im, hm, s in zip(images, hands, stills)]
             best, best_iou, how = None, -1.0, TRACKED
             starts = history[-1:]
             if len(history) >= 2:
                 starts.append((history[-1] @ np.linalg.inv(history[-2])) @ history[-1])
             for X0 in starts:
-                X, iou = self._fit(X0, images, hands, colours, Ks, cams)
+                X, iou = self._fit(X0, images, hands, near, Ks, cams)
                 if iou > best_iou:
                     best, best_iou = X, iou
-            if best_iou < self.lost_iou:
-                X, iou = self.initialise(images, hands, colours, Ks, cams)
+            if best_iou < self.good_iou:  # a poor fit may be a local minimum: search afresh and keep the better
+                X, iou = self.initialise(images, hands, colours, Ks, cams, near)
                 if iou > best_iou:
                     best, best_iou, how = X, iou, INITIALISED
             if best is not None:
