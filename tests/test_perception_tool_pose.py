@@ -68,7 +68,7 @@ def test_the_contour_fit_finds_a_known_pose_from_two_silhouettes(hand_covers_hal
             hand = cv2.dilate(hand.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
         views.append(SilhouetteView(K, X_TC, mask & ~hand, hand))
     if hand_covers_half:  # half the outline gone narrows the basin: from 1 cm / 5 deg it stops at 2.8 deg
-        start, off = pose([21.0, -29.0, 39.0], [0.022, -0.032, 0.151]), (0.002, 1.5)
+        start, off = pose([21.0, -29.0, 39.0], [0.022, -0.032, 0.151]), (0.002, 1.2)  # 3 mm, 1.4 deg
     else:
         start, off = pose([24.0, -26.0, 37.0], [0.028, -0.036, 0.157]), (0.008, 3.0)  # 1 cm, ~5 deg
     fit = fit_contours(model, views, start)
