@@ -96,3 +96,22 @@ def test_symmetries_are_found_only_where_the_mesh_has_them():
 def test_tool_colours_come_from_the_model():
     hammer = load_tool_model(MODELS_DIR / "tools" / "hammer")
     assert set(hammer.colours) == {(0.62, 0.64, 0.68), (0.55, 0.36, 0.18)}  # steel head, wooden handle
+
+
+@pytest.mark.parametrize("tool", ["hammer", "spoon", "hook"])
+def test_a_noisy_half_point_cloud_is_registered_to_the_mesh_without_a_hint(tool):
+    import trimesh
+
+    from tia_drake.perception.registration import SurfaceModel, register
+
+    mesh = load_tool_mesh(MODELS_DIR / "tools" / tool)
+    rng = np.random.default_rng(3)
+    points = trimesh.sample.sample_surface(mesh, 3000, seed=1)[0]
+    half = points[points[:, 1] < np.median(points[:, 1])]  # the far side is missing (a camera sees one side)
+    X_PointsModel = pose([35.0, -60.0, 120.0], [0.3, -0.2, 0.1])  # where the scan saw the tool
+    seen = half @ X_PointsModel[:3, :3].T + X_PointsModel[:3, 3] + rng.normal(0.0, 0.001, half.shape)  # 1 mm noise
+    found = register(SurfaceModel(mesh), seen)
+    symmetries = MeshModel.from_trimesh(mesh).symmetries
+    dp, dr = pose_error(np.linalg.inv(found.X_ModelPoints), X_PointsModel, symmetries)
+    assert dp < 0.002 and dr < 1.5, (dp, dr)
+    assert found.rms < 0.0015  # the noise, not a wrong fit

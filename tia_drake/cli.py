@@ -6,7 +6,7 @@ import sys
 from functools import partial
 from pathlib import Path
 
-from tia_drake import DIAGRAMS_DIR
+from tia_drake import DIAGRAMS_DIR, MODELS_DIR
 
 DEFAULT_SCENARIO = DIAGRAMS_DIR / "default.yaml"
 
@@ -238,9 +238,19 @@ def make_parser() -> argparse.ArgumentParser:
     proc.add_argument("demos", help="folder of episode_NNNN/ recordings (e.g. demos/hammer)")
     proc.add_argument("--out", required=True, help="dataset.zarr to write (stages cached in <out>.cache/)")
     proc.add_argument("--tool-model", default=None, help="tool mesh file or folder (default: models/tools/<meta tool>)")
+    proc.add_argument("--segmenter", default=str(MODELS_DIR / "perception" / "hand_net"),
+                      help="hand segmenter folder from `tia train-segmenter`, or 'colour' (default: %(default)s)")
     proc.add_argument("--score", action="store_true", help="grade against each episode's ground_truth.npz")
     proc.add_argument("--quiet", action="store_true", help="no progress bar")
     proc.set_defaults(func=_process)
+
+    seg = sub.add_parser("train-segmenter", help="train the learned hand segmenter on recordings with ground truth")
+    seg.add_argument("demos", nargs="+", help="folders of episode_NNNN/ recordings (not those you will score)")
+    seg.add_argument("--out", required=True, help="segmenter folder to write (model.safetensors, config.json)")
+    seg.add_argument("--steps", type=int, default=1500, help="optimiser steps (default: %(default)s)")
+    seg.add_argument("--seed", type=int, default=0, help="seed for the split, crops and weights (default: 0)")
+    seg.add_argument("--quiet", action="store_true", help="no progress bar")
+    seg.set_defaults(func=_train_segmenter)
     tr = sub.add_parser("train", help="train the diffusion policy on a zarr dataset")
     tr.add_argument("dataset", help="dataset.zarr (data/image, data/tool_pose, data/action, meta/episode_ends)")
     tr.add_argument("--out", required=True, help="run folder: checkpoint/, state/, metrics.csv, loss.png")
@@ -273,7 +283,7 @@ def _process(args) -> int:
     from tia_drake.perception.task_frame import PerceptionError
 
     try:
-        summary, results = process(args.demos, args.out, args.tool_model, args.quiet)
+        summary, results = process(args.demos, args.out, args.tool_model, args.segmenter, args.quiet)
         print(f"{args.out}: {summary['steps']} steps in {summary['buffer_episodes']} runs from {summary['episodes']} "
               f"episodes x 2 views; {summary['frames_lost']} frames without a tool pose; cache {summary['cache']}")
         if args.score:
@@ -281,6 +291,20 @@ def _process(args) -> int:
     except PerceptionError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    return 0
+
+
+def _train_segmenter(args) -> int:
+    from tia_drake.perception.task_frame import PerceptionError
+    from tia_drake.perception.train_hand_net import train
+
+    try:
+        summary = train(args.demos, args.out, steps=args.steps, seed=args.seed, quiet=args.quiet)
+    except PerceptionError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"{args.out}: {summary['steps']} steps in {summary['train_seconds']} s on {len(summary['train_episodes'])} "
+          f"episodes; held-out IoU {summary['val_iou']} on {len(summary['val_episodes'])}")
     return 0
 
 

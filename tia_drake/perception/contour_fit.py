@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
@@ -65,6 +64,35 @@ def _pose(x: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:
     return X
 
 
+def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: float):
+    """One robust (soft-L1 weighted) Gauss-Newton step of the pose update [rotation vector about the tool
+    point `centre_T`, translation] (task frame) for the pixel pairs; returns it and the residuals [n, 2]."""
+    c = transform(X, centre_T[None])[0]
+    H, g, residuals = np.zeros((6, 6)), np.zeros(6), []
+    for view, P, target in pairs:
+        X_CameraTask = np.linalg.inv(view.X_TaskCamera)
+        p_T = transform(X, P)
+        p_C = transform(X_CameraTask, p_T)
+        fx, fy = view.K[0, 0], view.K[1, 1]
+        x, y, z = p_C[:, 0], p_C[:, 1], np.maximum(p_C[:, 2], 1e-6)
+        r = np.stack([fx * x / z + view.K[0, 2], fy * y / z + view.K[1, 2]], axis=1) - target
+        J_pi = np.zeros((len(P), 2, 3))
+        J_pi[:, 0, 0], J_pi[:, 0, 2] = fx / z, -fx * x / z**2
+        J_pi[:, 1, 1], J_pi[:, 1, 2] = fy / z, -fy * y / z**2
+        J_pi = J_pi @ X_CameraTask[:3, :3]  # d pixel / d p_Task
+        d = p_T - c  # d p_Task / d rotation = -[d]x, / d translation = I
+        skew = np.zeros((len(P), 3, 3))
+        skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -d[:, 2], d[:, 1], -d[:, 0]
+        skew[:, 1, 0], skew[:, 2, 0], skew[:, 2, 1] = d[:, 2], -d[:, 1], d[:, 0]
+        J = np.concatenate([J_pi @ -skew, J_pi], axis=2)  # [n, 2, 6]
+        w = 1.0 / np.sqrt(1.0 + np.sum(r**2, axis=1) / scale_px**2)  # soft-L1
+        H += np.einsum("n,nki,nkj->ij", w, J, J)
+        g += np.einsum("n,nki,nk->i", w, J, r)
+        residuals.append(r)
+    delta = -np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(6), g)
+    return delta, np.concatenate(residuals)
+
+
 def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteView) -> float:
     X_CameraTool = np.linalg.inv(view.X_TaskCamera) @ X_TaskTool
     rendered = render_silhouette(model, X_CameraTool, view.K, view.tool_mask.shape).astype(bool)
@@ -113,23 +141,14 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
         inliers = matched / max(total, 1)
         if not pairs or sum(len(p[1]) for p in pairs) < 12:
             break
-        X0, centre = X.copy(), model.centroid
-
-        def residuals(x):
-            Xi = _pose(x, X0, centre)
-            out = []
-            for view, P, target in pairs:
-                uv = project(view.K, transform(np.linalg.inv(view.X_TaskCamera) @ Xi, P))
-                out.append((uv - target).ravel())
-            return np.concatenate(out)
-
-        sol = least_squares(residuals, np.zeros(6), loss="soft_l1", f_scale=scale_px, x_scale=[0.05] * 3 + [0.005] * 3,
-                            max_nfev=30)
-        X = _pose(sol.x, X0, centre)
-        r = sol.fun.reshape(-1, 2)
+        step = np.zeros(6)
+        for _ in range(3):  # Gauss-Newton steps with these pairs
+            delta, r = _gauss_newton_step(pairs, X, model.centroid, scale_px)
+            X = _pose(delta, X, model.centroid)
+            step += np.abs(delta)
         good = np.linalg.norm(r, axis=1) < 3 * scale_px
         rms = float(np.sqrt(np.mean(np.sum(r[good] ** 2, axis=1)))) if good.any() else float("nan")
-        if np.linalg.norm(sol.x[:3]) < 1e-5 and np.linalg.norm(sol.x[3:]) < 5e-6:
+        if np.linalg.norm(step[:3]) < 1e-5 and np.linalg.norm(step[3:]) < 5e-6:
             break
     iou = float(np.mean([silhouette_iou(model, X, v) for v in views]))
     return ContourFit(X, rms, float(inliers), iou)

@@ -21,16 +21,18 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from tia_drake import MODELS_DIR
 from tia_drake.files import write_atomic
 from tia_drake.perception.episode import RecordedEpisode, open_episode
 from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background
-from tia_drake.perception.task_frame import PerceptionError, read_video, track_task_frame
+from tia_drake.perception.task_frame import PerceptionError, read_video, track_frames
 from tia_drake.perception.tool_model import load_tool_model
 from tia_drake.perception.tool_tracking import LOST, ToolTracker
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 IMAGE_SIDE = 128
-TOOLS = Path(__file__).resolve().parents[2] / "models" / "tools"
+TOOLS = MODELS_DIR / "tools"
+SEGMENTER = MODELS_DIR / "perception" / "hand_net"  # trained by `tia train-segmenter`; "colour" for the colour model
 
 
 @dataclass(frozen=True)
@@ -68,13 +70,21 @@ def read_frames(episode: RecordedEpisode) -> list[np.ndarray]:
     return [np.stack(list(read_video(view.video))) for view in episode.views]
 
 
-def perceive(folder: Path, tool_model: Path, progress=None) -> EpisodePerception:
+def make_segmenter(segmenter: str | Path, appearance: Appearance):
+    if str(segmenter) == "colour":
+        return ColourSegmenter(appearance)
+    from tia_drake.perception.hand_net import LearnedSegmenter
+
+    return LearnedSegmenter(segmenter, appearance)
+
+
+def perceive(folder: Path, tool_model: Path, segmenter: str | Path = SEGMENTER, progress=None) -> EpisodePerception:
     """Runs every stage on one recording."""
     episode = open_episode(folder)
     frames = read_frames(episode)
-    tracks = [track_task_frame(view.video, view.K, view.distortion) for view in episode.views]
+    tracks = [track_frames(f, view.K, view.distortion, str(view.video)) for f, view in zip(frames, episode.views)]
     X_TaskCamera = np.stack([t.X_TaskCamera for t in tracks])
-    segmenter = ColourSegmenter(Appearance.from_meta(folder / "meta.json"))
+    segmenter = make_segmenter(segmenter, Appearance.from_meta(folder / "meta.json"))
     hands = [segmenter.hand_masks(f) for f in frames]
     tracker = ToolTracker(load_tool_model(tool_model))
     tool = tracker.track(frames, [v.K for v in episode.views], X_TaskCamera, hands, progress)
@@ -82,20 +92,21 @@ def perceive(folder: Path, tool_model: Path, progress=None) -> EpisodePerception
                              tool.X_TaskTool, tool.status, tool.iou)
 
 
-def save(result: EpisodePerception, path: Path) -> None:
+def save(result: EpisodePerception, path: Path, settings: str) -> None:
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, version=CACHE_VERSION, X_TaskCamera=result.X_TaskCamera,
+    np.savez_compressed(buffer, version=CACHE_VERSION, settings=settings, X_TaskCamera=result.X_TaskCamera,
                         reprojection_rms_px=result.reprojection_rms_px, hand_shape=np.array(result.hand_masks.shape),
                         hand_bits=np.packbits(result.hand_masks), X_TaskTool=result.X_TaskTool, status=result.status,
                         iou=result.iou)
     write_atomic(path, buffer.getvalue())
 
 
-def load(path: Path, folder: Path) -> EpisodePerception | None:
-    """The cached result, or None when it is missing, from another version or unreadable (then redone)."""
+def load(path: Path, folder: Path, settings: str) -> EpisodePerception | None:
+    """The cached result, or None when it is missing, from another version or other settings, or
+    unreadable (then it is redone)."""
     try:
         with np.load(path, allow_pickle=False) as z:
-            if int(z["version"]) != CACHE_VERSION:
+            if int(z["version"]) != CACHE_VERSION or str(z["settings"]) != settings:
                 return None
             shape = tuple(z["hand_shape"])
             hands = np.unpackbits(z["hand_bits"], count=int(np.prod(shape))).reshape(shape).astype(bool)
@@ -141,7 +152,7 @@ def masked_steps(result: EpisodePerception, frames: list[np.ndarray]):
 
 
 def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = None,
-            quiet: bool = False) -> tuple[dict, list[EpisodePerception]]:
+            segmenter: str | Path = SEGMENTER, quiet: bool = False) -> tuple[dict, list[EpisodePerception]]:
     """Perceives every episode under `demos` (resuming from the cache) and writes the replay buffer `out`."""
     from tqdm import tqdm
 
@@ -154,17 +165,20 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     bar = tqdm(folders, desc=f"process {Path(demos).name}", disable=quiet, unit="episode")
     for folder in bar:
         path = cache / f"{folder.name}.npz"
-        result = load(path, folder)
+        model = tool_model_path(folder, tool_model)
+        settings = json.dumps({"tool_model": str(model), "segmenter": str(segmenter)})
+        result = load(path, folder, settings)
         if result is None:
-            result = perceive(folder, tool_model_path(folder, tool_model))
-            save(result, path)
+            result = perceive(folder, model, segmenter)
+            save(result, path, settings)
         results.append(result)
         lost[folder.name] = int((result.status == LOST).sum())
         frames = read_frames(open_episode(folder))
         for view, first, images, tool_pose, action in masked_steps(result, frames):
             episodes.append(Episode(images, tool_pose, action))
             sources.append({"episode": folder.name, "view": f"view{view}", "first_frame": first})
-    attrs = {"source": "human video (tia process)", "demos": str(demos), "image": "hand-filled, centre crop, "
+    attrs = {"source": "human video (tia process)", "demos": str(demos), "segmenter": str(segmenter),
+             "image": "hand-filled, centre crop, "
              f"area-resized to {IMAGE_SIDE}", "augmentation": "none", "rate_hz": 10.0, "episodes": sources,
              "frames_lost": lost}
     write_dataset(out, episodes, attrs)

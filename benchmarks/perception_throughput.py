@@ -1,0 +1,59 @@
+"""Perception throughput: frame pairs (two 640x480 views) per second through each stage of `tia process`.
+
+Runs the stages of tia_drake.perception.pipeline.perceive one by one on recorded episodes and
+prints, per stage, milliseconds per frame pair (median over episodes) and the whole pipeline's
+frame pairs per second against the goal of 10.
+
+    python benchmarks/perception_throughput.py demos/hammer [--episodes 3] [--segmenter colour]
+"""
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from tia_drake.perception.episode import open_episode
+from tia_drake.perception.pipeline import SEGMENTER, episode_folders, make_segmenter, read_frames, tool_model_path
+from tia_drake.perception.segmentation import Appearance
+from tia_drake.perception.task_frame import track_frames
+from tia_drake.perception.tool_model import load_tool_model
+from tia_drake.perception.tool_tracking import ToolTracker
+
+GOAL = 10.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("demos")
+    parser.add_argument("--episodes", type=int, default=3)
+    parser.add_argument("--segmenter", default=str(SEGMENTER))
+    args = parser.parse_args()
+    stages: dict[str, list[float]] = {"decode": [], "task frame": [], "hand masks": [], "tool pose": []}
+    for folder in episode_folders(args.demos)[: args.episodes]:
+        start = time.perf_counter()
+        episode = open_episode(folder)
+        frames = read_frames(episode)
+        pairs = len(frames[0])
+        marks = [time.perf_counter()]
+        tracks = [track_frames(f, v.K, v.distortion) for f, v in zip(frames, episode.views)]
+        marks.append(time.perf_counter())
+        segmenter = make_segmenter(args.segmenter, Appearance.from_meta(folder / "meta.json"))
+        hands = [segmenter.hand_masks(f) for f in frames]
+        marks.append(time.perf_counter())
+        tracker = ToolTracker(load_tool_model(tool_model_path(folder, None)))
+        tracker.track(frames, [v.K for v in episode.views], np.stack([t.X_TaskCamera for t in tracks]), hands)
+        marks.append(time.perf_counter())
+        for name, a, b in zip(stages, [start] + marks[:-1], marks):
+            stages[name].append(1000.0 * (b - a) / pairs)
+    total = 0.0
+    print(f"{'stage':12} {'ms / frame pair':>16}")
+    for name, values in stages.items():
+        total += statistics.median(values)
+        print(f"{name:12} {statistics.median(values):16.1f}")
+    rate = 1000.0 / total
+    print(f"{'all':12} {total:16.1f}   -> {rate:.2f} frame pairs/s (goal {GOAL:g}; ratio {rate / GOAL:.3f})")
+
+
+if __name__ == "__main__":
+    main()

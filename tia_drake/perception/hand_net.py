@@ -1,0 +1,137 @@
+"""A learned hand-and-arm segmenter: a small U-Net behind the same SegmentationBackend protocol.
+
+Its input is the frame and the two cues the colour model already computes — the colour prompt's
+match map (skin, sleeve) and what changed against the view's hand-free background — so it learns
+the shape of a hand and an arm and where the cues lie, not one person's colours. Trained by
+`tia train-segmenter` on recordings with ground-truth masks (other seeds than those it is scored
+on); stored as ``model.safetensors`` + ``config.json`` (never pickle).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background, lookup, moving
+from tia_drake.perception.task_frame import PerceptionError
+
+CHANNELS = 5  # RGB, colour-prompt match, changed
+
+
+@dataclass(frozen=True)
+class HandNetConfig:
+    widths: tuple[int, ...] = (12, 24, 32, 48)  # of the U-Net, which runs at half resolution
+
+    @staticmethod
+    def load(path: Path) -> "HandNetConfig":
+        try:
+            data = json.loads(path.read_text())
+            return HandNetConfig(tuple(int(w) for w in data["widths"]))
+        except FileNotFoundError:
+            raise PerceptionError(f"{path}: not found (expected the segmenter's config.json)") from None
+        except (ValueError, KeyError, TypeError) as e:
+            raise PerceptionError(f"{path}: malformed segmenter config ({e}); expected {{'widths': [16, 32, ...]}}") from None
+
+
+def _block(cin: int, cout: int) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, padding=1), nn.GroupNorm(4, cout), nn.ReLU(inplace=True),
+                         nn.Conv2d(cout, cout, 3, padding=1), nn.GroupNorm(4, cout), nn.ReLU(inplace=True))
+
+
+class HandNet(nn.Module):
+    """[B, 5, H, W] (H, W multiples of 16) -> [B, 1, H, W] logits: a U-Net on the half-resolution input,
+    its logits upsampled and refined at full resolution together with the full-resolution input (the
+    mask's edge to the pixel at a quarter of the cost)."""
+
+    def __init__(self, config: HandNetConfig = HandNetConfig()):
+        super().__init__()
+        self.config = config
+        w = config.widths
+        self.down = nn.ModuleList([_block(CHANNELS, w[0])] + [_block(w[i], w[i + 1]) for i in range(len(w) - 1)])
+        self.up = nn.ModuleList([nn.ConvTranspose2d(w[i + 1], w[i], 2, stride=2) for i in range(len(w) - 1)])
+        self.merge = nn.ModuleList([_block(2 * w[i], w[i]) for i in range(len(w) - 1)])
+        self.head = nn.Conv2d(w[0], 1, 1)
+        self.refine = nn.Sequential(nn.Conv2d(CHANNELS + 1, 8, 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(8, 1, 1))
+
+    def forward(self, full: torch.Tensor) -> torch.Tensor:
+        coarse = nn.functional.interpolate(self._unet(nn.functional.avg_pool2d(full, 2)), scale_factor=2,
+                                           mode="bilinear", align_corners=False)
+        return coarse + self.refine(torch.cat([full, coarse], dim=1))
+
+    def _unet(self, x: torch.Tensor) -> torch.Tensor:
+        skips = []
+        for i, block in enumerate(self.down):
+            x = block(x if i == 0 else nn.functional.max_pool2d(x, 2))
+            skips.append(x)
+        x = skips.pop()
+        for i in reversed(range(len(self.up))):
+            x = self.merge[i](torch.cat([self.up[i](x), skips.pop()], dim=1))
+        return self.head(x)
+
+
+def cues(frames: np.ndarray, appearance: Appearance) -> np.ndarray:
+    """[T, H, W, 5] uint8 network input of one view: RGB, prompt match (0/255), changed (0/255)."""
+    colour = ColourSegmenter(appearance)
+    prompt = np.stack([lookup(colour.table, f) for f in frames])
+    still = background(frames, prompt)
+    changed = np.stack([moving(f, still) for f in frames])
+    return np.concatenate([frames, prompt[..., None] * np.uint8(255), changed[..., None] * np.uint8(255)], axis=-1)
+
+
+def to_tensor(x: np.ndarray) -> torch.Tensor:
+    return torch.from_numpy(np.ascontiguousarray(x)).permute(0, 3, 1, 2).float() / 255.0
+
+
+def save_hand_net(folder: str | Path, model: HandNet, metadata: dict) -> None:
+    from safetensors.torch import save_file
+
+    from tia_drake.files import replace_folder, temporary_folder
+
+    folder = Path(folder)
+    tmp = temporary_folder(folder)
+    state = {k: v.detach().contiguous().clone() for k, v in model.state_dict().items()}
+    save_file(state, str(tmp / "model.safetensors"), metadata={"format": "tia_drake.hand_net"})
+    (tmp / "config.json").write_text(json.dumps({**asdict(model.config), **metadata}, indent=1) + "\n")
+    replace_folder(tmp, folder)
+
+
+def load_hand_net(folder: str | Path) -> HandNet:
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise PerceptionError(f"{folder}: segmenter folder not found (expected model.safetensors and config.json)")
+    model = HandNet(HandNetConfig.load(folder / "config.json"))
+    try:
+        weights = load_file(str(folder / "model.safetensors"))
+    except (SafetensorError, OSError, ValueError, FileNotFoundError) as e:
+        raise PerceptionError(f"{folder / 'model.safetensors'}: not readable safetensors weights ({e})") from None
+    try:
+        model.load_state_dict(weights)
+    except RuntimeError as e:
+        raise PerceptionError(f"{folder}: the weights do not fit config.json ({str(e).splitlines()[0]})") from None
+    return model.eval()
+
+
+class LearnedSegmenter:
+    """SegmentationBackend of a trained HandNet, prompted like the colour model."""
+
+    def __init__(self, folder: str | Path, appearance: Appearance, batch: int = 4):
+        self.model, self.appearance, self.batch = load_hand_net(folder), appearance, batch
+
+    @torch.no_grad()
+    def hand_masks(self, frames: np.ndarray) -> np.ndarray:
+        x = cues(frames, self.appearance)
+        h, w = x.shape[1:3]
+        ph, pw = (-h) % 16, (-w) % 16
+        out = []
+        for i in range(0, len(x), self.batch):
+            chunk = np.pad(x[i:i + self.batch], ((0, 0), (0, ph), (0, pw), (0, 0)), mode="edge")
+            out.append((self.model(to_tensor(chunk))[:, 0, :h, :w] > 0).numpy())
+        return np.concatenate(out)

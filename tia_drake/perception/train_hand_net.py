@@ -1,0 +1,109 @@
+"""`tia train-segmenter DEMOS... --out FOLDER`: trains the HandNet on recordings with ground truth.
+
+Every `every`-th frame of both views of each episode: the network input (hand_net.cues, from the
+video, cameras and meta.json's colour prompt) and the ground-truth hand mask. Random crops, half of
+them centred on the hand, horizontal flips; binary cross-entropy plus Dice; AdamW. A seed fixes
+the crops, the split and the initial weights. The last episodes (`val_fraction`) are held out and
+the full-frame IoU on them printed at the end and saved in config.json.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from tia_drake.perception.hand_net import HandNet, HandNetConfig, cues, save_hand_net, to_tensor
+from tia_drake.perception.pipeline import episode_folders
+from tia_drake.perception.segmentation import Appearance
+from tia_drake.perception.task_frame import PerceptionError, read_video
+
+
+def load_examples(folder: Path, every: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(cues [T, H, W, 5], hand masks [T, H, W]) per view of one recording."""
+    path = folder / "ground_truth.npz"
+    if not path.is_file():
+        raise PerceptionError(f"{path}: not found (training needs recordings with ground-truth masks)")
+    with np.load(path, allow_pickle=False) as truth:
+        masks = truth["hand_mask"]
+    appearance = Appearance.from_meta(folder / "meta.json")
+    out = []
+    for v in range(masks.shape[0]):
+        frames = np.stack(list(read_video(folder / f"view{v}.mp4")))
+        out.append((cues(frames, appearance)[::every], masks[v, ::every]))
+    return out
+
+
+def _batch(examples, rng, size: int, crop: int):
+    xs, ys = [], []
+    for _ in range(size):
+        x, y = examples[rng.integers(len(examples))]
+        t = rng.integers(len(x))
+        h, w = y.shape[1:]
+        ys_, xs_ = np.nonzero(y[t])
+        if len(xs_) and rng.random() < 0.5:  # centred on a hand pixel
+            k = rng.integers(len(xs_))
+            cy, cx = ys_[k], xs_[k]
+        else:
+            cy, cx = rng.integers(h), rng.integers(w)
+        y0 = int(np.clip(cy - crop // 2, 0, h - crop))
+        x0 = int(np.clip(cx - crop // 2, 0, w - crop))
+        xi, yi = x[t, y0:y0 + crop, x0:x0 + crop], y[t, y0:y0 + crop, x0:x0 + crop]
+        if rng.random() < 0.5:
+            xi, yi = xi[:, ::-1], yi[:, ::-1]
+        xs.append(xi)
+        ys.append(yi)
+    return to_tensor(np.stack(xs)), torch.from_numpy(np.stack(ys).astype(np.float32))[:, None]
+
+
+@torch.no_grad()
+def iou(model: HandNet, examples) -> float:
+    inter = union = 0
+    for x, y in examples:
+        for i in range(0, len(x), 4):
+            chunk = x[i:i + 4]
+            h, w = chunk.shape[1:3]
+            pad = np.pad(chunk, ((0, 0), (0, (-h) % 16), (0, (-w) % 16), (0, 0)), mode="edge")
+            found = (model(to_tensor(pad))[:, 0, :h, :w] > 0).numpy()
+            inter += (found & y[i:i + 4]).sum()
+            union += (found | y[i:i + 4]).sum()
+    return float(inter / max(union, 1))
+
+
+def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: int = 8, crop: int = 192,
+          every: int = 2, val_fraction: float = 0.15, seed: int = 0, lr: float = 2e-3, quiet: bool = False) -> dict:
+    from tqdm import tqdm
+
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    folders = [f for d in demos for f in episode_folders(d)]
+    order = rng.permutation(len(folders))
+    n_val = max(1, int(round(val_fraction * len(folders)))) if len(folders) > 1 else 0
+    val_folders = [folders[i] for i in order[:n_val]]
+    train_folders = [folders[i] for i in order[n_val:]]
+    examples = [e for f in tqdm(train_folders, desc="load", disable=quiet) for e in load_examples(f, every)]
+    held_out = [e for f in val_folders for e in load_examples(f, every)]
+    model = HandNet(HandNetConfig())
+    optimiser = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=lr, total_steps=steps, pct_start=0.1)
+    start = time.time()
+    bar = tqdm(range(steps), desc="train segmenter", disable=quiet)
+    for _ in bar:
+        x, y = _batch(examples, rng, batch, crop)
+        logits = model(x)
+        p = torch.sigmoid(logits)
+        dice = 1 - (2 * (p * y).sum() + 1) / (p.sum() + y.sum() + 1)
+        loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, y) + dice
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+        schedule.step()
+        bar.set_postfix(loss=f"{loss.item():.3f}")
+    model.eval()
+    summary = {"train_episodes": [str(f) for f in train_folders], "val_episodes": [str(f) for f in val_folders],
+               "steps": steps, "seed": seed, "train_seconds": round(time.time() - start, 1),
+               "val_iou": iou(model, held_out) if held_out else None}
+    save_hand_net(out, model, summary)
+    return summary
