@@ -15,10 +15,10 @@ def test_saved_weights_come_back_and_give_the_same_masks(tmp_path):
     model = HandNet(HandNetConfig((4, 8, 8, 8))).eval()
     save_hand_net(tmp_path / "net", model, {"val_iou": 0.5})
     again = load_hand_net(tmp_path / "net")
-    x = torch.rand(2, 5, 48, 64)
+    x, prompt = torch.rand(2, 5, 48, 64), torch.rand(2, 6)
     with torch.no_grad():
-        np.testing.assert_array_equal(model(x).numpy(), again(x).numpy())
-    assert model(x).shape == (2, 1, 48, 64)
+        np.testing.assert_array_equal(model(x, prompt).numpy(), again(x, prompt).numpy())
+    assert model(x, prompt).shape == (2, 1, 48, 64)
     assert json.loads((tmp_path / "net" / "config.json").read_text())["val_iou"] == 0.5
 
 

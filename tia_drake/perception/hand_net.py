@@ -21,6 +21,7 @@ from tia_drake.perception.segmentation import Appearance, ColourSegmenter, backg
 from tia_drake.perception.task_frame import PerceptionError
 
 CHANNELS = 5  # RGB, colour-prompt match, changed
+PROMPT = 6  # the skin and sleeve albedo, given to every pixel
 
 
 @dataclass(frozen=True)
@@ -52,13 +53,16 @@ class HandNet(nn.Module):
         super().__init__()
         self.config = config
         w = config.widths
-        self.down = nn.ModuleList([_block(CHANNELS, w[0])] + [_block(w[i], w[i + 1]) for i in range(len(w) - 1)])
+        self.down = nn.ModuleList([_block(CHANNELS + PROMPT, w[0])] + [_block(w[i], w[i + 1]) for i in range(len(w) - 1)])
         self.up = nn.ModuleList([nn.ConvTranspose2d(w[i + 1], w[i], 2, stride=2) for i in range(len(w) - 1)])
         self.merge = nn.ModuleList([_block(2 * w[i], w[i]) for i in range(len(w) - 1)])
         self.head = nn.Conv2d(w[0], 1, 1)
-        self.refine = nn.Sequential(nn.Conv2d(CHANNELS + 1, 8, 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(8, 1, 1))
+        self.refine = nn.Sequential(nn.Conv2d(CHANNELS + PROMPT + 1, 8, 3, padding=1), nn.ReLU(inplace=True),
+                                    nn.Conv2d(8, 1, 1))
 
-    def forward(self, full: torch.Tensor) -> torch.Tensor:
+    def forward(self, full: torch.Tensor, prompt: torch.Tensor) -> torch.Tensor:
+        """full: [B, 5, H, W] cues in [0, 1]; prompt: [B, 6] skin and sleeve RGB in [0, 1]."""
+        full = torch.cat([full, prompt[:, :, None, None].expand(-1, -1, *full.shape[2:])], dim=1)
         coarse = nn.functional.interpolate(self._unet(nn.functional.avg_pool2d(full, 2)), scale_factor=2,
                                            mode="bilinear", align_corners=False)
         return coarse + self.refine(torch.cat([full, coarse], dim=1))
@@ -85,6 +89,10 @@ def cues(frames: np.ndarray, appearance: Appearance) -> np.ndarray:
 
 def to_tensor(x: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(np.ascontiguousarray(x)).permute(0, 3, 1, 2).float() / 255.0
+
+
+def prompt_vector(appearance: Appearance) -> np.ndarray:
+    return np.array([*appearance.skin, *appearance.sleeve], np.float32)
 
 
 def save_hand_net(folder: str | Path, model: HandNet, metadata: dict) -> None:
@@ -131,7 +139,8 @@ class LearnedSegmenter:
         h, w = x.shape[1:3]
         ph, pw = (-h) % 16, (-w) % 16
         out = []
+        prompt = torch.from_numpy(prompt_vector(self.appearance))[None]
         for i in range(0, len(x), self.batch):
             chunk = np.pad(x[i:i + self.batch], ((0, 0), (0, ph), (0, pw), (0, 0)), mode="edge")
-            out.append((self.model(to_tensor(chunk))[:, 0, :h, :w] > 0).numpy())
+            out.append((self.model(to_tensor(chunk), prompt.expand(len(chunk), -1))[:, 0, :h, :w] > 0).numpy())
         return np.concatenate(out)

@@ -197,43 +197,60 @@ class ToolTracker:
     def track(self, frames: list[np.ndarray], Ks: list[np.ndarray], X_TaskCamera: np.ndarray,
               hand_masks: list[np.ndarray], progress=None) -> ToolTrack:
         """`frames`: per view [T, H, W, 3]; X_TaskCamera [V, T, 4, 4] (nan where the board was unseen);
-        hand_masks: per view [T, H, W] bool."""
-        T = len(frames[0])
+        hand_masks: per view [T, H, W] bool. A forward pass, then a backward and a second forward sweep
+        that refit each poor frame from its neighbour's pose (a first frame found late, a fast swing)."""
+        T, V = len(frames[0]), len(frames)
         stills = [background(f, m) for f, m in zip(frames, hand_masks)]
         poses = np.full((T, 4, 4), np.nan)
         status = np.full(T, LOST)
         ious = np.zeros(T)
-        history: list[np.ndarray] = []
-        for t in range(T):
-            cams = [X_TaskCamera[v, t] for v in range(len(frames))]
-            if any(np.isnan(c).any() for c in cams):
-                history = []  # no camera pose, no tool pose; start afresh after
-                continue
-            images = [f[t] for f in frames]
-            hands = [m[t] for m in hand_masks]
-            colours = [self._evidence(im, hm, s) for im, hm, s in zip(images, hands, stills)]
-            near = [self._near_evidence(im, hm, s) for im, hm, s in zip(images, hands, stills)]
+
+        def observe(t):
+            images, hands = [f[t] for f in frames], [m[t] for m in hand_masks]
+            near = [self._near_evidence(im, hm, st) for im, hm, st in zip(images, hands, stills)]
+            return images, hands, near
+
+        def starts(t, step):
+            """The neighbour's pose, and a constant-velocity prediction from the two before it."""
+            out = []
+            if 0 <= t - step < T and status[t - step] != LOST:
+                out.append(poses[t - step])
+                if 0 <= t - 2 * step < T and status[t - 2 * step] != LOST:
+                    out.append(poses[t - step] @ np.linalg.inv(poses[t - 2 * step]) @ poses[t - step])
+            return out
+
+        def accept(t, X, iou, how, step):
+            neighbour = poses[t - step] if 0 <= t - step < T and status[t - step] != LOST else None
+            poses[t], status[t], ious[t] = self.equivalent(X, neighbour), how, iou
+
+        seen = [t for t in range(T) if not np.isnan(X_TaskCamera[:, t]).any()]
+        for t in seen:  # forward, with a global search wherever the fit is poor
+            images, hands, near = observe(t)
+            cams = [X_TaskCamera[v, t] for v in range(V)]
             best, best_iou, how = None, -1.0, TRACKED
-            starts = history[-1:]
-            if len(history) >= 2:
-                starts.append((history[-1] @ np.linalg.inv(history[-2])) @ history[-1])
-            for X0 in starts:
+            for X0 in starts(t, 1):
                 X, iou = self._fit(X0, images, hands, near, Ks, cams)
                 if iou > best_iou:
                     best, best_iou = X, iou
             if best_iou < self.good_iou:  # a poor fit may be a local minimum: search afresh and keep the better
+                colours = [self._evidence(im, hm, st) for im, hm, st in zip(images, hands, stills)]
                 X, iou = self.initialise(images, hands, colours, Ks, cams, near)
                 if iou > best_iou:
                     best, best_iou, how = X, iou, INITIALISED
-            if best is not None:
-                best = self.equivalent(best, history[-1] if history else None)
             if best is not None and best_iou >= self.lost_iou * 0.75:
-                poses[t], status[t], ious[t] = best, how, best_iou
-                history = (history + [best])[-2:]
-            else:
-                history = []
+                accept(t, best, best_iou, how, 1)
             if progress is not None:
                 progress()
+        for step in (-1, 1):  # sweeps: refit poor frames from the neighbour that came out better
+            for t in (reversed(seen) if step < 0 else seen):
+                if ious[t] >= self.good_iou:
+                    continue
+                images, hands, near = observe(t)
+                cams = [X_TaskCamera[v, t] for v in range(V)]
+                for X0 in starts(t, step):
+                    X, iou = self._fit(X0, images, hands, near, Ks, cams)
+                    if iou > ious[t] and iou >= self.lost_iou * 0.75:
+                        accept(t, X, iou, TRACKED if status[t] == LOST else status[t], step)
         return ToolTrack(poses, status, ious)
 
 

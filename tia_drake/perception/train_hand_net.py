@@ -15,14 +15,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tia_drake.perception.hand_net import HandNet, HandNetConfig, cues, save_hand_net, to_tensor
+from tia_drake.perception.hand_net import HandNet, HandNetConfig, cues, prompt_vector, save_hand_net, to_tensor
 from tia_drake.perception.pipeline import episode_folders
 from tia_drake.perception.segmentation import Appearance
 from tia_drake.perception.task_frame import PerceptionError, read_video
 
 
-def load_examples(folder: Path, every: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(cues [T, H, W, 5], hand masks [T, H, W]) per view of one recording."""
+def load_examples(folder: Path, every: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(cues [T, H, W, 5], hand masks [T, H, W], prompt [6]) per view of one recording."""
     path = folder / "ground_truth.npz"
     if not path.is_file():
         raise PerceptionError(f"{path}: not found (training needs recordings with ground-truth masks)")
@@ -32,14 +32,15 @@ def load_examples(folder: Path, every: int) -> list[tuple[np.ndarray, np.ndarray
     out = []
     for v in range(masks.shape[0]):
         frames = np.stack(list(read_video(folder / f"view{v}.mp4")))
-        out.append((cues(frames, appearance)[::every], masks[v, ::every]))
+        out.append((cues(frames, appearance)[::every], masks[v, ::every], prompt_vector(appearance)))
     return out
 
 
 def _batch(examples, rng, size: int, crop: int):
-    xs, ys = [], []
+    xs, ys, ps = [], [], []
     for _ in range(size):
-        x, y = examples[rng.integers(len(examples))]
+        x, y, prompt = examples[rng.integers(len(examples))]
+        ps.append(prompt)
         t = rng.integers(len(x))
         h, w = y.shape[1:]
         ys_, xs_ = np.nonzero(y[t])
@@ -55,18 +56,20 @@ def _batch(examples, rng, size: int, crop: int):
             xi, yi = xi[:, ::-1], yi[:, ::-1]
         xs.append(xi)
         ys.append(yi)
-    return to_tensor(np.stack(xs)), torch.from_numpy(np.stack(ys).astype(np.float32))[:, None]
+    return to_tensor(np.stack(xs)), torch.from_numpy(np.stack(ys).astype(np.float32))[:, None], torch.from_numpy(
+        np.stack(ps))
 
 
 @torch.no_grad()
 def iou(model: HandNet, examples) -> float:
     inter = union = 0
-    for x, y in examples:
+    for x, y, prompt in examples:
         for i in range(0, len(x), 4):
             chunk = x[i:i + 4]
             h, w = chunk.shape[1:3]
             pad = np.pad(chunk, ((0, 0), (0, (-h) % 16), (0, (-w) % 16), (0, 0)), mode="edge")
-            found = (model(to_tensor(pad))[:, 0, :h, :w] > 0).numpy()
+            p = torch.from_numpy(prompt)[None].expand(len(chunk), -1)
+            found = (model(to_tensor(pad), p)[:, 0, :h, :w] > 0).numpy()
             inter += (found & y[i:i + 4]).sum()
             union += (found | y[i:i + 4]).sum()
     return float(inter / max(union, 1))
@@ -91,8 +94,8 @@ def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: in
     start = time.time()
     bar = tqdm(range(steps), desc="train segmenter", disable=quiet)
     for _ in bar:
-        x, y = _batch(examples, rng, batch, crop)
-        logits = model(x)
+        x, y, prompt = _batch(examples, rng, batch, crop)
+        logits = model(x, prompt)
         p = torch.sigmoid(logits)
         dice = 1 - (2 * (p * y).sum() + 1) / (p.sum() + y.sum() + 1)
         loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, y) + dice
