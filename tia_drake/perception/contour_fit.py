@@ -123,9 +123,17 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
             hidden = view.occluder_mask[ij[:, 1], ij[:, 0]]
             # rim edges behind the tool itself project inside its silhouette: only the outline counts
             sil = render_silhouette(model, X_CameraTool, view.K, (h, w))
-            rim = (sil - cv2.erode(sil, np.ones((3, 3), np.uint8))) == 0
-            to_rim = cv2.distanceTransform(rim.astype(np.uint8), cv2.DIST_L2, 3)
-            keep = inside & ~hidden & (to_rim[ij[:, 1], ij[:, 0]] <= 1.5)
+            ys, xs = np.nonzero(sil)
+            on_rim = np.zeros(len(uv), bool)
+            if len(xs):  # distance to the silhouette's outline, within its bounding box only
+                x0, y0, x1, y1 = max(xs.min() - 3, 0), max(ys.min() - 3, 0), min(xs.max() + 4, w), min(ys.max() + 4, h)
+                box = sil[y0:y1, x0:x1]
+                rim = (box - cv2.erode(box, np.ones((3, 3), np.uint8))) == 0
+                to_rim = cv2.distanceTransform(rim.astype(np.uint8), cv2.DIST_L2, 3)
+                u, v = ij[:, 0] - x0, ij[:, 1] - y0
+                inbox = (u >= 0) & (u < x1 - x0) & (v >= 0) & (v < y1 - y0)
+                on_rim[inbox] = to_rim[v[inbox], u[inbox]] <= 1.5
+            keep = inside & ~hidden & on_rim
             total += keep.sum()
             d, k = tree.query(uv[keep], distance_upper_bound=reach)
             ok = np.isfinite(d)

@@ -127,7 +127,14 @@ class ToolTracker:
         P = [projection_matrix(K, X_TC) for K, X_TC in zip(Ks, X_TaskCameras)]
         p, _ = triangulate(P[0], P[1], corrected[0], corrected[1])
         X[:3, 3] = p[0] - R @ self.model.centroid
-        return X, self._silhouettes(X, Ks, X_TaskCameras, shape, scale)
+        # the moved silhouettes, as the first ones shifted in each image (the move is small)
+        moved = []
+        for sil, K, X_TC in zip(sils, Ks, X_TaskCameras):
+            Ks_ = np.diag([scale, scale, 1.0]) @ K
+            before, after = (project(Ks_, transform(np.linalg.inv(X_TC), q[None]))[0] for q in (centre, p[0]))
+            shift = np.float32([[1, 0, after[0] - before[0]], [0, 1, after[1] - before[1]]])
+            moved.append(cv2.warpAffine(sil.astype(np.uint8), shift, sil.shape[::-1], flags=cv2.INTER_NEAREST) > 0)
+        return X, moved
 
     def _axis(self, evidence, Ks, X_TaskCameras) -> np.ndarray | None:
         """The tool's long axis in the task frame: each view's principal line of the tool's pixels spans a
@@ -157,7 +164,7 @@ class ToolTracker:
                 found.append(Rotation.from_rotvec(angle * direction).as_matrix() @ R0)
         return np.concatenate([np.array(found), self.rotations])
 
-    def initialise(self, images, hands, evidence, Ks, X_TaskCameras, near=None, keep: int = 8):
+    def initialise(self, images, hands, evidence, Ks, X_TaskCameras, near=None, keep: int = 5):
         centre = self._centre(images, evidence, Ks, X_TaskCameras)
         if centre is None:
             return None, 0.0
