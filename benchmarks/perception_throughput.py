@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from tia_drake.perception.episode import open_episode
-from tia_drake.perception.pipeline import SEGMENTER, episode_folders, make_segmenter, read_frames, tool_model_path
+from tia_drake.perception.pipeline import SEGMENTER, episode_folders, make_segmenter, read_frames, tool_source
 from tia_drake.perception.segmentation import Appearance
 from tia_drake.perception.task_frame import track_frames
 from tia_drake.perception.tool_model import load_tool_model
@@ -41,7 +41,8 @@ def main() -> None:
         segmenter = make_segmenter(args.segmenter, Appearance.from_meta(folder / "meta.json"))
         hands = [segmenter.hand_masks(f) for f in frames]
         marks.append(time.perf_counter())
-        tracker = ToolTracker(load_tool_model(tool_model_path(folder, None)))
+        model, texture = tool_source(folder, None)
+        tracker = ToolTracker(load_tool_model(model, texture=texture))
         tracker.track(frames, [v.K for v in episode.views], np.stack([t.X_TaskCamera for t in tracks]), hands)
         marks.append(time.perf_counter())
         for name, a, b in zip(stages, [start] + marks[:-1], marks):

@@ -149,10 +149,23 @@ def _collect(args) -> int:
 
     check_request(args.task, args.episodes, args.wobble)  # before the bar: a bad request is one line
     prepare_out(Path(args.out), args.overwrite)
+    tool_visual = None
+    if args.tool_visual is not None:
+        from tia_drake.human.scanned_tool import align_scan
+        from tia_drake.perception.task_frame import PerceptionError
+        from tia_drake.tasks import get_task
+
+        try:
+            tool_visual = align_scan(get_task(args.task).tool, args.tool_visual, args.tool_texture)
+        except PerceptionError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        print(f"{args.tool_visual}: laid into the {get_task(args.task).tool}'s frame, {1000 * tool_visual.rms_m:.1f} mm "
+              f"rms between the two surfaces")
     bar, progress = _episode_bar(args.episodes, args.quiet)
     try:
         stats = collect(args.task, args.episodes, Path(args.out), args.seed, False, not args.no_playback,
-                        progress=progress, wobble_deg=args.wobble)  # (--out is ready: prepare_out above)
+                        progress=progress, wobble_deg=args.wobble, tool_visual=tool_visual)  # --out is ready
     finally:
         bar.close()
     attempts = stats.kept + stats.discarded
@@ -231,6 +244,9 @@ def make_parser() -> argparse.ArgumentParser:
     col.add_argument("--no-playback", action="store_true", help="skip each episode's playback.html")
     col.add_argument("--wobble", type=float, default=0.0,
                      help="hand-held cameras: sway amplitude in degrees (and 5 mm per degree); default 0, tripods")
+    col.add_argument("--tool-visual", default=None,
+                     help="a scanned tool mesh (metres) the hand holds instead of the tool's own look")
+    col.add_argument("--tool-texture", default=None, help="the scan's texture image (when its .mtl does not name it)")
     col.add_argument("--quiet", action="store_true", help="no progress bar")
     col.set_defaults(func=_collect)
 

@@ -97,10 +97,10 @@ def _write_video(path: Path, frames: list[np.ndarray]) -> None:
 
 
 def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: bool = True, meshcat=None,
-                   wobble_deg: float = 0.0) -> dict:
+                   wobble_deg: float = 0.0, tool_visual=None) -> dict:
     """Simulates and writes one demonstration into `folder` (which must exist and be empty); returns meta."""
     station = MakeHumanStation(task=task, seed=seed, rate=RATE, speed=tempo, wobble_deg=wobble_deg,
-                               meshcat=meshcat if playback else None)
+                               meshcat=meshcat if playback else None, tool_visual=tool_visual)
     simulator = Simulator(station.diagram)
     context = simulator.get_mutable_context()
     station.SetInitialState(context)
@@ -153,7 +153,8 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
         np.savez_compressed(f, X_TaskCamera=X_TaskCamera, X_TaskTool=np.stack(tool_poses),
                             X_WTask=station.X_WTask.GetAsMatrix4(),
                             hand_mask=np.stack([np.stack(v[1]) for v in views]),
-                            tool_mask=np.stack([np.stack(v[2]) for v in views]), tool=station.task.tool)
+                            tool_mask=np.stack([np.stack(v[2]) for v in views]), tool=station.task.tool,
+                            **({} if tool_visual is None else {"X_ToolVisual": tool_visual.X_ToolVisual}))
     status = station.status(context)
     meta = {"written_by": WRITER, "task": task, "tool": station.task.tool, "seed": seed, "frame_rate_hz": RATE,
             "frames": frames, "timestamps_s": [round(j / RATE, 6) for j in range(frames)],
@@ -161,6 +162,9 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
             "tempo": tempo, "camera_wobble_deg": wobble_deg,
             "hand": {"skin_rgb": list(station.look.skin), "sleeve_rgb": list(station.look.sleeve)},
             "episode": station.episode, "views": [c.name for c in station.cameras]}
+    if tool_visual is not None:  # what the cameras saw in the hand: a scan (see human/scanned_tool.py)
+        meta["tool_visual"] = {"mesh": str(tool_visual.source), "texture": None if tool_visual.source_texture is None
+                               else str(tool_visual.source_texture)}
     write_atomic(folder / "meta.json", json.dumps(meta, indent=1) + "\n")
     if station.visualizer is not None:
         station.visualizer.StopRecording()
@@ -181,7 +185,7 @@ def check_request(task: str, episodes: int, wobble_deg: float = 0.0) -> None:
 
 
 def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool = False, playback: bool = True,
-            progress=None, wobble_deg: float = 0.0) -> CollectStats:
+            progress=None, wobble_deg: float = 0.0, tool_visual=None) -> CollectStats:
     """Records `episodes` successful demonstrations of `task` into `out`, seeds from `seed` on."""
     check_request(task, episodes, wobble_deg)  # before anything is written
     out = Path(out)
@@ -201,7 +205,7 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool 
         tmp = temporary_folder(final)
         start = time.perf_counter()
         try:
-            meta = record_episode(task, s, tmp, tempo, playback, meshcat, wobble_deg)
+            meta = record_episode(task, s, tmp, tempo, playback, meshcat, wobble_deg, tool_visual)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise

@@ -140,7 +140,7 @@ class HumanStation:
 
 def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None = None, tool: str | None = None,
                      rate: float = 10.0, speed: float = 1.0, wobble_deg: float = 0.0,
-                     meshcat: Meshcat | None = None) -> HumanStation:
+                     meshcat: Meshcat | None = None, tool_visual=None) -> HumanStation:
     """Builds the demonstration diagram for one episode of `task` (seeded: scene, hand, motion, cameras)."""
     task_obj = get_task(task)
     if tool is not None:
@@ -155,8 +155,17 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
     for name, X in (("table", RigidTransform()), ("charuco_board", X_WTASK)):
         parser.AddModels(url=f"package://tia_drake/scenes/{name}.sdf")
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(name), X)
-    (tool_instance,) = parser.AddModels(url=tool_model_url(tool))
+    if tool_visual is None:
+        (tool_instance,) = parser.AddModels(url=tool_model_url(tool))
+    else:  # a scanned tool (human/scanned_tool.py): the scan is what cameras see, the collisions stay
+        from tia_drake.human.scanned_tool import tool_sdf_without_visuals
+
+        (tool_instance,) = parser.AddModelsFromString(tool_sdf_without_visuals(tool), "sdf")
     tool_body = plant.GetBodyByName(tool, tool_instance)
+    if tool_visual is not None:
+        from tia_drake.human.scanned_tool import add_scanned_visual
+
+        add_scanned_visual(plant, tool_body, tool_visual)
     episode = {**task_obj.sample(seed), "perturbation": False}
     task_scene = task_obj.add_scene(plant, parser, X_WTASK, episode)
 

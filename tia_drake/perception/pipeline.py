@@ -56,14 +56,19 @@ def episode_folders(demos: str | Path) -> list[Path]:
     return folders
 
 
-def tool_model_path(folder: Path, override: str | Path | None) -> Path:
+def tool_source(folder: Path, override: str | Path | None) -> tuple[Path, Path | None]:
+    """(tool model, texture or None): `override`, else the scan the recording's meta.json names as what
+    the hand held, else the project's model of the tool meta.json names."""
     if override is not None:
-        return Path(override)
+        return Path(override), None
     try:
-        tool = json.loads((folder / "meta.json").read_text())["tool"]
-    except (FileNotFoundError, ValueError, KeyError):
+        meta = json.loads((folder / "meta.json").read_text())
+        if "tool_visual" in meta:
+            texture = meta["tool_visual"].get("texture")
+            return Path(meta["tool_visual"]["mesh"]), None if texture is None else Path(texture)
+        return TOOLS / meta["tool"], None
+    except (FileNotFoundError, ValueError, KeyError, TypeError):
         raise PerceptionError(f"{folder / 'meta.json'}: no 'tool' entry naming the tool; pass --tool-model") from None
-    return TOOLS / tool
 
 
 def read_frames(episode: RecordedEpisode) -> list[np.ndarray]:
@@ -78,7 +83,8 @@ def make_segmenter(segmenter: str | Path, appearance: Appearance):
     return LearnedSegmenter(segmenter, appearance)
 
 
-def perceive(folder: Path, tool_model: Path, segmenter: str | Path = SEGMENTER, progress=None) -> EpisodePerception:
+def perceive(folder: Path, tool: tuple[Path, Path | None], segmenter: str | Path = SEGMENTER,
+             progress=None) -> EpisodePerception:
     """Runs every stage on one recording."""
     episode = open_episode(folder)
     frames = read_frames(episode)
@@ -86,7 +92,7 @@ def perceive(folder: Path, tool_model: Path, segmenter: str | Path = SEGMENTER, 
     X_TaskCamera = np.stack([t.X_TaskCamera for t in tracks])
     segmenter = make_segmenter(segmenter, Appearance.from_meta(folder / "meta.json"))
     hands = [segmenter.hand_masks(f) for f in frames]
-    tracker = ToolTracker(load_tool_model(tool_model))
+    tracker = ToolTracker(load_tool_model(tool[0], texture=tool[1]))
     tool = tracker.track(frames, [v.K for v in episode.views], X_TaskCamera, hands, progress)
     return EpisodePerception(folder, X_TaskCamera, np.stack([t.reprojection_rms_px for t in tracks]), np.stack(hands),
                              tool.X_TaskTool, tool.status, tool.iou)
@@ -165,8 +171,8 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     bar = tqdm(folders, desc=f"process {Path(demos).name}", disable=quiet, unit="episode")
     for folder in bar:
         path = cache / f"{folder.name}.npz"
-        model = tool_model_path(folder, tool_model)
-        settings = json.dumps({"tool_model": str(model), "segmenter": str(segmenter)})
+        model = tool_source(folder, tool_model)
+        settings = json.dumps({"tool_model": [str(m) for m in model], "segmenter": str(segmenter)})
         result = load(path, folder, settings)
         if result is None:
             result = perceive(folder, model, segmenter)

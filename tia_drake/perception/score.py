@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from tia_drake.files import write_atomic
-from tia_drake.perception.pipeline import EpisodePerception, tool_model_path
+from tia_drake.perception.pipeline import EpisodePerception, tool_source
 from tia_drake.perception.silhouette import MeshModel, transform
 from tia_drake.perception.task_frame import PerceptionError
 from tia_drake.perception.tool_model import load_tool_mesh
@@ -45,6 +45,8 @@ def score_episode(result: EpisodePerception, model: MeshModel) -> dict:
         raise PerceptionError(f"{path}: not found (scoring needs the recording's ground truth)")
     with np.load(path, allow_pickle=False) as truth:
         camera_true, tool_true, hand_true = truth["X_TaskCamera"], truth["X_TaskTool"], truth["hand_mask"]
+        if "X_ToolVisual" in truth:  # the hand held a scan: perception tracked the scan's own frame
+            tool_true = tool_true @ truth["X_ToolVisual"]
     cam = [pose_error(result.X_TaskCamera[v, t], camera_true[v, t])
            for v in range(len(camera_true)) for t in range(camera_true.shape[1])
            if not np.isnan(result.X_TaskCamera[v, t]).any()]
@@ -76,7 +78,7 @@ def score(results: list[EpisodePerception], tool_model: str | Path | None, out: 
     models: dict[Path, MeshModel] = {}
     rows = []
     for result in results:
-        path = tool_model_path(result.folder, tool_model)
+        path = tool_source(result.folder, tool_model)[0]
         if path not in models:
             models[path] = MeshModel.from_trimesh(load_tool_mesh(path))
         rows.append(score_episode(result, models[path]))

@@ -30,8 +30,12 @@ class MeshModel:
     long_axis: np.ndarray  # [3] unit: the surface's principal axis of largest spread (a handle's direction)
 
     @staticmethod
-    def from_trimesh(mesh: trimesh.Trimesh) -> "MeshModel":
+    def from_trimesh(mesh: trimesh.Trimesh, max_faces: int = 3000) -> "MeshModel":
+        """`mesh` ready for silhouettes; a scan of tens of thousands of faces is decimated to `max_faces`
+        (quadric error: the outline moves well under a pixel)."""
         mesh = trimesh.Trimesh(mesh.vertices, mesh.faces, process=True)
+        if len(mesh.faces) > max_faces:
+            mesh = mesh.simplify_quadric_decimation(face_count=max_faces)
         adjacency = mesh.face_adjacency
         edges = mesh.face_adjacency_edges
         centroid = mesh.vertices.mean(axis=0)

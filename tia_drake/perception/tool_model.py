@@ -67,26 +67,38 @@ def _sdf_colours(folder: Path) -> list[tuple[float, float, float]]:
     return colours
 
 
-def _mesh_colours(path: Path, count: int = 3) -> list[tuple[float, float, float]]:
-    """The `count` dominant colours of a textured or vertex-coloured mesh (none for a plain one)."""
+def _mesh_colours(path: Path, texture: Path | None = None, count: int = 3) -> list[tuple[float, float, float]]:
+    """The `count` dominant colours of a textured or vertex-coloured mesh (none for a plain one);
+    `texture` names the image for the mesh's UVs when its material does not (or names it wrongly)."""
     try:
-        visual = trimesh.load(path, force="mesh").visual
-        rgb = np.asarray(visual.to_color().vertex_colors, float)[:, :3] / 255.0
-    except (AttributeError, ValueError, IndexError):
+        mesh = trimesh.load(path, force="mesh", process=False)
+        uv = getattr(mesh.visual, "uv", None)
+        if texture is not None and uv is not None:
+            from PIL import Image
+
+            image = np.asarray(Image.open(texture).convert("RGB"))
+            h, w = image.shape[:2]
+            rgb = image[np.clip(((1 - uv[:, 1] % 1) * h).astype(int), 0, h - 1),
+                        np.clip((uv[:, 0] % 1 * w).astype(int), 0, w - 1)].astype(float) / 255.0
+        else:
+            rgb = np.asarray(mesh.visual.to_color().vertex_colors, float)[:, :3] / 255.0
+    except (AttributeError, ValueError, IndexError, OSError):
         return []
-    if len(rgb) < count or np.ptp(rgb, axis=0).max() < 1e-3 and np.allclose(rgb[0], 102 / 255, atol=0.01):
-        return []  # trimesh's default grey: the mesh carries no colour
+    if len(rgb) < count or np.ptp(rgb, axis=0).max() < 0.02:
+        return []  # one flat colour (trimesh's default grey when the mesh carries none)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
     cv2.setRNGSeed(0)
     _, _, centres = cv2.kmeans(rgb.astype(np.float32), count, None, criteria, 3, cv2.KMEANS_PP_CENTERS)
     return [tuple(float(c) for c in centre) for centre in centres]
 
 
-def load_tool_model(path: str | Path, scale: float | None = None) -> ToolModel:
+def load_tool_model(path: str | Path, scale: float | None = None, texture: str | Path | None = None) -> ToolModel:
     """The tool mesh (see load_tool_mesh) and its colours; a model without colours is refused."""
     path = Path(path)
     mesh = load_tool_mesh(path, scale)
-    colours = _sdf_colours(path) if path.is_dir() else _mesh_colours(path)
+    if texture is not None and not Path(texture).is_file():
+        raise PerceptionError(f"{texture}: texture image not found")
+    colours = _sdf_colours(path) if path.is_dir() else _mesh_colours(path, None if texture is None else Path(texture))
     if not colours:
         raise PerceptionError(f"{path}: the tool model has no colours (expected an SDF with <diffuse> materials "
                               f"beside the part meshes, or a textured mesh)")
