@@ -53,3 +53,32 @@ def test_crop_then_resize_keeps_the_centre_square():
     image[:, 80:560] = 200  # the centred 480 x 480 square
     out = crop_resize(image)
     assert out.shape == (128, 128, 3) and (out == 200).all()
+
+
+def test_dataset_steps_pair_each_pose_with_the_next_and_skip_lost_frames():
+    from pathlib import Path
+
+    from tia_drake.frames import pose_to_vector9
+    from tia_drake.perception.pipeline import EpisodePerception, masked_steps
+    from tia_drake.perception.tool_tracking import LOST, TRACKED
+    from pydrake.math import RigidTransform
+
+    T, h, w = 6, 48, 64
+    poses = np.stack([np.eye(4)] * T)
+    poses[:, 0, 3] = np.arange(T) * 0.01  # the tool slides 1 cm a frame
+    status = np.full(T, TRACKED)
+    status[3] = LOST
+    poses[3] = np.nan
+    hands = np.zeros((2, T, h, w), bool)
+    for t in range(T):
+        hands[:, t, :10, 10 * t:10 * t + 10] = True  # a hand moving along the top
+    frames = [np.where(hands[v][..., None], 255, np.full((T, h, w, 3), 50)).astype(np.uint8) for v in range(2)]
+    result = EpisodePerception(Path("x"), np.zeros((2, T, 4, 4)), np.zeros((2, T)), hands, poses, status, np.ones(T))
+    runs = list(masked_steps(result, frames))
+    # steps 0 and 1 (step 2's next pose is lost), then step 4 (to 5), in each view
+    assert [(v, first, len(images)) for v, first, images, _, _ in runs] == [(0, 0, 2), (0, 4, 1), (1, 0, 2), (1, 4, 1)]
+    for v, first, images, tool_pose, action in runs:
+        steps = range(first, first + len(images))
+        np.testing.assert_allclose(tool_pose[:, 0], [0.01 * t for t in steps])
+        np.testing.assert_allclose(action, [pose_to_vector9(RigidTransform(poses[t + 1])) for t in steps])
+        assert images.shape[1:] == (128, 128, 3) and (images == 50).all()  # the hand filled from behind it

@@ -257,6 +257,7 @@ def make_parser() -> argparse.ArgumentParser:
     proc.add_argument("--segmenter", default=str(MODELS_DIR / "perception" / "hand_net"),
                       help="hand segmenter folder from `tia train-segmenter`, or 'colour' (default: %(default)s)")
     proc.add_argument("--score", action="store_true", help="grade against each episode's ground_truth.npz")
+    proc.add_argument("--jobs", type=int, default=1, help="episodes perceived at a time (default: 1)")
     proc.add_argument("--quiet", action="store_true", help="no progress bar")
     proc.set_defaults(func=_process)
 
@@ -299,7 +300,7 @@ def _process(args) -> int:
     from tia_drake.perception.task_frame import PerceptionError
 
     try:
-        summary, results = process(args.demos, args.out, args.tool_model, args.segmenter, args.quiet)
+        summary, results = process(args.demos, args.out, args.tool_model, args.segmenter, args.quiet, args.jobs)
         print(f"{args.out}: {summary['steps']} steps in {summary['buffer_episodes']} runs from {summary['episodes']} "
               f"episodes x 2 views; {summary['frames_lost']} frames without a tool pose; cache {summary['cache']}")
         if args.score:

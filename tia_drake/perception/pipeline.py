@@ -157,9 +157,21 @@ def masked_steps(result: EpisodePerception, frames: list[np.ndarray]):
             yield v, a, np.stack(images), pose9[a:b], pose9[a + 1:b + 1]
 
 
+def _perceive_and_cache(folder: Path, tool: tuple[Path, Path | None], segmenter: str, path: Path,
+                        settings: str) -> None:
+    import torch
+
+    torch.set_num_threads(1)  # one episode a core
+    save(perceive(folder, tool, segmenter), path, settings)
+
+
 def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = None,
-            segmenter: str | Path = SEGMENTER, quiet: bool = False) -> tuple[dict, list[EpisodePerception]]:
-    """Perceives every episode under `demos` (resuming from the cache) and writes the replay buffer `out`."""
+            segmenter: str | Path = SEGMENTER, quiet: bool = False,
+            jobs: int = 1) -> tuple[dict, list[EpisodePerception]]:
+    """Perceives every episode under `demos` (resuming from the cache; `jobs` episodes at a time) and
+    writes the replay buffer `out`."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
     from tqdm import tqdm
 
     from tia_drake.policy.dataset import Episode, write_dataset
@@ -167,16 +179,28 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     folders = episode_folders(demos)
     out = Path(out)
     cache = out.with_name(out.name + ".cache")
-    episodes, sources, lost, results = [], [], {}, []
-    bar = tqdm(folders, desc=f"process {Path(demos).name}", disable=quiet, unit="episode")
-    for folder in bar:
-        path = cache / f"{folder.name}.npz"
+    plans = []
+    for folder in folders:
         model = tool_source(folder, tool_model)
-        settings = json.dumps({"tool_model": [str(m) for m in model], "segmenter": str(segmenter)})
+        plans.append((folder, model, cache / f"{folder.name}.npz",
+                      json.dumps({"tool_model": [str(m) for m in model], "segmenter": str(segmenter)})))
+    todo = [p for p in plans if load(p[2], p[0], p[3]) is None]
+    bar = tqdm(total=len(folders), initial=len(folders) - len(todo), desc=f"process {Path(demos).name}",
+               disable=quiet, unit="episode")
+    if jobs > 1 and len(todo) > 1:
+        with ProcessPoolExecutor(jobs) as pool:
+            for done in as_completed([pool.submit(_perceive_and_cache, f, m, str(segmenter), p, st)
+                                      for f, m, p, st in todo]):
+                done.result()
+                bar.update()
+    else:
+        for folder, model, path, settings in todo:
+            save(perceive(folder, model, segmenter), path, settings)
+            bar.update()
+    bar.close()
+    episodes, sources, lost, results = [], [], {}, []
+    for folder, model, path, settings in plans:
         result = load(path, folder, settings)
-        if result is None:
-            result = perceive(folder, model, segmenter)
-            save(result, path, settings)
         results.append(result)
         lost[folder.name] = int((result.status == LOST).sum())
         frames = read_frames(open_episode(folder))
