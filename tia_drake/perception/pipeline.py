@@ -157,6 +157,16 @@ def masked_steps(result: EpisodePerception, frames: list[np.ndarray]):
             yield v, a, np.stack(images), pose9[a:b], pose9[a + 1:b + 1]
 
 
+def _fingerprint(segmenter: str | Path) -> str:
+    """The segmenter's name and, for a trained one, a hash of its weights (a retrained model redoes)."""
+    import hashlib
+
+    weights = Path(segmenter) / "model.safetensors"
+    if str(segmenter) == "colour" or not weights.is_file():
+        return str(segmenter)
+    return f"{segmenter}#{hashlib.sha256(weights.read_bytes()).hexdigest()[:16]}"
+
+
 def _perceive_and_cache(folder: Path, tool: tuple[Path, Path | None], segmenter: str, path: Path,
                         settings: str) -> None:
     import torch
@@ -183,7 +193,7 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     for folder in folders:
         model = tool_source(folder, tool_model)
         plans.append((folder, model, cache / f"{folder.name}.npz",
-                      json.dumps({"tool_model": [str(m) for m in model], "segmenter": str(segmenter)})))
+                      json.dumps({"tool_model": [str(m) for m in model], "segmenter": _fingerprint(segmenter)})))
     todo = [p for p in plans if load(p[2], p[0], p[3]) is None]
     bar = tqdm(total=len(folders), initial=len(folders) - len(todo), desc=f"process {Path(demos).name}",
                disable=quiet, unit="episode")
