@@ -1,8 +1,9 @@
 """`tia process --score`: perception's results against each episode's ground_truth.npz.
 
 The ground truth is read here and only here — after perception has run, to grade it. Per episode
-and for the whole task: the task frame's error (each view's X_TaskCamera, position mm and angle
-deg, over the frames where the board was seen), the tool's translation and rotation error
+and for the whole task: the task frame's error (each view's X_TaskCamera over the frames where the
+board was seen: the camera's position mm and angle deg, and where the camera puts the task origin,
+mm), the tool's translation and rotation error
 (median and 95th percentile over all frames, the least over the tool's symmetries), the ADD-S AUC
 up to 10 cm (lost frames count as misses), the hand masks' median IoU, and the frames lost.
 """
@@ -47,7 +48,8 @@ def score_episode(result: EpisodePerception, model: MeshModel) -> dict:
         camera_true, tool_true, hand_true = truth["X_TaskCamera"], truth["X_TaskTool"], truth["hand_mask"]
         if "X_ToolVisual" in truth:  # the hand held a scan: perception tracked the scan's own frame
             tool_true = tool_true @ truth["X_ToolVisual"]
-    cam = [pose_error(result.X_TaskCamera[v, t], camera_true[v, t])
+    cam = [(*pose_error(result.X_TaskCamera[v, t], camera_true[v, t]),
+            np.linalg.norm(np.linalg.inv(result.X_TaskCamera[v, t])[:3, 3] - np.linalg.inv(camera_true[v, t])[:3, 3]))
            for v in range(len(camera_true)) for t in range(camera_true.shape[1])
            if not np.isnan(result.X_TaskCamera[v, t]).any()]
     found = result.status != LOST
@@ -58,17 +60,18 @@ def score_episode(result: EpisodePerception, model: MeshModel) -> dict:
     for est, true in zip(result.hand_masks.reshape(-1, *result.hand_masks.shape[2:]), hand_true.reshape(-1, *hand_true.shape[2:])):
         union = (est | true).sum()
         ious.append((est & true).sum() / union if union else 1.0)
-    cam = np.array(cam) if cam else np.full((1, 2), np.nan)
+    cam = np.array(cam) if cam else np.full((1, 3), np.nan)
     tool = tool if len(tool) else np.full((1, 2), np.nan)
     return {"episode": result.folder.name, "frames": int(len(found)),
             "task_frame_mm": float(np.median(cam[:, 0]) * 1000), "task_frame_deg": float(np.median(cam[:, 1])),
-            "tool_mm_median": float(np.median(tool[:, 0]) * 1000), "tool_mm_p95": float(np.percentile(tool[:, 0], 95) * 1000),
+            "task_origin_mm": float(np.median(cam[:, 2]) * 1000), "tool_mm_median": float(np.median(tool[:, 0]) * 1000), "tool_mm_p95": float(np.percentile(tool[:, 0], 95) * 1000),
             "tool_deg_median": float(np.median(tool[:, 1])), "tool_deg_p95": float(np.percentile(tool[:, 1], 95)),
             "add_s_auc": auc(adds), "hand_iou_median": float(np.median(ious)), "frames_lost": int((~found).sum()),
             "_errors": (cam, tool, adds, np.array(ious))}
 
 
 COLUMNS = [("episode", "{}"), ("frames", "{}"), ("task_frame_mm", "{:.2f}"), ("task_frame_deg", "{:.3f}"),
+           ("task_origin_mm", "{:.2f}"),
            ("tool_mm_median", "{:.1f}"), ("tool_mm_p95", "{:.1f}"), ("tool_deg_median", "{:.2f}"),
            ("tool_deg_p95", "{:.1f}"), ("add_s_auc", "{:.3f}"), ("hand_iou_median", "{:.3f}"), ("frames_lost", "{}")]
 
@@ -88,7 +91,7 @@ def score(results: list[EpisodePerception], tool_model: str | Path | None, out: 
     ious = np.concatenate([r["_errors"][3] for r in rows])
     total = {"episode": "all", "frames": sum(r["frames"] for r in rows),
              "task_frame_mm": float(np.nanmedian(cam[:, 0]) * 1000), "task_frame_deg": float(np.nanmedian(cam[:, 1])),
-             "tool_mm_median": float(np.nanmedian(tool[:, 0]) * 1000),
+             "task_origin_mm": float(np.nanmedian(cam[:, 2]) * 1000), "tool_mm_median": float(np.nanmedian(tool[:, 0]) * 1000),
              "tool_mm_p95": float(np.nanpercentile(tool[:, 0], 95) * 1000),
              "tool_deg_median": float(np.nanmedian(tool[:, 1])), "tool_deg_p95": float(np.nanpercentile(tool[:, 1], 95)),
              "add_s_auc": auc(adds), "hand_iou_median": float(np.median(ious)),
