@@ -1,0 +1,45 @@
+"""The score report against a recording's ground truth, on a synthetic result with known errors."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tia_drake.perception.pipeline import EpisodePerception
+from tia_drake.perception.score import auc, score
+from tia_drake.perception.tool_tracking import LOST, TRACKED
+
+
+def test_known_offsets_come_out_in_the_table(tmp_path):
+    folder = tmp_path / "episode_0000"
+    folder.mkdir()
+    (folder / "meta.json").write_text(json.dumps({"tool": "spoon"}))
+    T, h, w = 5, 8, 8
+    camera = np.stack([np.stack([np.eye(4)] * T)] * 2)
+    camera[:, :, 2, 3] = -1.0  # a metre above the task origin
+    tool = np.stack([np.eye(4)] * T)
+    hand = np.zeros((2, T, h, w), bool)
+    hand[:, :, :4] = True
+    np.savez(folder / "ground_truth.npz", X_TaskCamera=camera, X_TaskTool=tool, hand_mask=hand)
+    est_camera = camera.copy()
+    est_camera[:, :, 0, 3] += 0.001  # 1 mm off
+    est_tool = tool.copy()
+    est_tool[:, 0, 3] += 0.002  # 2 mm off
+    status = np.full(T, TRACKED)
+    status[4], est_tool[4] = LOST, np.nan
+    est_hand = hand.copy()
+    est_hand[:, :, 4] = True  # 5 rows found where 4 are: IoU 0.8
+    result = EpisodePerception(folder, est_camera, np.zeros((2, T)), est_hand, est_tool, status, np.ones(T))
+    table = score([result], None, tmp_path / "out.zarr")
+    rows = json.loads((tmp_path / "out.zarr.score.json").read_text())
+    assert rows[0]["task_frame_mm"] == pytest.approx(1.0) and rows[0]["task_origin_mm"] == pytest.approx(1.0)
+    assert rows[0]["tool_mm_median"] == pytest.approx(2.0) and rows[0]["tool_deg_median"] == pytest.approx(0.0)
+    assert rows[0]["hand_iou_median"] == pytest.approx(0.8) and rows[0]["frames_lost"] == 1
+    assert rows[0]["add_s_auc"] == pytest.approx(0.8 * auc(np.array([0.002])), abs=0.01)  # 4 of 5 frames at 2 mm
+    assert "| episode_0000 | 5 | 1.00 |" in table and (tmp_path / "out.zarr.score.md").is_file()
+
+
+def test_auc_is_one_for_perfect_and_zero_for_all_missed():
+    assert auc(np.zeros(10)) == pytest.approx(1.0)
+    assert auc(np.full(10, np.inf)) == 0.0
+    assert auc(np.full(4, 0.05)) == pytest.approx(0.5, abs=0.01)
