@@ -115,3 +115,23 @@ def test_a_noisy_half_point_cloud_is_registered_to_the_mesh_without_a_hint(tool)
     dp, dr = pose_error(np.linalg.inv(found.X_ModelPoints), X_PointsModel, symmetries)
     assert dp < 0.002 and dr < 1.5, (dp, dr)
     assert found.rms < 0.0015  # the noise, not a wrong fit
+
+
+def test_smoothing_quiets_jitter_but_keeps_a_strike():
+    from tia_drake.perception.tool_tracking import smooth
+
+    rng = np.random.default_rng(0)
+    T = 20
+    truth = np.stack([pose([0.0, 0.0, 5.0 * t], [0.01 * t, 0.0, 0.1]) for t in range(T)])  # steady motion
+    noisy = truth.copy()
+    noisy[:, :3, 3] += rng.normal(0.0, 0.0008, (T, 3))
+    valid = np.ones(T, bool)
+    before = np.linalg.norm(noisy[1:-1, :3, 3] - truth[1:-1, :3, 3], axis=1).mean()
+    after = np.linalg.norm(smooth(noisy, valid)[1:-1, :3, 3] - truth[1:-1, :3, 3], axis=1).mean()
+    assert after < 0.85 * before
+    strike = truth.copy()
+    strike[10, 2, 3] -= 0.05  # the head 5 cm down for one frame
+    np.testing.assert_array_equal(smooth(strike, valid)[10], strike[10])
+    gap = valid.copy()
+    gap[5] = False  # a lost neighbour: frames 4 and 6 are left as measured
+    np.testing.assert_array_equal(smooth(noisy, gap)[[4, 6]], noisy[[4, 6]])

@@ -258,7 +258,26 @@ class ToolTracker:
                     X, iou = self._fit(X0, images, hands, near, Ks, cams)
                     if iou > ious[t] and iou >= self.lost_iou * 0.75:
                         accept(t, X, iou, TRACKED if status[t] == LOST else status[t], step)
-        return ToolTrack(poses, status, ious)
+        return ToolTrack(smooth(poses, status != LOST), status, ious)
+
+
+def smooth(poses: np.ndarray, valid: np.ndarray, still_m: float = 0.004, still_deg: float = 2.0) -> np.ndarray:
+    """Temporal smoothing that leaves motion alone: a frame between two valid neighbours is moved a
+    quarter of the way to their mean where the three lie on a line within the noise (second difference
+    under `still_m` and `still_deg`); a hammer's strike, which bends the path far more, is kept."""
+    out = poses.copy()
+    for t in range(1, len(poses) - 1):
+        if not (valid[t - 1] and valid[t] and valid[t + 1]):
+            continue
+        a, b, c = poses[t - 1], poses[t], poses[t + 1]
+        bend = a[:3, 3] - 2 * b[:3, 3] + c[:3, 3]
+        r_ab = Rotation.from_matrix(b[:3, :3] @ a[:3, :3].T).as_rotvec()
+        r_bc = Rotation.from_matrix(c[:3, :3] @ b[:3, :3].T).as_rotvec()
+        if np.linalg.norm(bend) > still_m or np.degrees(np.linalg.norm(r_bc - r_ab)) > still_deg:
+            continue
+        out[t, :3, 3] = b[:3, 3] + 0.25 * bend
+        out[t, :3, :3] = Rotation.from_rotvec(0.25 * (r_bc - r_ab)).as_matrix() @ b[:3, :3]
+    return out
 
 
 def pose_error(X_est: np.ndarray, X_true: np.ndarray, symmetries=(np.eye(4),)) -> tuple[float, float]:
