@@ -10,6 +10,7 @@ on); stored as ``model.safetensors`` + ``config.json`` (never pickle).
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -105,6 +106,8 @@ def save_hand_net(folder: str | Path, model: HandNet, metadata: dict) -> None:
     state = {k: v.detach().contiguous().clone() for k, v in model.state_dict().items()}
     save_file(state, str(tmp / "model.safetensors"), metadata={"format": "tia_drake.hand_net"})
     (tmp / "config.json").write_text(json.dumps({**asdict(model.config), **metadata}, indent=1) + "\n")
+    for f in tmp.iterdir():
+        os.chmod(f, 0o644)
     replace_folder(tmp, folder)
 
 
