@@ -239,7 +239,9 @@ class ToolTracker:
                 X, iou = self._fit(X0, images, hands, near, Ks, cams)
                 if iou > best_iou:
                     best, best_iou = X, iou
-            if best_iou < self.good_iou:  # a poor fit may be a local minimum: search afresh and keep the better
+            previous = ious[t - 1] if t > 0 and status[t - 1] != LOST else None
+            worse = previous is None or best_iou < previous - 0.05 or best_iou < self.lost_iou
+            if best_iou < self.good_iou and worse:  # a fit that got poor may be a local minimum: search afresh
                 colours = [self._evidence(im, hm, st) for im, hm, st in zip(images, hands, stills)]
                 X, iou = self.initialise(images, hands, colours, Ks, cams, near)
                 if iou > best_iou:
