@@ -292,7 +292,3 @@ def pose_error(X_est: np.ndarray, X_true: np.ndarray, symmetries=(np.eye(4),)) -
         best = min(best, (dp, dR), key=lambda e: e[0] / 0.003 + e[1] / 2.0)
     return best
 
-
-def add_error(model: MeshModel, X_est: np.ndarray, X_true: np.ndarray) -> float:
-    """ADD: mean distance (m) between the model's vertices under the two poses."""
-    return float(np.mean(np.linalg.norm(transform(X_est, model.vertices) - transform(X_true, model.vertices), axis=1)))
