@@ -93,3 +93,24 @@ def test_a_recorded_view_is_tracked_frame_by_frame_and_bad_videos_fail_clearly(t
     blank.release()
     with pytest.raises(PerceptionError, match="not seen in any of its 3 frames"):
         track_task_frame(tmp_path / "no_board.mp4", np.array(views[0]["K"]))
+
+
+def test_a_hidden_board_keeps_the_pose_only_while_the_camera_stands_still():
+    from tia_drake.perception.task_frame import track_frames
+
+    cols, rows = charuco_board().getChessboardSize()
+    board_centre = X_TaskBoard() @ (np.array([cols, rows, 0.0]) * charuco_board().getSquareLength() / 2)
+    X_TaskCamera = camera_look_at(np.array([-0.95, -0.45, 0.55]), board_centre + [0.2, 0.0, 0.0])
+    image, K = _render(X_TaskCamera)
+    found = detect_board(image, K)
+    hidden = image.copy()
+    corners = found.image_points
+    x0, y0 = np.floor(corners.min(axis=0)).astype(int) - 40
+    x1, y1 = np.ceil(corners.max(axis=0)).astype(int) + 40
+    hidden[max(y0, 0):y1, max(x0, 0):x1] = (200, 170, 140)  # a hand over the whole board
+    moved = np.roll(hidden, 3, axis=1)  # the same, the camera turned by 3 px
+    track = track_frames([image, hidden, moved], K)
+    assert list(track.seen) == [True, False, False]
+    assert list(track.carried) == [False, True, False]  # still: carried; moved: left unposed, not guessed
+    np.testing.assert_array_equal(track.X_TaskCamera[1], track.X_TaskCamera[0])
+    assert np.isnan(track.X_TaskCamera[2]).all()

@@ -99,6 +99,8 @@ class TaskFrameTrack:
     seen: np.ndarray  # [T] bool: a pose was found in this frame
     corners: np.ndarray  # [T] chessboard corners found
     reprojection_rms_px: np.ndarray  # [T], nan where not seen
+    carried: np.ndarray | None = None  # [T] bool: board hidden, pose carried from a frame the image shows the
+    #                                     camera had not moved from (see _carry_still)
 
 
 def _still_spans(poses: np.ndarray, seen: np.ndarray, metres: float, degrees: float) -> list[list[int]]:
@@ -138,6 +140,7 @@ def track_frames(images, K: np.ndarray, distortion: np.ndarray | None = None, na
     """Detects the board in every frame; frames without it are flagged, never guessed. Where the camera
     stood still (consecutive poses within the frame-to-frame noise, and one pose explains all their
     corners as well as each frame's own does), the frames share one pose fitted to all their corners."""
+    images = list(images)
     found = [detect_board(image, K, distortion) for image in images]
     poses = np.array([f.X_TaskCamera.GetAsMatrix4() if f.X_TaskCamera is not None else np.full((4, 4), np.nan)
                       for f in found]).reshape(-1, 4, 4)
@@ -151,7 +154,36 @@ def track_frames(images, K: np.ndarray, distortion: np.ndarray | None = None, na
         fused = _fuse(found, span, K, dist) if len(span) > 1 else None
         if fused is not None:
             poses[span], errors[span] = fused
-    return TaskFrameTrack(poses, seen, np.array([f.corners for f in found]), errors)
+    carried = _carry_still(images, poses, seen, np.array([f.corners for f in found]))
+    return TaskFrameTrack(poses, seen, np.array([f.corners for f in found]), errors, carried)
+
+
+def _carry_still(images, poses: np.ndarray, seen: np.ndarray, corners: np.ndarray, max_shift_px: float = 0.25,
+                 min_response: float = 0.08, tries: int = 3) -> np.ndarray:
+    """Fills frames where the hand hides the board with the pose of a frame that has one (those that saw
+    the most corners first), where phase correlation of the two whole images (the static scene dominates
+    it) finds no shift: a tripod camera that did not move. A moving camera's frames stay unposed.
+    Returns which frames were filled."""
+    carried = np.zeros(len(poses), bool)
+    posed = np.nonzero(seen)[0]
+    grey = {}
+
+    def g(t):
+        if t not in grey:
+            image = images[t]
+            grey[t] = np.float32(image if image.ndim == 2 else cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY))
+        return grey[t]
+
+    window = None
+    for t in np.nonzero(~seen)[0]:
+        if window is None:
+            window = cv2.createHanningWindow(g(t).shape[::-1], cv2.CV_32F)
+        for source in sorted(posed, key=lambda k: (-corners[k], abs(k - t)))[:tries]:
+            (dx, dy), response = cv2.phaseCorrelate(g(source), g(t), window)
+            if np.hypot(dx, dy) < max_shift_px and response > min_response:
+                poses[t], carried[t] = poses[source], True
+                break
+    return carried
 
 
 def track_task_frame(video: str | Path, K: np.ndarray, distortion: np.ndarray | None = None) -> TaskFrameTrack:
