@@ -1,7 +1,8 @@
 """Embodiment segmentation: which pixels of a view are the person's hand and arm, which may be the tool.
 
-Behind `SegmentationBackend` (a SAM-style model can replace it); the default is a colour model with
-morphology. It is prompted, as a SAM model is prompted with a click, by the colours of what it
+Behind `SegmentationBackend` (the pipeline's default is the learned hand_net, a SAM-style model can
+replace it); this module holds the protocol and the colour model with morphology, whose lookup
+table the learned backend also takes as a cue. It is prompted, as a SAM model is prompted with a click, by the colours of what it
 looks for: the person's skin and sleeve (`Appearance`: `meta.json`'s "hand" entry, which
 `tia collect` writes and a user of a real recording writes by sampling one pixel of each) and the
 tool's own colours (from the tool model). A colour matches a prompt when its chromaticity is

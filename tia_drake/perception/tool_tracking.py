@@ -1,16 +1,16 @@
 """The tool's 6-D pose in every frame: X_TaskTool from two views, the tool model and the hand masks.
 
-Per frame and view the tool's evidence is the pixels of the tool's colours that are not the hand.
-A first frame (and any frame after a loss) is initialised globally, with no hint: the tool's
-3-D position from the two views (triangulated SIFT matches on the tool, else the tool regions'
-centres), then a search over rotations scored by the two-view silhouette IoU, and the best few
-refined by the contour fit. Later frames start from the last pose and a constant-velocity
-prediction, look only near it, and are refined the same way. A fit whose silhouette no longer
-matches (IoU below `lost_iou`) triggers a global re-initialisation; a frame where that fails too
-is flagged lost, never guessed. The camera poses come in per frame (X_TaskCamera), so
-X_TaskTool = X_TaskCamera · X_CameraTool holds even for a moving camera.
+The tool's evidence in a view is what changed against the view's hand-free background and is not
+the hand. A frame with no pose to go by is initialised globally, with no hint: the tool's 3-D
+position from the two views (triangulated SIFT matches on the tool, else the centres of the
+changed regions that hold tool colours), rotations about the triangulated long axis (then a
+seeded random set) scored by the two-view silhouette IoU, and the best few refined by the contour
+fit. Later frames start from the last pose and a constant-velocity prediction, look only near
+it, and search afresh where the fit got worse; a backward and a second forward sweep refit poor
+frames from their neighbours. A frame still without a good fit is flagged lost, never guessed.
+The camera poses come in per frame (X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool
+holds even for a moving camera.
 """
-
 from __future__ import annotations
 
 from dataclasses import dataclass
