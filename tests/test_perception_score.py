@@ -22,7 +22,9 @@ def test_known_offsets_come_out_in_the_table(tmp_path):
     hand[:, :, :4] = True
     np.savez(folder / "ground_truth.npz", X_TaskCamera=camera, X_TaskTool=tool, hand_mask=hand)
     est_camera = camera.copy()
-    est_camera[:, :, 0, 3] += 0.001  # 1 mm off
+    est_camera[:, :, 0, 3] += 0.001  # the camera 1 mm off, and turned 0.1 deg about its x axis
+    theta = np.radians(0.1)
+    est_camera[:, :, 1:3, 1:3] = [[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]]
     est_tool = tool.copy()
     est_tool[:, 0, 3] += 0.002  # 2 mm off
     status = np.full(T, TRACKED)
@@ -32,11 +34,13 @@ def test_known_offsets_come_out_in_the_table(tmp_path):
     result = EpisodePerception(folder, est_camera, np.zeros((2, T)), est_hand, est_tool, status, np.ones(T))
     table = score([result], None, tmp_path / "out.zarr")
     rows = json.loads((tmp_path / "out.zarr.score.json").read_text())
-    assert rows[0]["task_frame_mm"] == pytest.approx(1.0) and rows[0]["task_origin_mm"] == pytest.approx(1.0)
+    # the task origin, a metre in front of the camera, moves by 1 mm across and 2 sin(0.05 deg) m sideways
+    assert rows[0]["task_frame_mm"] == pytest.approx(1000 * np.hypot(0.001, 2 * np.sin(theta / 2)))
+    assert rows[0]["task_frame_deg"] == pytest.approx(0.1) and rows[0]["camera_mm"] == pytest.approx(1.0)
     assert rows[0]["tool_mm_median"] == pytest.approx(2.0) and rows[0]["tool_deg_median"] == pytest.approx(0.0)
     assert rows[0]["hand_iou_median"] == pytest.approx(0.8) and rows[0]["frames_lost"] == 1
     assert rows[0]["add_s_auc"] == pytest.approx(0.8 * auc(np.array([0.002])), abs=0.01)  # 4 of 5 frames at 2 mm
-    assert "| episode_0000 | 5 | 1.00 |" in table and (tmp_path / "out.zarr.score.md").is_file()
+    assert "| episode_0000 | 5 | 2.01 | 0.100 | 1.00 |" in table and (tmp_path / "out.zarr.score.md").is_file()
 
 
 def test_auc_is_one_for_perfect_and_zero_for_all_missed():

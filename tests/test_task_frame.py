@@ -44,8 +44,8 @@ def _render(X_TaskCamera: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.parametrize("eye", [[-0.95, -0.45, 0.55], [-0.40, 0.75, 0.60], [-1.0, 0.3, 0.6]])
 def test_the_rendered_board_gives_the_camera_pose_from_one_image(eye):
-    # One 640x480 image of a 48 x 32 cm board about a metre away: 0.1-0.23 px RMS corner error, which
-    # PnP turns into 1.0-1.7 mm (mostly along the line of sight) and 0.06-0.07 degrees here.
+    # One 640x480 image (one ray per pixel, no supersampling) of the 48 x 36 cm board about a metre away:
+    # 30-35 of its 35 corners, 0.09-0.18 px RMS, which PnP turns into 0.26-0.59 mm and 0.019-0.032 degrees.
     cols, rows = charuco_board().getChessboardSize()
     board_centre = X_TaskBoard() @ (np.array([cols, rows, 0.0]) * charuco_board().getSquareLength() / 2)
     X_TaskCamera = camera_look_at(np.array(eye), board_centre + [0.2, 0.0, 0.0])  # the work area beside it
@@ -54,7 +54,7 @@ def test_the_rendered_board_gives_the_camera_pose_from_one_image(eye):
     assert found.X_TaskCamera is not None and found.corners >= 0.8 * (cols - 1) * (rows - 1)
     assert found.reprojection_rms_px < 0.5
     position_error, angle_error = pose_error(found.X_TaskCamera, X_TaskCamera)
-    assert position_error < 2.5e-3 and np.degrees(angle_error) < 0.12
+    assert position_error < 1.0e-3 and np.degrees(angle_error) < 0.06
 
 
 def test_an_image_without_the_board_gets_no_pose():
@@ -96,18 +96,24 @@ def test_a_recorded_view_is_tracked_frame_by_frame_and_bad_videos_fail_clearly(t
 
 
 def test_a_hidden_board_keeps_the_pose_only_while_the_camera_stands_still():
+    import cv2
+
     from tia_drake.perception.task_frame import track_frames
+    from tia_drake.scene_data import board_corners
 
     cols, rows = charuco_board().getChessboardSize()
     board_centre = X_TaskBoard() @ (np.array([cols, rows, 0.0]) * charuco_board().getSquareLength() / 2)
     X_TaskCamera = camera_look_at(np.array([-0.95, -0.45, 0.55]), board_centre + [0.2, 0.0, 0.0])
     image, K = _render(X_TaskCamera)
     found = detect_board(image, K)
+    assert found.X_TaskCamera is not None
     hidden = image.copy()
-    corners = found.image_points
-    x0, y0 = np.floor(corners.min(axis=0)).astype(int) - 40
-    x1, y1 = np.ceil(corners.max(axis=0)).astype(int) + 40
-    hidden[max(y0, 0):y1, max(x0, 0):x1] = (200, 170, 140)  # a hand over the whole board
+    X_CameraTask = X_TaskCamera.inverse().GetAsMatrix4()
+    outline = np.array(board_corners()) @ X_CameraTask[:3, :3].T + X_CameraTask[:3, 3]
+    outline = (outline @ K.T)[:, :2] / outline[:, 2:3]
+    outline = np.round(outline).astype(np.int32)
+    cv2.fillConvexPoly(hidden, outline, (200, 170, 140))  # a hand over the whole board and 8 px around it
+    cv2.polylines(hidden, [outline], True, (200, 170, 140), thickness=16)
     moved = np.roll(hidden, 3, axis=1)  # the same, the camera turned by 3 px
     track = track_frames([image, hidden, moved], K)
     assert list(track.seen) == [True, False, False]

@@ -31,8 +31,8 @@ WINE = dict(body_radius=0.037, body_length=0.20, shoulder_length=0.05, neck_radi
 # board frame has x along its rows of squares, y down the printed image and z into the card; the
 # board lies face up, its top-left corner at `top_left` (task x, y; the print `height` above the
 # table), its x along the task's x and its y along the task's -y.
-BOARD = dict(dictionary="DICT_4X4_50", squares=(6, 4), square=0.08, marker=0.06,
-             top_left=(-0.64, 0.16), height=0.0012, texture_px_per_square=160)
+BOARD = dict(dictionary="DICT_4X4_50", squares=(8, 6), square=0.06, marker=0.038,
+             top_left=(-0.64, 0.18), height=0.0012, texture_px_per_square=160)
 
 
 def board_corners() -> list[tuple[float, float, float]]:

@@ -30,7 +30,7 @@ from tia_drake.frames import camera_look_at
 from tia_drake.human.hand import HandLook, X_ToolHand, hand_sdf
 from tia_drake.oracle import scenario_for
 from tia_drake.policy.demonstrator import DemonstratorSource
-from tia_drake.scene_data import board_corners
+from tia_drake.scene_data import BOARD
 from tia_drake.scenario import AxisMotion, Disturbance
 from tia_drake.shaking import AddShakingChain, SetChainPositions
 from tia_drake.systems.disturbance_source import DisturbanceProfile, DisturbanceSource
@@ -66,34 +66,57 @@ class TripodCamera:
     height: int = 480
     fov_y_deg: float = 51.0  # 65 degrees across at 4:3, like a RealSense D415's colour camera
     wobble_deg: float = 0.0  # hand-held: band-limited sway of this RMS-like amplitude per axis (and 5 mm per degree)
+    supersample: int = 2  # colour rendered this many times finer, then area-averaged
 
     def info(self) -> CameraInfo:
+        """The images' camera (what cameras.json describes)."""
         return CameraInfo(self.width, self.height, np.radians(self.fov_y_deg))
+
+    def render_info(self) -> CameraInfo:
+        """The camera VTK renders with: `supersample` times finer. A real sensor's pixel integrates the light
+        that falls on it; VTK samples one ray per pixel, whose staircase edges put ChArUco corners 0.2 px
+        off; at 2x, 0.04 px (the task frame's rotation error 0.063 -> 0.022 deg, median of 16 tripod views).
+        Labels are rendered at the image's own pixels (their centres), never blended."""
+        s = self.supersample
+        return CameraInfo(s * self.width, s * self.height, np.radians(self.fov_y_deg))
 
     def K(self) -> np.ndarray:
         """OpenCV's intrinsic matrix for this camera's images. Drake measures pixel coordinates from the
         top-left pixel's corner, OpenCV from its centre: the principal point moves by half a pixel
-        (checked: a rendered box's edges, and the tool silhouette IoU 0.87 -> 0.99 with the shift)."""
-        return cv_intrinsics(self.info())
+        (checked: a rendered box's edges, and the tool silhouette IoU 0.87 -> 0.99 with the shift); an image
+        area-averaged from s x s finer pixels puts it at (c_fine + 0.5) / s - 0.5."""
+        K = cv_intrinsics(self.render_info())
+        s = self.supersample
+        K[:2] /= s
+        K[:2, 2] += 0.5 / s - 0.5
+        return K
 
 
-def sees_board(camera: TripodCamera, margin_px: float = 10.0) -> bool:
-    """The whole board in the image, `margin_px` in from the edges (more for a wobbling camera)."""
+def sees_board(camera: TripodCamera, margin_px: float = 10.0, min_square_px: float = 16.0) -> bool:
+    """The whole board in the image, `margin_px` in from the edges (more for a wobbling camera), and readable:
+    no printed square's side shorter than `min_square_px` (at 14 px and less the 4x4 markers' cells are under
+    1.5 px and the detector finds 4-12 of the 35 corners, or none)."""
     margin_px += 2.0 * camera.info().focal_x() * np.radians(camera.wobble_deg)
-    p = (camera.X_TaskCamera.inverse().GetAsMatrix4() @ np.c_[np.array(board_corners()), np.ones(4)].T)[:3].T
-    if np.any(p[:, 2] <= 0.05):
+    (x0, y0), z = BOARD["top_left"], BOARD["height"]
+    cols, rows = BOARD["squares"]
+    gx, gy = np.meshgrid(x0 + np.arange(cols + 1) * BOARD["square"], y0 - np.arange(rows + 1) * BOARD["square"])
+    X_CameraTask = camera.X_TaskCamera.inverse().GetAsMatrix4()
+    p = np.stack([gx, gy, np.full(gx.shape, z)], axis=-1) @ X_CameraTask[:3, :3].T + X_CameraTask[:3, 3]
+    if np.any(p[..., 2] <= 0.05):
         return False
-    uv = (p @ camera.K().T)[:, :2] / p[:, 2:3]
-    return bool(np.all((uv >= margin_px) & (uv <= [camera.width - 1 - margin_px, camera.height - 1 - margin_px])))
+    uv = (p @ camera.K().T)[..., :2] / p[..., 2:3]
+    inside = np.all((uv >= margin_px) & (uv <= [camera.width - 1 - margin_px, camera.height - 1 - margin_px]))
+    sides = np.concatenate([np.linalg.norm(np.diff(uv, axis=k), axis=-1).ravel() for k in (0, 1)])
+    return bool(inside and sides.min() >= min_square_px)
 
 
 def tripod_cameras(seed: int, target=(-0.12, 0.0, 0.08), width: int = 640, height: int = 480,
                    wobble_deg: float = 0.0) -> list[TripodCamera]:
     """Two seeded tripod viewpoints 0.6-1.2 m from the work area, 30-90 degrees apart, 30-55 degrees up,
     on the far side and right of the table (the person stands at its -x end), each with the whole
-    ChArUco board in view (a person setting up would re-aim a camera that misses it: redrawn)."""
+    ChArUco board in view and readable (a person setting up would re-aim a camera that misses it: redrawn)."""
     rng = np.random.default_rng([seed, 2718])
-    for _ in range(200):
+    for _ in range(1000):
         first = rng.uniform(-120.0, -60.0)
         azimuths = [first, first + rng.choice([-1.0, 1.0]) * rng.uniform(30.0, 90.0)]
         cameras = []
@@ -222,14 +245,15 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
     if cameras:
         scene_graph.AddRenderer(_RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
     for camera, mount in zip(cameras, mounts):
-        core = RenderCameraCore(_RENDERER, camera.info(), ClippingRange(0.01, 10.0), RigidTransform())
-        sensor = builder.AddNamedSystem(f"{camera.name}_sensor", RgbdSensor(
-            plant.GetBodyFrameIdOrThrow(mount.end_body.index()), RigidTransform(), ColorRenderCamera(core),
-            DepthRenderCamera(core, DepthRange(0.02, 9.0))))
-        builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+        frame = plant.GetBodyFrameIdOrThrow(mount.end_body.index())
         image = builder.AddNamedSystem(f"{camera.name}_image", CameraImage(camera.width, camera.height, 1.0 / rate))
-        builder.Connect(sensor.color_image_output_port(), image.GetInputPort("color_image"))
-        builder.Connect(sensor.label_image_output_port(), image.GetInputPort("label_image"))
+        renders = (("color_image", camera.render_info(), "sensor"), ("label_image", camera.info(), "labels"))
+        for port, info, suffix in renders:
+            core = RenderCameraCore(_RENDERER, info, ClippingRange(0.01, 10.0), RigidTransform())
+            sensor = builder.AddNamedSystem(f"{camera.name}_{suffix}", RgbdSensor(
+                frame, RigidTransform(), ColorRenderCamera(core), DepthRenderCamera(core, DepthRange(0.02, 9.0))))
+            builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+            builder.Connect(sensor.GetOutputPort(port), image.GetInputPort(port))
         images.append(image)
     visualizer = None
     if meshcat is not None:

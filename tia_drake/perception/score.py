@@ -1,9 +1,10 @@
 """`tia process --score`: perception's results against each episode's ground_truth.npz.
 
 The ground truth is read here and only here — after perception has run, to grade it. Per episode
-and for the whole task: the task frame's error (each view's X_TaskCamera over the frames where the
-board was seen: the camera's position mm and angle deg, and where the camera puts the task origin,
-mm), the tool's translation and rotation error
+and for the whole task: the task frame's error (each view's estimate over the frames where it has one:
+where the camera puts the task frame's origin, mm, and its orientation, deg — the error the task frame
+itself adds to a tool pose at the work area; and, for reference, the camera's position in the task
+frame, mm, which a rotation error moves by the camera's distance), the tool's translation and rotation error
 (median and 95th percentile over all frames, the least over the tool's symmetries), the ADD-S AUC
 up to 10 cm (lost frames count as misses), the hand masks' median IoU, and the frames lost.
 """
@@ -62,16 +63,24 @@ def score_episode(result: EpisodePerception, model: MeshModel) -> dict:
         ious.append((est & true).sum() / union if union else 1.0)
     cam = np.array(cam) if cam else np.full((1, 3), np.nan)
     tool = tool if len(tool) else np.full((1, 2), np.nan)
-    return {"episode": result.folder.name, "frames": int(len(found)),
-            "task_frame_mm": float(np.median(cam[:, 0]) * 1000), "task_frame_deg": float(np.median(cam[:, 1])),
-            "task_origin_mm": float(np.median(cam[:, 2]) * 1000), "tool_mm_median": float(np.median(tool[:, 0]) * 1000), "tool_mm_p95": float(np.percentile(tool[:, 0], 95) * 1000),
-            "tool_deg_median": float(np.median(tool[:, 1])), "tool_deg_p95": float(np.percentile(tool[:, 1], 95)),
-            "add_s_auc": auc(adds), "hand_iou_median": float(np.median(ious)), "frames_lost": int((~found).sum()),
+    return {"episode": result.folder.name, "frames": int(len(found)), **_summary(cam, tool, adds, np.array(ious)),
+            "frames_lost": int((~found).sum()),
             "_errors": (cam, tool, adds, np.array(ious))}
 
 
+def _summary(cam: np.ndarray, tool: np.ndarray, adds: np.ndarray, ious: np.ndarray) -> dict:
+    """The table's numbers from per-frame errors: cam [n, 3] (camera position m, task frame deg, task
+    origin m), tool [n, 2] (m, deg), adds [frames] (inf where lost), ious [frame-views]."""
+    return {"task_frame_mm": float(np.nanmedian(cam[:, 2]) * 1000), "task_frame_deg": float(np.nanmedian(cam[:, 1])),
+            "camera_mm": float(np.nanmedian(cam[:, 0]) * 1000),
+            "tool_mm_median": float(np.nanmedian(tool[:, 0]) * 1000),
+            "tool_mm_p95": float(np.nanpercentile(tool[:, 0], 95) * 1000),
+            "tool_deg_median": float(np.nanmedian(tool[:, 1])), "tool_deg_p95": float(np.nanpercentile(tool[:, 1], 95)),
+            "add_s_auc": auc(adds), "hand_iou_median": float(np.median(ious))}
+
+
 COLUMNS = [("episode", "{}"), ("frames", "{}"), ("task_frame_mm", "{:.2f}"), ("task_frame_deg", "{:.3f}"),
-           ("task_origin_mm", "{:.2f}"),
+           ("camera_mm", "{:.2f}"),
            ("tool_mm_median", "{:.1f}"), ("tool_mm_p95", "{:.1f}"), ("tool_deg_median", "{:.2f}"),
            ("tool_deg_p95", "{:.1f}"), ("add_s_auc", "{:.3f}"), ("hand_iou_median", "{:.3f}"), ("frames_lost", "{}")]
 
@@ -89,12 +98,7 @@ def score(results: list[EpisodePerception], tool_model: str | Path | None, out: 
     tool = np.concatenate([r["_errors"][1] for r in rows])
     adds = np.concatenate([r["_errors"][2] for r in rows])
     ious = np.concatenate([r["_errors"][3] for r in rows])
-    total = {"episode": "all", "frames": sum(r["frames"] for r in rows),
-             "task_frame_mm": float(np.nanmedian(cam[:, 0]) * 1000), "task_frame_deg": float(np.nanmedian(cam[:, 1])),
-             "task_origin_mm": float(np.nanmedian(cam[:, 2]) * 1000), "tool_mm_median": float(np.nanmedian(tool[:, 0]) * 1000),
-             "tool_mm_p95": float(np.nanpercentile(tool[:, 0], 95) * 1000),
-             "tool_deg_median": float(np.nanmedian(tool[:, 1])), "tool_deg_p95": float(np.nanpercentile(tool[:, 1], 95)),
-             "add_s_auc": auc(adds), "hand_iou_median": float(np.median(ious)),
+    total = {"episode": "all", "frames": sum(r["frames"] for r in rows), **_summary(cam, tool, adds, ious),
              "frames_lost": sum(r["frames_lost"] for r in rows)}
     rows = [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows] + [total]
     header = "| " + " | ".join(name for name, _ in COLUMNS) + " |"

@@ -68,11 +68,12 @@ class ToolTracker:
         keep[0] = False
         return keep[labels]
 
-    def _silhouettes(self, X_TaskTool, Ks, X_TaskCameras, shape, scale=1.0):
+    def _silhouettes(self, X_TaskTool, Ks, X_TaskCameras, shape, scale=1.0, supersample=4):
         out = []
         for K, X_TC in zip(Ks, X_TaskCameras):
             Ks_ = np.diag([scale, scale, 1.0]) @ K
-            out.append(render_silhouette(self.model, np.linalg.inv(X_TC) @ X_TaskTool, Ks_, shape).astype(bool))
+            out.append(render_silhouette(self.model, np.linalg.inv(X_TC) @ X_TaskTool, Ks_, shape,
+                                         supersample).astype(bool))
         return out
 
     def _near_evidence(self, image: np.ndarray, hand: np.ndarray, still: np.ndarray) -> np.ndarray:
@@ -116,14 +117,14 @@ class ToolTracker:
         centroids."""
         X = np.eye(4)
         X[:3, :3], X[:3, 3] = R, centre - R @ self.model.centroid
-        sils = self._silhouettes(X, Ks, X_TaskCameras, shape, scale)
+        sils = self._silhouettes(X, Ks, X_TaskCameras, shape, scale, supersample=2)  # a coarse score is enough
         corrected = []
         for sil, K, X_TC, target, occluded in zip(sils, Ks, X_TaskCameras, targets, hidden):
-            y, x = np.nonzero(sil & ~occluded)
-            if len(x) == 0:
+            m = cv2.moments((sil & ~occluded).astype(np.uint8), binaryImage=True)
+            if m["m00"] == 0:
                 return X, sils
             uv = project(np.diag([scale, scale, 1.0]) @ K, transform(np.linalg.inv(X_TC), centre[None]))[0]
-            corrected.append([(uv + target - [x.mean(), y.mean()]) / scale])
+            corrected.append([(uv + target - [m["m10"] / m["m00"], m["m01"] / m["m00"]]) / scale])
         P = [projection_matrix(K, X_TC) for K, X_TC in zip(Ks, X_TaskCameras)]
         p, _ = triangulate(P[0], P[1], corrected[0], corrected[1])
         X[:3, 3] = p[0] - R @ self.model.centroid
