@@ -76,9 +76,15 @@ class TripodCamera:
         """The camera VTK renders with: `supersample` times finer. A real sensor's pixel integrates the light
         that falls on it; VTK samples one ray per pixel, whose staircase edges put ChArUco corners 0.2 px
         off; at 2x, 0.04 px (the task frame's rotation error 0.063 -> 0.022 deg, median of 16 tripod views).
-        Labels are rendered at the image's own pixels (their centres), never blended."""
+        """
         s = self.supersample
         return CameraInfo(s * self.width, s * self.height, np.radians(self.fov_y_deg))
+
+    def label_info(self) -> CameraInfo:
+        """The camera the render labels are drawn with: the images' own pixels (a label is never blended),
+        with the principal point where the area-averaged colour image has it."""
+        K = self.K()
+        return CameraInfo(self.width, self.height, K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5)
 
     def K(self) -> np.ndarray:
         """OpenCV's intrinsic matrix for this camera's images. Drake measures pixel coordinates from the
@@ -247,7 +253,7 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
     for camera, mount in zip(cameras, mounts):
         frame = plant.GetBodyFrameIdOrThrow(mount.end_body.index())
         image = builder.AddNamedSystem(f"{camera.name}_image", CameraImage(camera.width, camera.height, 1.0 / rate))
-        renders = (("color_image", camera.render_info(), "sensor"), ("label_image", camera.info(), "labels"))
+        renders = (("color_image", camera.render_info(), "sensor"), ("label_image", camera.label_info(), "labels"))
         for port, info, suffix in renders:
             core = RenderCameraCore(_RENDERER, info, ClippingRange(0.01, 10.0), RigidTransform())
             sensor = builder.AddNamedSystem(f"{camera.name}_{suffix}", RgbdSensor(
