@@ -135,3 +135,35 @@ def test_smoothing_quiets_jitter_but_keeps_a_strike():
     gap = valid.copy()
     gap[5] = False  # a lost neighbour: frames 4 and 6 are left as measured
     np.testing.assert_array_equal(smooth(noisy, gap)[[4, 6]], noisy[[4, 6]])
+
+
+def test_a_spoon_half_turned_about_its_handle_is_told_apart_by_where_the_hand_is():
+    """Bowl up or bowl down, a shallow spoon's two silhouettes are much alike; the project's tools are held
+    from their -z side, so where two fits a half turn apart score alike, the hand's place decides."""
+    from tia_drake.perception.tool_tracking import ToolTracker
+
+    tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "spoon"), rotations=1)
+    assert tracker.held is not None
+    X_true = pose([10.0, 35.0, 60.0], [0.0, 0.02, 0.12])
+    flipped = X_true @ tracker.flip
+    assert pose_error(flipped, X_true)[1] > 179.0 and pose_error(flipped, X_true)[0] < 0.02  # the origin: 5 mm off
+    cube = np.array(np.meshgrid(*[np.linspace(-0.03, 0.03, 5)] * 3)).reshape(3, -1).T
+
+    def hands_at(side):  # a 6 cm block beyond the handle's end, 6 cm to the tool's -z (side -1) or +z
+        masks = []
+        for X_TC in CAMERAS:
+            X_CT = np.linalg.inv(X_TC) @ X_true
+            hull = cv2.convexHull(np.round(project(K, transform(X_CT, tracker.held[0] + [0.10, 0.0, 0.06 * side]
+                                                                 + cube))).astype(np.int32))
+            masks.append(cv2.fillConvexPoly(np.zeros((480, 640), np.uint8), hull, 1).astype(bool))
+        return masks
+
+    below, above = hands_at(-1.0), hands_at(1.0)
+    agree = tracker.grip_agreement(X_true, below, [K, K], CAMERAS)
+    assert 0.04 < agree < 0.09  # metres to the -z side: the block's centre is 6 cm off the grip, at 45 deg from x
+    assert tracker.grip_agreement(flipped, below, [K, K], CAMERAS) < -0.04
+    tie, clear = (flipped, 0.80), (flipped, 0.90)
+    assert tracker.half_turn_choice((X_true, 0.81), tie, below, [K, K], CAMERAS)[0] is X_true
+    assert tracker.half_turn_choice((X_true, 0.81), tie, above, [K, K], CAMERAS)[0] is flipped
+    assert tracker.half_turn_choice((X_true, 0.81), clear, below, [K, K], CAMERAS)[0] is flipped  # IoU first
+    assert tracker.grip_agreement(X_true, [np.zeros((480, 640), bool)] * 2, [K, K], CAMERAS) == 0.0  # no hand

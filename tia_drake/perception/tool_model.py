@@ -51,6 +51,11 @@ def load_tool_mesh(path: str | Path, scale: float | None = None) -> trimesh.Trim
 class ToolModel:
     mesh: trimesh.Trimesh  # metres, tool frame
     colours: tuple[tuple[float, float, float], ...]  # the surface's albedo colours, RGB in [0, 1]
+    # How a person holds it, where the model's frame says so: (the grip's end, tool frame; the unit
+    # direction the forearm leaves it towards). The project's tools follow models/tools/make_tools.py's
+    # convention (+x along the handle to the grip end, +z the working normal), so the hand comes from
+    # -z beyond the handle's end; a scan in its own frame says nothing (None).
+    held: tuple[np.ndarray, np.ndarray] | None = None
 
 
 def _sdf_colours(folder: Path) -> list[tuple[float, float, float]]:
@@ -102,4 +107,8 @@ def load_tool_model(path: str | Path, scale: float | None = None, texture: str |
     if not colours:
         raise PerceptionError(f"{path}: the tool model has no colours (expected an SDF with <diffuse> materials "
                               f"beside the part meshes, or a textured mesh)")
-    return ToolModel(mesh, tuple(colours))
+    held = None
+    if path.is_dir() and (path / "tool.yaml").is_file():  # one of the project's tools: its frame convention
+        end = mesh.vertices[mesh.vertices[:, 0] > mesh.vertices[:, 0].max() - 0.02]  # the handle's last 2 cm
+        held = (end.mean(axis=0), np.array([0.0, 0.0, -1.0]))
+    return ToolModel(mesh, tuple(colours), held)

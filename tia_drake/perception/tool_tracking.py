@@ -5,7 +5,8 @@ the hand. A frame with no pose to go by is initialised globally, with no hint: t
 position from the two views (triangulated SIFT matches on the tool, else the centres of the
 changed regions that hold tool colours), rotations about the triangulated long axis (then a
 seeded random set) scored by the two-view silhouette IoU, and the best few refined by the contour
-fit. Later frames start from the last pose and a constant-velocity prediction, look only near
+fit; where the fit and its half turn about the handle score alike (a spoon bowl up or down), the one
+with the hand on the side the tool model says a person holds it from. Later frames start from the last pose and a constant-velocity prediction, look only near
 it, and search afresh where the fit got worse; a backward and a second forward sweep refit poor
 frames from their neighbours. A frame still without a good fit is flagged lost, never guessed.
 The camera poses come in per frame (X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool
@@ -42,8 +43,13 @@ def _iou(a: np.ndarray, b: np.ndarray, ignore: np.ndarray) -> float:
 
 class ToolTracker:
     def __init__(self, tool: ToolModel, stereo: StereoBackend | None = None, rotations: int = 1500,
-                 roi_px: int = 24, lost_iou: float = 0.55, good_iou: float = 0.7, seed: int = 0):
+                 roi_px: int = 24, lost_iou: float = 0.55, good_iou: float = 0.7, seed: int = 0,
+                 flip_tie: float = 0.03):
         self.model = MeshModel.from_trimesh(tool.mesh)
+        self.held, self.flip_tie = tool.held, flip_tie
+        self.flip = _half_turn(self.model.long_axis, self.model.centroid)
+        if any(_angle(S, self.flip) < 5.0 for S in self.model.symmetries):
+            self.held = None  # the half turn is a symmetry: both poses look and score the same
         self.table = colour_table(list(tool.colours), chroma_tol=0.04, shade=(0.2, 1.6))
         self.stereo = stereo or FeatureStereo()
         self.rotations = Rotation.random(rotations, random_state=seed).as_matrix()
@@ -191,7 +197,39 @@ class ToolTracker:
                     best, best_iou = Xf, iou
             if best_iou >= self.good_iou:  # the axis-guided search did it; no need for the random set
                 break
+        if best is not None and self.held is not None:
+            # a half turn about the handle (a spoon's bowl up or down) changes a silhouette little: where the
+            # two fit alike, the one held the way a person holds the tool
+            seen = evidence if near is None else near
+            other = self._fit(best @ self.flip, images, hands, seen, Ks, X_TaskCameras)
+            best, best_iou = self.half_turn_choice((best, best_iou), other, hands, Ks, X_TaskCameras)
         return best, best_iou
+
+    def half_turn_choice(self, fit, other, hands, Ks, X_TaskCameras):
+        """Of two fits (pose, IoU) a half turn apart about the handle, the better one; where their IoUs are
+        within `flip_tie`, the one that puts the hand on the side a person holds the tool from."""
+        if abs(other[1] - fit[1]) > self.flip_tie:
+            return max(fit, other, key=lambda f: f[1])
+        agree = [self.grip_agreement(f[0], hands, Ks, X_TaskCameras) for f in (fit, other)]
+        return other if agree[1] > agree[0] else fit
+
+    def grip_agreement(self, X_TaskTool, hands, Ks, X_TaskCameras) -> float:
+        """Metres by which pose X puts the hand on the side of the tool a person holds it from (the model's
+        `held` direction from the grip's end): the hand is where the two views' hand-mask centroids
+        triangulate to (0 when a view has no hand or they do not meet within 30 px)."""
+        centres = []
+        for hand in hands:
+            m = cv2.moments(hand.astype(np.uint8), binaryImage=True)
+            if m["m00"] < 50:
+                return 0.0
+            centres.append([[m["m10"] / m["m00"], m["m01"] / m["m00"]]])
+        P = [projection_matrix(K, X_TC) for K, X_TC in zip(Ks, X_TaskCameras)]
+        p, error = triangulate(P[0], P[1], centres[0], centres[1])
+        if error[0] > 30.0:
+            return 0.0
+        grip, side = self.held
+        p_Tool = transform(np.linalg.inv(X_TaskTool), p)[0]
+        return float(np.dot(p_Tool - grip, side))
 
     def equivalent(self, X: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
         """Of the poses a symmetric tool looks the same in, the one nearest `previous` (continuity); with
@@ -262,6 +300,19 @@ class ToolTracker:
                     if iou > ious[t] and iou >= self.lost_iou * 0.75:
                         accept(t, X, iou, TRACKED if status[t] == LOST else status[t], step)
         return ToolTrack(smooth(poses, status != LOST), status, ious)
+
+
+def _half_turn(axis: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """4x4: a half turn about `axis` through `centre` (tool frame)."""
+    F = np.eye(4)
+    F[:3, :3] = Rotation.from_rotvec(np.pi * axis / np.linalg.norm(axis)).as_matrix()
+    F[:3, 3] = centre - F[:3, :3] @ centre
+    return F
+
+
+def _angle(A: np.ndarray, B: np.ndarray) -> float:
+    """Degrees between the rotations of two 4x4 transforms."""
+    return float(np.degrees(Rotation.from_matrix(A[:3, :3] @ B[:3, :3].T).magnitude()))
 
 
 def smooth(poses: np.ndarray, valid: np.ndarray, still_m: float = 0.004, still_deg: float = 2.0) -> np.ndarray:
