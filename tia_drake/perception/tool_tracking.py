@@ -9,8 +9,8 @@ fit; where the fit and its half turn about the handle score alike (a spoon bowl 
 with the hand on the side the tool model says a person holds it from. Later frames start from the
 last pose and a constant-velocity prediction, look only near it, and search afresh where the fit
 got worse; a backward and a second forward sweep refit poor frames from their neighbours. A frame
-still without a good fit is flagged lost, never guessed. The camera poses come in per frame (X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool
-holds even for a moving camera.
+still without a good fit is flagged lost, never guessed. The camera poses come in per frame
+(X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool holds even for a moving camera.
 """
 from __future__ import annotations
 
