@@ -48,7 +48,7 @@ class ToolTracker:
         self.model = MeshModel.from_trimesh(tool.mesh)
         self.held, self.flip_tie = tool.held, flip_tie
         self.flip = _half_turn(self.model.long_axis, self.model.centroid)
-        if any(_angle(S, self.flip) < 5.0 for S in self.model.symmetries):
+        if any(pose_error(S, self.flip)[1] < 5.0 for S in self.model.symmetries):
             self.held = None  # the half turn is a symmetry: both poses look and score the same
         self.table = colour_table(list(tool.colours), chroma_tol=0.04, shade=(0.2, 1.6))
         self.stereo = stereo or FeatureStereo()
@@ -308,11 +308,6 @@ def _half_turn(axis: np.ndarray, centre: np.ndarray) -> np.ndarray:
     F[:3, :3] = Rotation.from_rotvec(np.pi * axis / np.linalg.norm(axis)).as_matrix()
     F[:3, 3] = centre - F[:3, :3] @ centre
     return F
-
-
-def _angle(A: np.ndarray, B: np.ndarray) -> float:
-    """Degrees between the rotations of two 4x4 transforms."""
-    return float(np.degrees(Rotation.from_matrix(A[:3, :3] @ B[:3, :3].T).magnitude()))
 
 
 def smooth(poses: np.ndarray, valid: np.ndarray, still_m: float = 0.004, still_deg: float = 2.0) -> np.ndarray:
