@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from tia_drake.perception.hand_net import HandNet, HandNetConfig, load_hand_net, save_hand_net
+from tia_drake.perception.hand_net import CHANNELS, HandNet, HandNetConfig, load_hand_net, save_hand_net
 from tia_drake.perception.task_frame import PerceptionError
 
 
@@ -15,7 +15,7 @@ def test_saved_weights_come_back_and_give_the_same_masks(tmp_path):
     model = HandNet(HandNetConfig((4, 8, 8, 8))).eval()
     save_hand_net(tmp_path / "net", model, {"val_iou": 0.5})
     again = load_hand_net(tmp_path / "net")
-    x, prompt = torch.rand(2, 5, 48, 64), torch.rand(2, 6)
+    x, prompt = torch.rand(2, CHANNELS, 48, 64), torch.rand(2, 6)
     with torch.no_grad():
         np.testing.assert_array_equal(model(x, prompt).numpy(), again(x, prompt).numpy())
     assert model(x, prompt).shape == (2, 1, 48, 64)

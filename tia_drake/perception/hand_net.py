@@ -1,8 +1,11 @@
 """A learned hand-and-arm segmenter: a small U-Net behind the same SegmentationBackend protocol.
 
-Its input is the frame and the two cues the colour model already computes — the colour prompt's
-match map (skin, sleeve) and what changed against the view's hand-free background — so it learns
-the shape of a hand and an arm and where the cues lie, not one person's colours. Trained by
+Its input is the frame and cues the colour model already has: how near each pixel's chromaticity
+is to the prompted skin and to the sleeve (shading changes brightness, not chromaticity), how far it
+is from the view's hand-free background, and how much it changes from a frame 0.2 s before or after
+(a hand that stays in one place all video long is in the median background, but it does not stay
+still) — so it learns the shape of a hand and an arm and where the cues lie, not one person's
+colours. Trained by
 `tia train-segmenter` on recordings with ground-truth masks (other seeds than those it is scored
 on); stored as ``model.safetensors`` + ``config.json`` (never pickle).
 """
@@ -18,16 +21,20 @@ import numpy as np
 import torch
 from torch import nn
 
-from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background, lookup, moving
+from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background, lookup, moving_parts
 from tia_drake.perception.task_frame import PerceptionError
 
-CHANNELS = 5  # RGB, colour-prompt match, changed
+CHANNELS = 7  # RGB, skin and sleeve likeness, changed against the background, changed over time
+NEAR_CHROMA = 0.08  # chromaticity distance at which a likeness reaches 0
+TIME_STEP = 2  # frames between the compared frames of the change-over-time cue
+CHANGE_GAIN = 4  # a difference of 64 grey levels saturates a change cue
+MOVING_LEVELS = 20  # a pixel differs from the background by more than this (segmentation.moving's threshold)
 PROMPT = 6  # the skin and sleeve albedo, given to every pixel
 
 
 @dataclass(frozen=True)
 class HandNetConfig:
-    widths: tuple[int, ...] = (12, 24, 32, 48)  # of the U-Net, which runs at half resolution
+    widths: tuple[int, ...] = (16, 32, 64, 96)  # of the U-Net, which runs at half resolution
 
     @staticmethod
     def load(path: Path) -> "HandNetConfig":
@@ -46,7 +53,7 @@ def _block(cin: int, cout: int) -> nn.Sequential:
 
 
 class HandNet(nn.Module):
-    """[B, 5, H, W] (H, W multiples of 16) -> [B, 1, H, W] logits: a U-Net on the half-resolution input,
+    """[B, CHANNELS, H, W] (H, W multiples of 16) -> [B, 1, H, W] logits: a U-Net on the half-resolution input,
     its logits upsampled and refined at full resolution together with the full-resolution input (the
     mask's edge to the pixel at a quarter of the cost)."""
 
@@ -62,7 +69,7 @@ class HandNet(nn.Module):
                                     nn.Conv2d(8, 1, 1))
 
     def forward(self, full: torch.Tensor, prompt: torch.Tensor) -> torch.Tensor:
-        """full: [B, 5, H, W] cues in [0, 1]; prompt: [B, 6] skin and sleeve RGB in [0, 1]."""
+        """full: [B, CHANNELS, H, W] cues in [0, 1]; prompt: [B, 6] skin and sleeve RGB in [0, 1]."""
         full = torch.cat([full, prompt[:, :, None, None].expand(-1, -1, *full.shape[2:])], dim=1)
         coarse = nn.functional.interpolate(self._unet(nn.functional.avg_pool2d(full, 2)), scale_factor=2,
                                            mode="bilinear", align_corners=False)
@@ -79,13 +86,35 @@ class HandNet(nn.Module):
         return self.head(x)
 
 
+def likeness(frame: np.ndarray, albedo) -> np.ndarray:
+    """[H, W] uint8: 255 where the pixel's chromaticity is the albedo's, falling to 0 at NEAR_CHROMA."""
+    rgb = frame.astype(np.float32)
+    chroma = rgb / np.maximum(rgb.sum(-1, keepdims=True), 1.0)
+    a = np.asarray(albedo, np.float32)
+    d = np.linalg.norm(chroma - a / max(float(a.sum()), 1e-3), axis=-1)
+    return (255 * np.clip(1 - d / NEAR_CHROMA, 0, 1)).astype(np.uint8)
+
+
+def _change(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=-1)
+    return np.minimum(CHANGE_GAIN * d, 255).astype(np.uint8)
+
+
 def cues(frames: np.ndarray, appearance: Appearance) -> np.ndarray:
-    """[T, H, W, 5] uint8 network input of one view: RGB, prompt match (0/255), changed (0/255)."""
+    """[T, H, W, 7] uint8 network input of one view (CHANNELS)."""
     colour = ColourSegmenter(appearance)
     prompt = np.stack([lookup(colour.table, f) for f in frames])
     still = background(frames, prompt)
-    changed = np.stack([moving(f, still) for f in frames])
-    return np.concatenate([frames, prompt[..., None] * np.uint8(255), changed[..., None] * np.uint8(255)], axis=-1)
+    out = np.empty((*frames.shape[:3], CHANNELS), np.uint8)
+    out[..., :3] = frames
+    last = len(frames) - 1
+    for t, f in enumerate(frames):
+        out[t, ..., 3] = likeness(f, appearance.skin)
+        out[t, ..., 4] = likeness(f, appearance.sleeve)
+        out[t, ..., 5] = _change(f, still)
+        before, after = frames[max(t - TIME_STEP, 0)], frames[min(t + TIME_STEP, last)]
+        out[t, ..., 6] = np.maximum(_change(f, before), _change(f, after))
+    return out
 
 
 def to_tensor(x: np.ndarray) -> torch.Tensor:
@@ -131,10 +160,13 @@ def load_hand_net(folder: str | Path) -> HandNet:
 
 
 class LearnedSegmenter:
-    """SegmentationBackend of a trained HandNet, prompted like the colour model."""
+    """SegmentationBackend of a trained HandNet, prompted like the colour model. Of the network's mask,
+    the regions of which under `moving_fraction` differs from the background are left out (a wooden
+    board the colour of the person's skin)."""
 
-    def __init__(self, folder: str | Path, appearance: Appearance, batch: int = 4):
+    def __init__(self, folder: str | Path, appearance: Appearance, batch: int = 4, moving_fraction: float = 0.3):
         self.model, self.appearance, self.batch = load_hand_net(folder), appearance, batch
+        self.moving_fraction = moving_fraction
 
     @torch.no_grad()
     def hand_masks(self, frames: np.ndarray) -> np.ndarray:
@@ -146,4 +178,5 @@ class LearnedSegmenter:
         for i in range(0, len(x), self.batch):
             chunk = np.pad(x[i:i + self.batch], ((0, 0), (0, ph), (0, pw), (0, 0)), mode="edge")
             out.append((self.model(to_tensor(chunk), prompt.expand(len(chunk), -1))[:, 0, :h, :w] > 0).numpy())
-        return np.concatenate(out)
+        changed = x[..., 5] > CHANGE_GAIN * MOVING_LEVELS
+        return np.stack([moving_parts(m, c, self.moving_fraction) for m, c in zip(np.concatenate(out), changed)])

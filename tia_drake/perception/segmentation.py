@@ -73,19 +73,37 @@ def lookup(table: np.ndarray, image: np.ndarray) -> np.ndarray:
     return table[image[..., 0] >> shift, image[..., 1] >> shift, image[..., 2] >> shift]
 
 
-def background(frames: np.ndarray, exclude: np.ndarray | None = None) -> np.ndarray:
+def background(frames: np.ndarray, *exclude: np.ndarray) -> np.ndarray:
     """A view's static background: the per-pixel median over (a subsample of) its frames, leaving out
-    the pixels `exclude` marks ([T, H, W] bool, e.g. the hand) where any frame shows something else."""
+    the pixels `exclude` marks ([T, H, W] bool, e.g. the hand) where any frame shows something else.
+    Several masks, strictest first: where one leaves a pixel no frame, the next is tried, then none."""
     step = max(1, len(frames) // 24)
-    if exclude is None:
-        return np.median(frames[::step], axis=0).astype(np.uint8)
-    stack = frames[::step].astype(np.float32)
-    stack[exclude[::step]] = np.nan
-    with np.errstate(all="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # a pixel the hand covers in every frame
-        still = np.nanmedian(stack, axis=0)
-    plain = np.median(frames[::step], axis=0)
-    return np.where(np.isnan(still), plain, still).astype(np.uint8)
+    out = np.median(frames[::step], axis=0)
+    todo = np.ones(frames.shape[1:3], bool)
+    for mask in exclude:
+        stack = frames[::step].astype(np.float32)
+        stack[mask[::step]] = np.nan
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # a pixel the mask covers in every frame
+            still = np.nanmedian(stack, axis=0)
+        found = todo & ~np.isnan(still[..., 0])
+        out[found] = still[found]
+        todo &= ~found
+        if not todo.any():
+            break
+    return out.astype(np.uint8)
+
+
+def moving_parts(mask: np.ndarray, changed: np.ndarray, fraction: float, min_px: int = 0) -> np.ndarray:
+    """The connected regions of `mask` ([H, W] bool) of which at least `fraction` of the pixels, and at
+    least `min_px`, are `changed`: a hand moves somewhere in a video, a static table part never does."""
+    count, labels = cv2.connectedComponents(mask.astype(np.uint8))
+    if count <= 1:
+        return mask.astype(bool)
+    moved = np.bincount(labels[changed], minlength=count)
+    keep = moved >= np.maximum(min_px, fraction * np.bincount(labels.ravel(), minlength=count))
+    keep[0] = False
+    return keep[labels]
 
 
 def moving(image: np.ndarray, still: np.ndarray, threshold: int = 20) -> np.ndarray:
@@ -109,15 +127,7 @@ class ColourSegmenter:
         m = lookup(self.table, image).astype(np.uint8)
         m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
-        m = cv2.dilate(m, self.rim)
-        count, labels = cv2.connectedComponents(m)
-        if count <= 1:
-            return m.astype(bool)
-        moved = np.bincount(labels[moving(image, still)], minlength=count)
-        size = np.bincount(labels.ravel(), minlength=count)
-        keep = moved >= np.maximum(self.min_moving_px, 0.02 * size)
-        keep[0] = False
-        return keep[labels]
+        return moving_parts(cv2.dilate(m, self.rim), moving(image, still), 0.02, self.min_moving_px)
 
     def hand_masks(self, frames: np.ndarray) -> np.ndarray:
         still = background(frames)

@@ -1,14 +1,16 @@
 """The tool's 6-D pose in every frame: X_TaskTool from two views, the tool model and the hand masks.
 
-The tool's evidence in a view is what changed against the view's hand-free background and is not
-the hand. A frame with no pose to go by is initialised globally, with no hint: the tool's 3-D
-position from the two views (triangulated SIFT matches on the tool, else the centres of the
-changed regions that hold tool colours), rotations about the triangulated long axis (then a
-seeded random set) scored by the two-view silhouette IoU, and the best few refined by the contour
-fit; where the fit and its half turn about the handle score alike (a spoon bowl up or down), the one
-with the hand on the side the tool model says a person holds it from. Later frames start from the
-last pose and a constant-velocity prediction, look only near it, and search afresh where the fit
-got worse; a backward and a second forward sweep refit poor frames from their neighbours. A frame
+The tool's evidence in a view is what changed against the view's background (the median of the
+frames where neither the hand nor the tool's colours cover a pixel) and is not the hand. A frame
+with no pose to go by is initialised globally, with no hint: the tool's 3-D position from the two
+views (triangulated SIFT matches on the tool, else the centres of the changed regions that hold
+tool colours), rotations about the triangulated long axis (then a seeded random set; after a lost
+fit, the last frame's rotation and its turns too) scored by the two-view silhouette IoU, the best
+few refined by the contour fit and the winner's turns by 20 degrees refit; where the fit and its
+half turn about the handle score alike (a spoon bowl up or down), the one with the hand on the side
+the tool model says a person holds it from. Later frames start from the last pose and a
+constant-velocity prediction, look only near it, and search afresh where the fit got worse; a
+backward and a second forward sweep refit fair frames from their neighbours. A frame
 still without a good fit is flagged lost, never guessed. The camera poses come in per frame
 (X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool holds even for a moving camera.
 """
@@ -44,17 +46,22 @@ def _iou(a: np.ndarray, b: np.ndarray, ignore: np.ndarray) -> float:
 class ToolTracker:
     def __init__(self, tool: ToolModel, stereo: StereoBackend | None = None, rotations: int = 1500,
                  roi_px: int = 24, lost_iou: float = 0.55, good_iou: float = 0.7, seed: int = 0,
-                 flip_tie: float = 0.03):
+                 flip_tie: float = 0.03, hop_deg: float = 20.0, sweep_iou: float = 0.8):
         self.model = MeshModel.from_trimesh(tool.mesh)
         self.held, self.flip_tie = tool.held, flip_tie
-        self.flip = _half_turn(self.model.long_axis, self.model.centroid)
+        self.flip = _turn(self.model.long_axis, self.model.centroid)
+        axes = np.linalg.svd(np.eye(3) - np.outer(self.model.long_axis, self.model.long_axis))[0][:, :2]
+        self.hops = [_turn(a, self.model.centroid, np.radians(s * hop_deg))
+                     for a in (self.model.long_axis, *axes.T) for s in (-1, 1)]
+        self.turns = [Rotation.from_rotvec(np.radians(d) * a).as_matrix()
+                      for a in (self.model.long_axis, *axes.T) for d in (-90, -30, 30, 90, 180)]
         if any(pose_error(S, self.flip)[1] < 5.0 for S in self.model.symmetries):
             self.held = None  # the half turn is a symmetry: both poses look and score the same
         self.table = colour_table(list(tool.colours), chroma_tol=0.04, shade=(0.2, 1.6))
         self.stereo = stereo or FeatureStereo()
         self.rotations = Rotation.random(rotations, random_state=seed).as_matrix()
         self.roi = np.ones((2 * roi_px + 1,) * 2, np.uint8)
-        self.lost_iou, self.good_iou = lost_iou, good_iou
+        self.lost_iou, self.good_iou, self.sweep_iou = lost_iou, good_iou, sweep_iou
 
     # -- evidence -------------------------------------------------------------------------
     def _evidence(self, image: np.ndarray, hand: np.ndarray, still: np.ndarray) -> np.ndarray:
@@ -171,7 +178,10 @@ class ToolTracker:
                 found.append(Rotation.from_rotvec(angle * direction).as_matrix() @ R0)
         return np.concatenate([np.array(found), self.rotations])
 
-    def initialise(self, images, hands, evidence, Ks, X_TaskCameras, near=None, keep: int = 5):
+    def initialise(self, images, hands, evidence, Ks, X_TaskCameras, near=None, keep: int = 5, previous=None):
+        """The best pose with no start to go by. `previous`, the last frame's pose where there is one: its
+        rotation placed on the evidence is always refined too (a tool that moved far since, not turned), and
+        its turns by 30, 90 and 180 degrees about the three axes join the candidates."""
         centre = self._centre(images, evidence, Ks, X_TaskCameras)
         if centre is None:
             return None, 0.0
@@ -182,8 +192,13 @@ class ToolTracker:
         hidden = [cv2.resize(m.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for m in hands]
         targets = [np.array([np.nonzero(e)[1].mean(), np.nonzero(e)[0].mean()]) for e in shrink]
         candidates = self._candidates(evidence, Ks, X_TaskCameras)
+        priors = np.reshape([] if previous is None else [previous[:3, :3]] + [previous[:3, :3] @ F for F in self.turns],
+                            (-1, 3, 3))
         best, best_iou = None, -1.0
-        for group in (candidates[: len(candidates) - len(self.rotations)], self.rotations):
+        seen = evidence if near is None else near
+        for g, group in enumerate((candidates[: len(candidates) - len(self.rotations)], self.rotations)):
+            if g == 0:
+                group = np.concatenate([priors, group])
             if not len(group):
                 continue
             scores, placed = np.zeros(len(group)), []
@@ -191,19 +206,32 @@ class ToolTracker:
                 X, sils = self._placed(R, centre, Ks, X_TaskCameras, targets, hidden, small, scale)
                 placed.append(X)
                 scores[i] = np.mean([_iou(s, e, o) for s, e, o in zip(sils, shrink, hidden)])
-            for i in np.argsort(-scores)[:keep]:
-                Xf, iou = self._fit(placed[i], images, hands, evidence if near is None else near, Ks, X_TaskCameras)
+            chosen = list(np.argsort(-scores)[:keep]) + ([0] if g == 0 and len(priors) else [])
+            for i in dict.fromkeys(chosen):
+                Xf, iou = self._fit(placed[i], images, hands, seen, Ks, X_TaskCameras)
                 if iou > best_iou:
                     best, best_iou = Xf, iou
             if best_iou >= self.good_iou:  # the axis-guided search did it; no need for the random set
                 break
-        if best is not None and self.held is not None:
+        if best is None:
+            return None, 0.0
+        best, best_iou = self._hop((best, best_iou), images, hands, seen, Ks, X_TaskCameras)
+        if self.held is not None:
             # a half turn about the handle (a spoon's bowl up or down) changes a silhouette little: where the
             # two fit alike, the one held the way a person holds the tool
-            seen = evidence if near is None else near
-            other = self._fit(best @ self.flip, images, hands, seen, Ks, X_TaskCameras)
+            other = self._hop(self._fit(best @ self.flip, images, hands, seen, Ks, X_TaskCameras), images, hands,
+                              seen, Ks, X_TaskCameras)
             best, best_iou = self.half_turn_choice((best, best_iou), other, hands, Ks, X_TaskCameras)
         return best, best_iou
+
+    def _hop(self, fit, images, hands, seen, Ks, X_TaskCameras):
+        """The best of a fit (pose, IoU) and the fits from it turned by hop_deg about each of three axes: a
+        thin part (a pan's handle) moves the outline little, and a turn may land in a better basin."""
+        for hop in self.hops:
+            X, iou = self._fit(fit[0] @ hop, images, hands, seen, Ks, X_TaskCameras)
+            if iou > fit[1]:
+                fit = (X, iou)
+        return fit
 
     def half_turn_choice(self, fit, other, hands, Ks, X_TaskCameras):
         """Of two fits (pose, IoU) a half turn apart about the handle, the better one; where their IoUs are
@@ -246,7 +274,12 @@ class ToolTracker:
         hand_masks: per view [T, H, W] bool. A forward pass, then a backward and a second forward sweep
         that refit each poor frame from its neighbour's pose (a first frame found late, a fast swing)."""
         T, V = len(frames[0]), len(frames)
-        stills = [background(f, m) for f, m in zip(frames, hand_masks)]
+        # a pixel's background is its median over the frames where neither the hand nor anything of the tool's
+        # colours covers it: a tool held still for most of the video (a pan before and after the flip) is not
+        # taken for background; where that leaves no frame (a table of the tool's grey), over those without
+        # the hand; then over all
+        stills = [background(f, m | np.stack([lookup(self.table, im) for im in f]), m)
+                  for f, m in zip(frames, hand_masks)]
         poses = np.full((T, 4, 4), np.nan)
         status = np.full(T, LOST)
         ious = np.zeros(T)
@@ -282,7 +315,8 @@ class ToolTracker:
             worse = previous is None or best_iou < previous - 0.05 or best_iou < self.lost_iou
             if best_iou < self.good_iou and worse:  # a fit that got poor may be a local minimum: search afresh
                 colours = [self._evidence(im, hm, st) for im, hm, st in zip(images, hands, stills)]
-                X, iou = self.initialise(images, hands, colours, Ks, cams, near)
+                last = poses[t - 1] if t > 0 and status[t - 1] != LOST else None
+                X, iou = self.initialise(images, hands, colours, Ks, cams, near, previous=last)
                 if iou > best_iou:
                     best, best_iou, how = X, iou, INITIALISED
             if best is not None and best_iou >= self.lost_iou * 0.75:
@@ -291,7 +325,7 @@ class ToolTracker:
                 progress()
         for step in (-1, 1):  # sweeps: refit poor frames from the neighbour that came out better
             for t in (reversed(seen) if step < 0 else seen):
-                if ious[t] >= self.good_iou:
+                if ious[t] >= self.sweep_iou:
                     continue
                 images, hands, near = observe(t)
                 cams = [X_TaskCamera[v, t] for v in range(V)]
@@ -302,10 +336,10 @@ class ToolTracker:
         return ToolTrack(smooth(poses, status != LOST), status, ious)
 
 
-def _half_turn(axis: np.ndarray, centre: np.ndarray) -> np.ndarray:
-    """4x4: a half turn about `axis` through `centre` (tool frame)."""
+def _turn(axis: np.ndarray, centre: np.ndarray, angle: float = np.pi) -> np.ndarray:
+    """4x4: a turn by `angle` (a half turn unless told) about `axis` through `centre` (tool frame)."""
     F = np.eye(4)
-    F[:3, :3] = Rotation.from_rotvec(np.pi * axis / np.linalg.norm(axis)).as_matrix()
+    F[:3, :3] = Rotation.from_rotvec(angle * axis / np.linalg.norm(axis)).as_matrix()
     F[:3, 3] = centre - F[:3, :3] @ centre
     return F
 

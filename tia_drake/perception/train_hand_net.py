@@ -22,7 +22,7 @@ from tia_drake.perception.task_frame import PerceptionError, read_video
 
 
 def load_examples(folder: Path, every: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """(cues [T, H, W, 5], hand masks [T, H, W], prompt [6]) per view of one recording."""
+    """(cues [T, H, W, CHANNELS], hand masks [T, H, W], prompt [6]) per view of one recording."""
     path = folder / "ground_truth.npz"
     if not path.is_file():
         raise PerceptionError(f"{path}: not found (training needs recordings with ground-truth masks)")
