@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tia_drake.perception.pipeline import crop_resize, episode_folders
-from tia_drake.perception.segmentation import Appearance, ColourSegmenter
+from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background, moving_parts
 from tia_drake.perception.task_frame import PerceptionError
 
 SKIN, SLEEVE, TABLE = (0.80, 0.60, 0.45), (0.15, 0.25, 0.55), (0.47, 0.44, 0.38)
@@ -34,6 +34,31 @@ def test_a_moving_arm_is_found_and_a_still_patch_of_its_colour_is_not():
     for found, true in zip(masks, truth):
         assert (found & true).sum() / (found | true).sum() > 0.95
     assert not masks[:, :12, 125:].any()
+
+
+def test_a_mask_keeps_the_regions_that_moved_and_drops_a_static_one():
+    mask = np.zeros((40, 60), bool)
+    mask[5:15, 5:25] = True  # 200 px, 80 of them changed: kept
+    mask[25:35, 30:55] = True  # 250 px, 25 changed: dropped at 30 %
+    changed = np.zeros_like(mask)
+    changed[5:15, 5:13] = True
+    changed[25:35, 30:32] = True
+    changed[25:26, 32:37] = True
+    kept = moving_parts(mask, changed, 0.3)
+    assert kept[5:15, 5:25].all() and not kept[25:35, 30:55].any()
+    assert moving_parts(mask, changed, 0.05)[25:35, 30:55].all()
+
+
+def test_the_background_takes_the_strictest_exclusion_that_leaves_a_frame():
+    frames = np.full((5, 2, 3, 3), 100, np.uint8)
+    frames[:3, 0, 0] = 200  # a held tool covers pixel (0, 0) in three of five frames
+    frames[:, 1, 1] = 50  # a table of the tool's colour: pixel (1, 1) is tool-coloured in every frame
+    tool = np.zeros((5, 2, 3), bool)
+    tool[:3, 0, 0] = tool[:, 1, 1] = True
+    hand = np.zeros_like(tool)
+    assert background(frames)[0, 0, 0] == 200  # the plain median takes the tool for background
+    still = background(frames, tool, hand)
+    assert still[0, 0, 0] == 100 and still[1, 1, 0] == 50 and still[0, 2, 0] == 100
 
 
 def test_bad_prompts_and_folders_fail_in_one_line(tmp_path):

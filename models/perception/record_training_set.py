@@ -7,7 +7,7 @@ squares and the wooden nail board); and 2 with the scanned hammer from seed 3500
 there. Then train on all of them:
 
     python models/perception/record_training_set.py --out demos/segmenter_train
-    tia train-segmenter demos/segmenter_train/* --out models/perception/hand_net --steps 5000
+    tia train-segmenter demos/segmenter_train/* --out models/perception/hand_net --steps 6000
 
 Run from the repository root.
 """
