@@ -59,6 +59,11 @@ def test_the_background_takes_the_strictest_exclusion_that_leaves_a_frame():
     assert background(frames)[0, 0, 0] == 200  # the plain median takes the tool for background
     still = background(frames, tool, hand)
     assert still[0, 0, 0] == 100 and still[1, 1, 0] == 50 and still[0, 2, 0] == 100
+    frames[:4, 0, 1] = 200  # a sky of the tool's colour under the arm: the one frame left is an outlier
+    frames[4, 0, 1] = 30
+    tool[:4, 0, 1] = True
+    assert background(frames, tool, hand)[0, 1, 0] == 30
+    assert background(frames, tool, hand, least=0.3)[0, 1, 0] == 200
 
 
 def test_bad_prompts_and_folders_fail_in_one_line(tmp_path):

@@ -73,10 +73,11 @@ def lookup(table: np.ndarray, image: np.ndarray) -> np.ndarray:
     return table[image[..., 0] >> shift, image[..., 1] >> shift, image[..., 2] >> shift]
 
 
-def background(frames: np.ndarray, *exclude: np.ndarray) -> np.ndarray:
+def background(frames: np.ndarray, *exclude: np.ndarray, least: float = 0.0) -> np.ndarray:
     """A view's static background: the per-pixel median over (a subsample of) its frames, leaving out
     the pixels `exclude` marks ([T, H, W] bool, e.g. the hand) where any frame shows something else.
-    Several masks, strictest first: where one leaves a pixel no frame, the next is tried, then none."""
+    Several masks, strictest first: where one leaves a pixel no frame (or under `least` of them: a few
+    frames left over are its outliers), the next is tried, then none."""
     step = max(1, len(frames) // 24)
     out = np.median(frames[::step], axis=0)
     todo = np.ones(frames.shape[1:3], bool)
@@ -86,7 +87,8 @@ def background(frames: np.ndarray, *exclude: np.ndarray) -> np.ndarray:
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # a pixel the mask covers in every frame
             still = np.nanmedian(stack, axis=0)
-        found = todo & ~np.isnan(still[..., 0])
+        left = (~mask[::step]).sum(axis=0)
+        found = todo & ~np.isnan(still[..., 0]) & (left >= least * len(stack))
         out[found] = still[found]
         todo &= ~found
         if not todo.any():

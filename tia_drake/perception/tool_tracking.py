@@ -276,9 +276,9 @@ class ToolTracker:
         T, V = len(frames[0]), len(frames)
         # a pixel's background is its median over the frames where neither the hand nor anything of the tool's
         # colours covers it: a tool held still for most of the video (a pan before and after the flip) is not
-        # taken for background; where that leaves no frame (a table of the tool's grey), over those without
-        # the hand; then over all
-        stills = [background(f, m | np.stack([lookup(self.table, im) for im in f]), m)
+        # taken for background; where that leaves under a tenth of the frames (a table of the tool's grey, a
+        # sky of its steel's), over those without the hand; then over all
+        stills = [background(f, m | np.stack([lookup(self.table, im) for im in f]), m, least=0.1)
                   for f, m in zip(frames, hand_masks)]
         poses = np.full((T, 4, 4), np.nan)
         status = np.full(T, LOST)
