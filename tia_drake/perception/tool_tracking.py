@@ -4,8 +4,8 @@ The tool's evidence in a view is what changed against the view's background (the
 frames where neither the hand nor the tool's colours cover a pixel) and is not the hand. A frame
 with no pose to go by is initialised globally, with no hint: the tool's 3-D position from the two
 views (triangulated SIFT matches on the tool, else the centres of the changed regions that hold
-tool colours), rotations about the triangulated long axis (then a seeded random set; after a lost
-fit, the last frame's rotation and its turns too) scored by the two-view silhouette IoU, the best
+tool colours), rotations about the triangulated long axis (then a seeded random set; where the last
+frame has a pose, its rotation and its turns too) scored by the two-view silhouette IoU, the best
 few refined by the contour fit and the winner's turns by 20 degrees refit; where the fit and its
 half turn about the handle score alike (a spoon bowl up or down), the one with the hand on the side
 the tool model says a person holds it from. Later frames start from the last pose and a
