@@ -21,14 +21,14 @@ import numpy as np
 import torch
 from torch import nn
 
-from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background, lookup, moving_parts
+from tia_drake.perception.segmentation import (MOVING_LEVELS, Appearance, ColourSegmenter, background, lookup,
+                                               moving_parts)
 from tia_drake.perception.task_frame import PerceptionError
 
 CHANNELS = 7  # RGB, skin and sleeve likeness, changed against the background, changed over time
 NEAR_CHROMA = 0.08  # chromaticity distance at which a likeness reaches 0
 TIME_STEP = 2  # frames between the compared frames of the change-over-time cue
 CHANGE_GAIN = 4  # a difference of 64 grey levels saturates a change cue
-MOVING_LEVELS = 20  # a pixel differs from the background by more than this (segmentation.moving's threshold)
 PROMPT = 6  # the skin and sleeve albedo, given to every pixel
 
 

@@ -87,8 +87,7 @@ def background(frames: np.ndarray, *exclude: np.ndarray, least: float = 0.0) -> 
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # a pixel the mask covers in every frame
             still = np.nanmedian(stack, axis=0)
-        left = (~mask[::step]).sum(axis=0)
-        found = todo & ~np.isnan(still[..., 0]) & (left >= least * len(stack))
+        found = todo & ((~mask[::step]).sum(axis=0) >= max(1.0, least * len(stack)))
         out[found] = still[found]
         todo &= ~found
         if not todo.any():
@@ -108,7 +107,10 @@ def moving_parts(mask: np.ndarray, changed: np.ndarray, fraction: float, min_px:
     return keep[labels]
 
 
-def moving(image: np.ndarray, still: np.ndarray, threshold: int = 20) -> np.ndarray:
+MOVING_LEVELS = 20  # a pixel differs from its background by more than this many grey levels in some channel
+
+
+def moving(image: np.ndarray, still: np.ndarray, threshold: int = MOVING_LEVELS) -> np.ndarray:
     return np.abs(image.astype(np.int16) - still).max(axis=-1) > threshold
 
 
