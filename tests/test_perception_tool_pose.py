@@ -80,6 +80,27 @@ def test_the_contour_fit_finds_a_known_pose_from_two_silhouettes(hand_covers_hal
     assert before[0] > off[0] and before[1] > off[1]
 
 
+def test_the_contour_fit_places_a_change_masks_edge_within_its_pixels():
+    """A change mask takes in the pixels the tool only partly covers, so its outline lies outside the true
+    edge; the pixels' contrast (in proportion to their cover) puts the edge back where it is."""
+    model = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hammer"))
+    X_true = pose([20.0, -30.0, 40.0], [0.02, -0.03, 0.15])
+    n = 8  # each pixel's cover: the silhouette drawn 8 times finer, area-averaged
+    K_fine = np.array([[n, 0, 0.5 * (n - 1)], [0, n, 0.5 * (n - 1)], [0, 0, 1.0]]) @ K
+    covers = [cv2.resize(render_silhouette(model, np.linalg.inv(X_TC) @ X_true, K_fine, (480 * n, 640 * n), 1)
+                         .astype(np.float32), (640, 480), interpolation=cv2.INTER_AREA) for X_TC in CAMERAS]
+    start = pose([22.0, -28.0, 38.5], [0.023, -0.033, 0.153])
+    errors = []
+    for use_contrast in (True, False):
+        views = [SilhouetteView(K, X_TC, cover > 0.1, np.zeros((480, 640), bool),
+                                contrast=90.0 * cover if use_contrast else None)
+                 for X_TC, cover in zip(CAMERAS, covers)]
+        errors.append(pose_error(fit_contours(model, views, start).X_TaskTool, X_true, model.symmetries))
+    # measured: 0.09 mm / 0.06 deg with the contrast, 0.37 mm / 0.27 deg taking the mask's pixels whole
+    assert errors[0][0] < 0.00015 and errors[0][1] < 0.1, errors
+    assert errors[1][0] > 2 * errors[0][0] and errors[1][1] > 2 * errors[0][1], errors
+
+
 def test_symmetries_are_found_only_where_the_mesh_has_them():
     hammer = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hammer"))
     spoon = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "spoon"))

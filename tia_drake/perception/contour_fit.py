@@ -3,9 +3,12 @@
 A two-sided contour ICP in the images: model contour points (projected) are paired with the
 nearest pixel of the observed outline, and observed outline pixels with the nearest projected
 contour point; the pose is then solved by robust least squares over those pairs, and the pairing
-repeated. Outline pixels next to an occluder (the hand) or the image border are not the tool's
-silhouette and are left out, as are model points the occluder hides: a tool half covered by the
-hand is fitted on the half that shows.
+repeated. The last steps count only each pair's offset across the outline (point to line), and the
+outline lies within its pixels where the view says how far each pixel differs from the background
+(a pixel the tool half covers is half as changed): measured on hammer demos started at the true pose,
+these took the fit's bias from 2.5 mm / 2.4 deg to 0.4 mm / 0.5 deg. Outline pixels next to an
+occluder (the hand) or the image border are not the tool's silhouette and are left out, as are model
+points the occluder hides: a tool half covered by the hand is fitted on the half that shows.
 """
 
 from __future__ import annotations
@@ -20,7 +23,9 @@ from scipy.spatial.transform import Rotation
 from tia_drake.perception.silhouette import MeshModel, contour_points, project, render_silhouette, transform
 
 
-HALF_PIXEL = 0.5
+HALF_PIXEL = 0.5  # a binary mask's edge lies this far outside the centres of its outermost pixels
+INNER_PX = 2.0  # a pixel's cover is its contrast over that of the pixel this far inside the outline
+MIN_REACH_PX = 3.0
 
 
 @dataclass(frozen=True)
@@ -29,6 +34,9 @@ class SilhouetteView:
     X_TaskCamera: np.ndarray  # 4x4
     tool_mask: np.ndarray  # bool (H, W): pixels of the tool
     occluder_mask: np.ndarray  # bool (H, W): pixels of things in front of the tool (the hand)
+    # (H, W) float or None: how far each pixel's colour is from the background's; a pixel the tool only
+    # partly covers differs in proportion to its cover, which places the edge within the outline's pixels
+    contrast: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -39,8 +47,9 @@ class ContourFit:
     iou: float  # mean over views of the silhouette's IoU with the tool mask, occluded pixels ignored
 
 
-def _outline(view: SilhouetteView, margin: int = 2) -> np.ndarray:
-    """(M, 2) pixel coordinates (x, y) of the tool mask's outline that is the tool's own silhouette."""
+def _outline(view: SilhouetteView, margin: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """The tool mask's outline that is the tool's own silhouette: (M, 2) pixel coordinates (x, y) and
+    (M, 2) unit normals pointing out of the mask."""
     mask = view.tool_mask.astype(np.uint8)
     edge = mask - cv2.erode(mask, np.ones((3, 3), np.uint8))
     blocked = cv2.dilate(view.occluder_mask.astype(np.uint8), np.ones((2 * margin + 3,) * 2, np.uint8))
@@ -50,8 +59,15 @@ def _outline(view: SilhouetteView, margin: int = 2) -> np.ndarray:
     # the silhouette's edge lies about half a pixel outside the centres of its outermost pixels
     smooth = cv2.GaussianBlur(mask.astype(np.float32), (5, 5), 1.0)
     gx, gy = cv2.Sobel(smooth, cv2.CV_32F, 1, 0)[y, x], cv2.Sobel(smooth, cv2.CV_32F, 0, 1)[y, x]
-    norm = np.maximum(np.hypot(gx, gy), 1e-6)
-    return np.stack([x - HALF_PIXEL * gx / norm, y - HALF_PIXEL * gy / norm], axis=1).astype(float)
+    normal = -np.stack([gx, gy], axis=1) / np.maximum(np.hypot(gx, gy), 1e-6)[:, None]
+    offset = np.full(len(x), HALF_PIXEL)
+    if view.contrast is not None:  # the pixel's cover, from its contrast over an inner pixel's: the edge within it
+        h, w = mask.shape
+        xi = np.clip(np.round(x - INNER_PX * normal[:, 0]).astype(int), 0, w - 1)
+        yi = np.clip(np.round(y - INNER_PX * normal[:, 1]).astype(int), 0, h - 1)
+        inner = np.where(mask[yi, xi] > 0, view.contrast[yi, xi], view.contrast[y, x])
+        offset = np.clip(view.contrast[y, x] / np.maximum(inner, 1e-6), 0.0, 1.0) - 0.5
+    return np.stack([x, y], axis=1) + offset[:, None] * normal, normal.astype(float)
 
 
 def _pose(x: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:
@@ -64,18 +80,23 @@ def _pose(x: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:
     return X
 
 
-def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: float):
+def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: float, slide: float = 0.0):
     """One robust (soft-L1 weighted) Gauss-Newton step of the pose update [rotation vector about the tool
-    point `centre_T`, translation] (task frame) for the pixel pairs; returns it and the residuals [n, 2]."""
+    point `centre_T`, translation] (task frame) for the pairs (view, model points, outline points, outline
+    normals): a pair's residual is its pixel offset across the outline and `slide` times its offset along
+    it (0: point to line, a point may slide along the outline; 1: point to point). Returns the step and
+    the offsets across the outline [n] in pixels."""
     c = transform(X, centre_T[None])[0]
     H, g, residuals = np.zeros((6, 6)), np.zeros(6), []
-    for view, P, target in pairs:
+    for view, P, target, normal in pairs:
         X_CameraTask = np.linalg.inv(view.X_TaskCamera)
         p_T = transform(X, P)
         p_C = transform(X_CameraTask, p_T)
         fx, fy = view.K[0, 0], view.K[1, 1]
         x, y, z = p_C[:, 0], p_C[:, 1], np.maximum(p_C[:, 2], 1e-6)
-        r = np.stack([fx * x / z + view.K[0, 2], fy * y / z + view.K[1, 2]], axis=1) - target
+        tangent = np.stack([-normal[:, 1], normal[:, 0]], axis=1)
+        axes = np.concatenate([normal[:, None], slide * tangent[:, None]], axis=1)  # [n, 2, 2]
+        r = np.einsum("nkj,nj->nk", axes, np.stack([fx * x / z + view.K[0, 2], fy * y / z + view.K[1, 2]], 1) - target)
         J_pi = np.zeros((len(P), 2, 3))
         J_pi[:, 0, 0], J_pi[:, 0, 2] = fx / z, -fx * x / z**2
         J_pi[:, 1, 1], J_pi[:, 1, 2] = fy / z, -fy * y / z**2
@@ -84,13 +105,13 @@ def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: flo
         skew = np.zeros((len(P), 3, 3))
         skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -d[:, 2], d[:, 1], -d[:, 0]
         skew[:, 1, 0], skew[:, 2, 0], skew[:, 2, 1] = d[:, 2], -d[:, 1], d[:, 0]
-        J = np.concatenate([J_pi @ -skew, J_pi], axis=2)  # [n, 2, 6]
+        J = axes @ np.concatenate([J_pi @ -skew, J_pi], axis=2)  # [n, 2, 6]
         w = 1.0 / np.sqrt(1.0 + np.sum(r**2, axis=1) / scale_px**2)  # soft-L1
         H += np.einsum("n,nki,nkj->ij", w, J, J)
         g += np.einsum("n,nki,nk->i", w, J, r)
         residuals.append(r)
     delta = -np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(6), g)
-    return delta, np.concatenate(residuals)
+    return delta, np.concatenate(residuals)[:, 0]
 
 
 def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteView) -> float:
@@ -104,12 +125,15 @@ def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteVie
 def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.ndarray, iterations: int = 30,
                  reach_px: float = 20.0, scale_px: float = 0.7, spacing: float = 0.001) -> ContourFit:
     outlines = [_outline(v) for v in views]
-    trees = [cKDTree(o) if len(o) else None for o in outlines]
+    trees = [cKDTree(o[0]) if len(o[0]) else None for o in outlines]
     X = np.array(X_TaskTool, float)
     rms, inliers = float("nan"), 0.0
     for it in range(iterations):
-        reach = max(reach_px * (0.7 ** it), 3.0)
-        pairs = []  # per view: (model points T [n,3], targets px [n,2])
+        reach = max(reach_px * (0.7 ** it), MIN_REACH_PX)
+        # while pairs are far apart their whole offset counts (a wide basin); near the end only the offset
+        # across the outline, so the pairing's sideways slack along a straight edge biases nothing
+        slide = (reach - MIN_REACH_PX) / (reach_px - MIN_REACH_PX)
+        pairs = []  # per view: (view, model points T [n,3], outline points px [n,2], their normals [n,2])
         matched, total = 0, 0
         for view, outline, tree in zip(views, outlines, trees):
             if tree is None:
@@ -138,24 +162,26 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
             d, k = tree.query(uv[keep], distance_upper_bound=reach)
             ok = np.isfinite(d)
             matched += ok.sum()
-            model_pts, targets = [P[keep][ok]], [outline[k[ok]]]
+            points, normals = outline
+            model_pts, targets, across = [P[keep][ok]], [points[k[ok]]], [normals[k[ok]]]
             # the other side: every outline pixel pulls its nearest projected contour point
             if keep.any():
-                d2, k2 = cKDTree(uv[keep]).query(outline, distance_upper_bound=reach)
+                d2, k2 = cKDTree(uv[keep]).query(points, distance_upper_bound=reach)
                 ok2 = np.isfinite(d2)
                 model_pts.append(P[keep][k2[ok2]])
-                targets.append(outline[ok2])
-            pairs.append((view, np.concatenate(model_pts), np.concatenate(targets)))
+                targets.append(points[ok2])
+                across.append(normals[ok2])
+            pairs.append((view, *map(np.concatenate, (model_pts, targets, across))))
         inliers = matched / max(total, 1)
         if not pairs or sum(len(p[1]) for p in pairs) < 12:
             break
         step = np.zeros(6)
         for _ in range(3):  # Gauss-Newton steps with these pairs
-            delta, r = _gauss_newton_step(pairs, X, model.centroid, scale_px)
+            delta, r = _gauss_newton_step(pairs, X, model.centroid, scale_px, slide)
             X = _pose(delta, X, model.centroid)
             step += np.abs(delta)
-        good = np.linalg.norm(r, axis=1) < 3 * scale_px
-        rms = float(np.sqrt(np.mean(np.sum(r[good] ** 2, axis=1)))) if good.any() else float("nan")
+        good = np.abs(r) < 3 * scale_px
+        rms = float(np.sqrt(np.mean(r[good] ** 2))) if good.any() else float("nan")
         if np.linalg.norm(step[:3]) < 1e-5 and np.linalg.norm(step[3:]) < 5e-6:
             break
     iou = float(np.mean([silhouette_iou(model, X, v) for v in views]))

@@ -29,6 +29,7 @@ from tia_drake.perception.stereo import FeatureStereo, StereoBackend, projection
 from tia_drake.perception.tool_model import ToolModel
 
 TRACKED, INITIALISED, LOST = 0, 1, 2
+CHANGED_LEVELS = 12  # a pixel of the tool's evidence differs from its background by more grey levels than this
 
 
 @dataclass(frozen=True)
@@ -69,8 +70,8 @@ class ToolTracker:
         are not the hand and hold pixels of the tool's colours (specks and small moving things left out).
         Where nothing of the tool's colours changed (a tool at rest all along), its colours alone."""
         core = lookup(self.table, image) & ~hand
-        changed = cv2.morphologyEx((moving(image, still, threshold=12) & ~hand).astype(np.uint8), cv2.MORPH_OPEN,
-                                   np.ones((2, 2), np.uint8))
+        changed = cv2.morphologyEx((moving(image, still, threshold=CHANGED_LEVELS) & ~hand).astype(np.uint8),
+                                   cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
         count, labels, stats, _ = cv2.connectedComponentsWithStats(changed)
         tool_coloured = np.bincount(labels[core], minlength=count)
         tool_coloured[0] = 0
@@ -89,19 +90,22 @@ class ToolTracker:
                                          supersample).astype(bool))
         return out
 
-    def _near_evidence(self, image: np.ndarray, hand: np.ndarray, still: np.ndarray) -> np.ndarray:
+    @staticmethod
+    def _near_evidence(contrast: np.ndarray, hand: np.ndarray) -> np.ndarray:
         """The evidence a fit near a known pose uses (within its region of interest): every pixel that
         differs from the hand-free background and is not the hand. No colour test: video blurs a thin
         handle's chroma into its background's, and its shaded side is no longer its albedo's colour."""
-        return moving(image, still, threshold=12) & ~hand
+        return (contrast > CHANGED_LEVELS) & ~hand
 
-    def _fit(self, X0, images, hands, colours, Ks, X_TaskCameras):
-        """Contour fit from X0, looking only near X0's silhouette; returns (X, mean IoU)."""
+    def _fit(self, X0, contrasts, hands, colours, Ks, X_TaskCameras):
+        """Contour fit from X0 to the masks `colours`, looking only near X0's silhouette; `contrasts`, per
+        view the image's difference from its background (or None), places the outline within its pixels.
+        Returns (X, mean IoU)."""
         views = []
         near = self._silhouettes(X0, Ks, X_TaskCameras, hands[0].shape)
-        for K, X_TC, colour, hand, sil in zip(Ks, X_TaskCameras, colours, hands, near):
+        for K, X_TC, colour, hand, sil, contrast in zip(Ks, X_TaskCameras, colours, hands, near, contrasts):
             roi = cv2.dilate(sil.astype(np.uint8), self.roi).astype(bool)
-            views.append(SilhouetteView(K, X_TC, colour & roi, hand))
+            views.append(SilhouetteView(K, X_TC, colour & roi, hand, contrast))
         fit = fit_contours(self.model, views, X0)
         return fit.X_TaskTool, fit.iou
 
@@ -178,17 +182,20 @@ class ToolTracker:
                 found.append(Rotation.from_rotvec(angle * direction).as_matrix() @ R0)
         return np.concatenate([np.array(found), self.rotations])
 
-    def initialise(self, images, hands, evidence, Ks, X_TaskCameras, near=None, keep: int = 5, previous=None):
+    def initialise(self, images, hands, evidence, Ks, X_TaskCameras, near=None, keep: int = 5, previous=None,
+                   contrasts=(None, None)):
         """The best pose with no start to go by. `previous`, the last frame's pose where there is one: its
         rotation placed on the evidence is always refined too (a tool that moved far since, not turned), and
-        its turns by 30, 90 and 180 degrees about the three axes join the candidates."""
+        its turns by 30, 90 and 180 degrees about the three axes join the candidates. `near` and
+        `contrasts`: the evidence the refinement fits and the images' differences from the background."""
         centre = self._centre(images, evidence, Ks, X_TaskCameras)
         if centre is None:
             return None, 0.0
         scale = 0.5
         h, w = hands[0].shape
         small = (int(h * scale), int(w * scale))
-        shrink = [cv2.resize(e.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for e in evidence]
+        shrink = [cv2.resize(e.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100
+                  for e in evidence]
         hidden = [cv2.resize(m.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for m in hands]
         targets = [np.array([np.nonzero(e)[1].mean(), np.nonzero(e)[0].mean()]) for e in shrink]
         candidates = self._candidates(evidence, Ks, X_TaskCameras)
@@ -208,27 +215,27 @@ class ToolTracker:
                 scores[i] = np.mean([_iou(s, e, o) for s, e, o in zip(sils, shrink, hidden)])
             chosen = list(np.argsort(-scores)[:keep]) + ([0] if g == 0 and len(priors) else [])
             for i in dict.fromkeys(chosen):
-                Xf, iou = self._fit(placed[i], images, hands, seen, Ks, X_TaskCameras)
+                Xf, iou = self._fit(placed[i], contrasts, hands, seen, Ks, X_TaskCameras)
                 if iou > best_iou:
                     best, best_iou = Xf, iou
             if best_iou >= self.good_iou:  # the axis-guided search did it; no need for the random set
                 break
         if best is None:
             return None, 0.0
-        best, best_iou = self._hop((best, best_iou), images, hands, seen, Ks, X_TaskCameras)
+        best, best_iou = self._hop((best, best_iou), contrasts, hands, seen, Ks, X_TaskCameras)
         if self.held is not None:
             # a half turn about the handle (a spoon's bowl up or down) changes a silhouette little: where the
             # two fit alike, the one held the way a person holds the tool
-            other = self._hop(self._fit(best @ self.flip, images, hands, seen, Ks, X_TaskCameras), images, hands,
-                              seen, Ks, X_TaskCameras)
+            other = self._hop(self._fit(best @ self.flip, contrasts, hands, seen, Ks, X_TaskCameras), contrasts,
+                              hands, seen, Ks, X_TaskCameras)
             best, best_iou = self.half_turn_choice((best, best_iou), other, hands, Ks, X_TaskCameras)
         return best, best_iou
 
-    def _hop(self, fit, images, hands, seen, Ks, X_TaskCameras):
+    def _hop(self, fit, contrasts, hands, seen, Ks, X_TaskCameras):
         """The best of a fit (pose, IoU) and the fits from it turned by hop_deg about each of three axes: a
         thin part (a pan's handle) moves the outline little, and a turn may land in a better basin."""
         for hop in self.hops:
-            X, iou = self._fit(fit[0] @ hop, images, hands, seen, Ks, X_TaskCameras)
+            X, iou = self._fit(fit[0] @ hop, contrasts, hands, seen, Ks, X_TaskCameras)
             if iou > fit[1]:
                 fit = (X, iou)
         return fit
@@ -286,8 +293,9 @@ class ToolTracker:
 
         def observe(t):
             images, hands = [f[t] for f in frames], [m[t] for m in hand_masks]
-            near = [self._near_evidence(im, hm, st) for im, hm, st in zip(images, hands, stills)]
-            return images, hands, near
+            contrasts = [np.abs(im.astype(np.int16) - st).max(axis=-1).astype(np.float32)
+                         for im, st in zip(images, stills)]
+            return images, hands, [self._near_evidence(c, hm) for c, hm in zip(contrasts, hands)], contrasts
 
         def starts(t, step):
             """The neighbour's pose, and a constant-velocity prediction from the two before it."""
@@ -304,11 +312,11 @@ class ToolTracker:
 
         seen = [t for t in range(T) if not np.isnan(X_TaskCamera[:, t]).any()]
         for t in seen:  # forward, with a global search wherever the fit is poor
-            images, hands, near = observe(t)
+            images, hands, near, contrasts = observe(t)
             cams = [X_TaskCamera[v, t] for v in range(V)]
             best, best_iou, how = None, -1.0, TRACKED
             for X0 in starts(t, 1):
-                X, iou = self._fit(X0, images, hands, near, Ks, cams)
+                X, iou = self._fit(X0, contrasts, hands, near, Ks, cams)
                 if iou > best_iou:
                     best, best_iou = X, iou
             previous = ious[t - 1] if t > 0 and status[t - 1] != LOST else None
@@ -316,7 +324,7 @@ class ToolTracker:
             if best_iou < self.good_iou and worse:  # a fit that got poor may be a local minimum: search afresh
                 colours = [self._evidence(im, hm, st) for im, hm, st in zip(images, hands, stills)]
                 last = poses[t - 1] if t > 0 and status[t - 1] != LOST else None
-                X, iou = self.initialise(images, hands, colours, Ks, cams, near, previous=last)
+                X, iou = self.initialise(images, hands, colours, Ks, cams, near, previous=last, contrasts=contrasts)
                 if iou > best_iou:
                     best, best_iou, how = X, iou, INITIALISED
             if best is not None and best_iou >= self.lost_iou * 0.75:
@@ -327,10 +335,10 @@ class ToolTracker:
             for t in (reversed(seen) if step < 0 else seen):
                 if ious[t] >= self.sweep_iou:
                     continue
-                images, hands, near = observe(t)
+                images, hands, near, contrasts = observe(t)
                 cams = [X_TaskCamera[v, t] for v in range(V)]
                 for X0 in starts(t, step):
-                    X, iou = self._fit(X0, images, hands, near, Ks, cams)
+                    X, iou = self._fit(X0, contrasts, hands, near, Ks, cams)
                     if iou > ious[t] and iou >= self.lost_iou * 0.75:
                         accept(t, X, iou, TRACKED if status[t] == LOST else status[t], step)
         return ToolTrack(smooth(poses, status != LOST), status, ious)
