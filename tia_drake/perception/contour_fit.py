@@ -122,20 +122,51 @@ def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteVie
     return float(((rendered & view.tool_mask) & seen).sum() / union) if union else 0.0
 
 
+def _nearest_occluder_pixel(view: SilhouetteView) -> np.ndarray | None:
+    """[H, W, 2]: for every pixel the (x, y) of the nearest occluder pixel (None with under 50 of them)."""
+    hidden = view.occluder_mask
+    ys, xs = np.nonzero(hidden)
+    if len(xs) < 50:
+        return None
+    _, labels = cv2.distanceTransformWithLabels((~hidden).astype(np.uint8), cv2.DIST_L2, 5,
+                                                labelType=cv2.DIST_LABEL_PIXEL)
+    return np.stack([xs, ys], axis=1)[labels - 1]  # labels number the occluder pixels in raster order from 1
+
+
+def _grip_pairs(view: SilhouetteView, nearest: np.ndarray | None, X: np.ndarray, grip: np.ndarray, weight: int):
+    """A grip outside the hand in this view: the grip point paired `weight` times with the nearest hand pixel
+    (normal: the way to it); inside the hand (or no hand seen) nothing."""
+    uv = project(view.K, transform(np.linalg.inv(view.X_TaskCamera) @ X, grip[None]))[0]
+    h, w = view.occluder_mask.shape
+    if nearest is None or not (0 <= uv[0] < w and 0 <= uv[1] < h):
+        return None
+    target = nearest[int(uv[1]), int(uv[0])].astype(float)
+    offset = uv - target
+    if np.linalg.norm(offset) <= 2.0:
+        return None
+    normal = offset / np.linalg.norm(offset)
+    return np.repeat(grip[None], weight, 0), np.repeat(target[None], weight, 0), np.repeat(normal[None], weight, 0)
+
+
 def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.ndarray, iterations: int = 30,
-                 reach_px: float = 20.0, scale_px: float = 0.7, spacing: float = 0.001) -> ContourFit:
+                 reach_px: float = 20.0, scale_px: float = 0.7, spacing: float = 0.001, refine: int = 8,
+                 grip: np.ndarray | None = None, grip_weight: int = 20) -> ContourFit:
+    """The fitted pose from X_TaskTool. `grip`, a tool-frame point the hand holds (the occluder): where it
+    projects outside the hand mask it is pulled to the nearest hand pixel, as `grip_weight` outline pairs."""
     outlines = [_outline(v) for v in views]
+    nearest = [_nearest_occluder_pixel(v) if grip is not None else None for v in views]
     trees = [cKDTree(o[0]) if len(o[0]) else None for o in outlines]
     X = np.array(X_TaskTool, float)
     rms, inliers = float("nan"), 0.0
-    for it in range(iterations):
-        reach = max(reach_px * (0.7 ** it), MIN_REACH_PX)
-        # while pairs are far apart their whole offset counts (a wide basin); near the end only the offset
-        # across the outline, so the pairing's sideways slack along a straight edge biases nothing
-        slide = (reach - MIN_REACH_PX) / (reach_px - MIN_REACH_PX)
+    # first each pair's whole offset counts (point to point: a wide basin), with a shrinking reach, until
+    # the pose settles; then, up to `refine` more times, only the offset across the outline (point to line),
+    # so the pairing's sideways slack along a straight edge biases nothing
+    slide, it, refining = 1.0, 0, 0
+    while True:
+        reach = max(reach_px * (0.7 ** it), MIN_REACH_PX) if slide else MIN_REACH_PX
         pairs = []  # per view: (view, model points T [n,3], outline points px [n,2], their normals [n,2])
         matched, total = 0, 0
-        for view, outline, tree in zip(views, outlines, trees):
+        for view, outline, tree, hand in zip(views, outlines, trees, nearest):
             if tree is None:
                 continue
             X_CameraTool = np.linalg.inv(view.X_TaskCamera) @ X
@@ -171,6 +202,10 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
                 model_pts.append(P[keep][k2[ok2]])
                 targets.append(points[ok2])
                 across.append(normals[ok2])
+            held = None if grip is None else _grip_pairs(view, hand, X, grip, grip_weight)
+            if held is not None:
+                for found, more in zip((model_pts, targets, across), held):
+                    found.append(more)
             pairs.append((view, *map(np.concatenate, (model_pts, targets, across))))
         inliers = matched / max(total, 1)
         if not pairs or sum(len(p[1]) for p in pairs) < 12:
@@ -182,7 +217,11 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
             step += np.abs(delta)
         good = np.abs(r) < 3 * scale_px
         rms = float(np.sqrt(np.mean(r[good] ** 2))) if good.any() else float("nan")
-        if np.linalg.norm(step[:3]) < 1e-5 and np.linalg.norm(step[3:]) < 5e-6:
+        settled = np.linalg.norm(step[:3]) < 1e-5 and np.linalg.norm(step[3:]) < 5e-6
+        it, refining = it + 1, refining + (slide == 0.0)
+        if slide and (settled or it >= iterations):
+            slide = 0.0
+        elif not slide and (settled or refining >= refine):
             break
     iou = float(np.mean([silhouette_iou(model, X, v) for v in views]))
     return ContourFit(X, rms, float(inliers), iou)

@@ -4,11 +4,13 @@ The tool's evidence in a view is what changed against the view's background (the
 frames where neither the hand nor the tool's colours cover a pixel) and is not the hand. A frame
 with no pose to go by is initialised globally, with no hint: the tool's 3-D position from the two
 views (triangulated SIFT matches on the tool, else the centres of the changed regions that hold
-tool colours), rotations about the triangulated long axis (then a seeded random set; where the last
-frame has a pose, its rotation and its turns too) scored by the two-view silhouette IoU, the best
-few refined by the contour fit and the winner's turns by 20 degrees refit; where the fit and its
-half turn about the handle score alike (a spoon bowl up or down), the one with the hand on the side
-the tool model says a person holds it from. Later frames start from the last pose and a
+tool colours), rotations about the triangulated long axis and about the direction to the hand (then a
+seeded random set; where the last frame has a pose, its rotation and its turns too) scored by the
+two-view silhouette IoU, the best few refined by the contour fit and the best three's turns by 8 and 20
+degrees refit. Every fit pulls the tool's grip into the hand where a view shows it outside (a pan's
+handle, thin, leaves its outline weak: a pan spun about its rim's axis fits nearly as well). Where
+the fit and its half turn about the handle score alike (a spoon bowl up or down), the one with the
+hand on the side the tool model says a person holds it from. Later frames start from the last pose and a
 constant-velocity prediction, look only near it, and search afresh where the fit got worse; a
 backward and a second forward sweep refit fair frames from their neighbours. A frame
 still without a good fit is flagged lost, never guessed. The camera poses come in per frame
@@ -47,13 +49,13 @@ def _iou(a: np.ndarray, b: np.ndarray, ignore: np.ndarray) -> float:
 class ToolTracker:
     def __init__(self, tool: ToolModel, stereo: StereoBackend | None = None, rotations: int = 1500,
                  roi_px: int = 24, lost_iou: float = 0.55, good_iou: float = 0.7, seed: int = 0,
-                 flip_tie: float = 0.03, hop_deg: float = 20.0, sweep_iou: float = 0.8):
+                 flip_tie: float = 0.03, hop_deg: tuple[float, ...] = (8.0, 20.0), sweep_iou: float = 0.8):
         self.model = MeshModel.from_trimesh(tool.mesh)
         self.held, self.flip_tie = tool.held, flip_tie
         self.flip = _turn(self.model.long_axis, self.model.centroid)
         axes = np.linalg.svd(np.eye(3) - np.outer(self.model.long_axis, self.model.long_axis))[0][:, :2]
-        self.hops = [_turn(a, self.model.centroid, np.radians(s * hop_deg))
-                     for a in (self.model.long_axis, *axes.T) for s in (-1, 1)]
+        self.hops = [_turn(a, self.model.centroid, np.radians(s * d))
+                     for d in hop_deg for a in (self.model.long_axis, *axes.T) for s in (-1, 1)]
         self.turns = [Rotation.from_rotvec(np.radians(d) * a).as_matrix()
                       for a in (self.model.long_axis, *axes.T) for d in (-90, -30, 30, 90, 180)]
         if any(pose_error(S, self.flip)[1] < 5.0 for S in self.model.symmetries):
@@ -106,7 +108,7 @@ class ToolTracker:
         for K, X_TC, colour, hand, sil, contrast in zip(Ks, X_TaskCameras, colours, hands, near, contrasts):
             roi = cv2.dilate(sil.astype(np.uint8), self.roi).astype(bool)
             views.append(SilhouetteView(K, X_TC, colour & roi, hand, contrast))
-        fit = fit_contours(self.model, views, X0)
+        fit = fit_contours(self.model, views, X0, grip=None if self.held is None else self.held[0])
         return fit.X_TaskTool, fit.iou
 
     # -- global initialisation ----------------------------------------------------------------
@@ -169,21 +171,43 @@ class ToolTracker:
         a = np.cross(normals[0] / np.linalg.norm(normals[0]), normals[1] / np.linalg.norm(normals[1]))
         return a / np.linalg.norm(a) if np.linalg.norm(a) > 0.2 else None
 
-    def _candidates(self, evidence, Ks, X_TaskCameras, rolls: int = 72) -> np.ndarray:
-        """Rotations to try: the model's long axis laid along the seen axis (either way round) at every
-        `rolls`-th turn about it, then the seeded random set (for a view where the axis is not seen)."""
-        axis = self._axis(evidence, Ks, X_TaskCameras)
-        if axis is None:
-            return self.rotations
+    def _grip_direction(self, hands, evidence, centre, Ks, X_TaskCameras) -> np.ndarray | None:
+        """Unit vector (task frame) from the tool's centre to where the hand holds it: in each view the hand
+        pixel nearest the tool's evidence, triangulated (None without a grip, a hand in both views, or
+        a meeting within 30 px)."""
+        if self.held is None:
+            return None
+        near = []
+        for hand, mask in zip(hands, evidence):
+            hy, hx = np.nonzero(hand)
+            ty, tx = np.nonzero(mask)
+            if len(hx) < 50 or len(tx) < 20:
+                return None
+            i = np.argmin(np.hypot(hx - tx.mean(), hy - ty.mean()))
+            near.append([[hx[i], hy[i]]])
+        P = [projection_matrix(K, X_TC) for K, X_TC in zip(Ks, X_TaskCameras)]
+        p, error = triangulate(P[0], P[1], near[0], near[1])
+        d = p[0] - centre
+        return d / np.linalg.norm(d) if error[0] <= 30.0 and np.linalg.norm(d) > 1e-3 else None
+
+    def _candidates(self, evidence, Ks, X_TaskCameras, hands=None, centre=None, rolls: int = 72) -> np.ndarray:
+        """Rotations to try: the model's long axis laid along the seen axis (either way round), and its
+        direction to the grip along the seen direction to the hand (a pan, round but for its handle), at
+        every `rolls`-th turn about them, then the seeded random set (for a view where no axis is seen)."""
         found = []
-        for direction in (axis, -axis):
-            R0 = Rotation.align_vectors([direction], [self.model.long_axis])[0].as_matrix()
+        axis = self._axis(evidence, Ks, X_TaskCameras)
+        lines = [] if axis is None else [(axis, self.model.long_axis), (-axis, self.model.long_axis)]
+        to_hand = None if hands is None else self._grip_direction(hands, evidence, centre, Ks, X_TaskCameras)
+        if to_hand is not None:
+            lines.append((to_hand, self.held[0] - self.model.centroid))
+        for direction, model_direction in lines:
+            R0 = Rotation.align_vectors([direction], [model_direction])[0].as_matrix()
             for angle in np.linspace(0.0, 2 * np.pi, rolls, endpoint=False):
                 found.append(Rotation.from_rotvec(angle * direction).as_matrix() @ R0)
-        return np.concatenate([np.array(found), self.rotations])
+        return np.concatenate([np.reshape(found, (-1, 3, 3)), self.rotations])
 
     def initialise(self, images, hands, evidence, Ks, X_TaskCameras, near=None, keep: int = 5, previous=None,
-                   contrasts=(None, None)):
+                   contrasts=(None, None), hop_top: int = 3):
         """The best pose with no start to go by. `previous`, the last frame's pose where there is one: its
         rotation placed on the evidence is always refined too (a tool that moved far since, not turned), and
         its turns by 30, 90 and 180 degrees about the three axes join the candidates. `near` and
@@ -198,10 +222,10 @@ class ToolTracker:
                   for e in evidence]
         hidden = [cv2.resize(m.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for m in hands]
         targets = [np.array([np.nonzero(e)[1].mean(), np.nonzero(e)[0].mean()]) for e in shrink]
-        candidates = self._candidates(evidence, Ks, X_TaskCameras)
+        candidates = self._candidates(evidence, Ks, X_TaskCameras, hands, centre)
         priors = np.reshape([] if previous is None else [previous[:3, :3]] + [previous[:3, :3] @ F for F in self.turns],
                             (-1, 3, 3))
-        best, best_iou = None, -1.0
+        fits = []  # (pose, IoU) of every refined candidate
         seen = evidence if near is None else near
         for g, group in enumerate((candidates[: len(candidates) - len(self.rotations)], self.rotations)):
             if g == 0:
@@ -214,15 +238,15 @@ class ToolTracker:
                 placed.append(X)
                 scores[i] = np.mean([_iou(s, e, o) for s, e, o in zip(sils, shrink, hidden)])
             chosen = list(np.argsort(-scores)[:keep]) + ([0] if g == 0 and len(priors) else [])
-            for i in dict.fromkeys(chosen):
-                Xf, iou = self._fit(placed[i], contrasts, hands, seen, Ks, X_TaskCameras)
-                if iou > best_iou:
-                    best, best_iou = Xf, iou
-            if best_iou >= self.good_iou:  # the axis-guided search did it; no need for the random set
+            fits += [self._fit(placed[i], contrasts, hands, seen, Ks, X_TaskCameras) for i in dict.fromkeys(chosen)]
+            if max(f[1] for f in fits) >= self.good_iou:  # the axis-guided search did it; no need for the random set
                 break
-        if best is None:
+        if not fits:
             return None, 0.0
-        best, best_iou = self._hop((best, best_iou), contrasts, hands, seen, Ks, X_TaskCameras)
+        # the best few turned: the winner may sit in a wrong basin as deep as the right one's rim
+        fits.sort(key=lambda f: -f[1])
+        best, best_iou = max((self._hop(f, contrasts, hands, seen, Ks, X_TaskCameras) for f in fits[:hop_top]),
+                             key=lambda f: f[1])
         if self.held is not None:
             # a half turn about the handle (a spoon's bowl up or down) changes a silhouette little: where the
             # two fit alike, the one held the way a person holds the tool
@@ -232,8 +256,9 @@ class ToolTracker:
         return best, best_iou
 
     def _hop(self, fit, contrasts, hands, seen, Ks, X_TaskCameras):
-        """The best of a fit (pose, IoU) and the fits from it turned by hop_deg about each of three axes: a
-        thin part (a pan's handle) moves the outline little, and a turn may land in a better basin."""
+        """The best of a fit (pose, IoU) and the fits from it turned by each of hop_deg about each of three
+        axes: a thin part (a pan's handle) moves the outline little, and a turn may land in a better basin
+        (a pan spun 10 degrees off about its rim's axis: its handle's outline is out of the fit's reach)."""
         for hop in self.hops:
             X, iou = self._fit(fit[0] @ hop, contrasts, hands, seen, Ks, X_TaskCameras)
             if iou > fit[1]:
