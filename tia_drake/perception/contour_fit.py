@@ -177,11 +177,13 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
             ij = np.clip(np.round(uv).astype(int), 0, [w - 1, h - 1])
             hidden = view.occluder_mask[ij[:, 1], ij[:, 0]]
             # rim edges behind the tool itself project inside its silhouette: only the outline counts
-            sil = render_silhouette(model, X_CameraTool, view.K, (h, w))
-            ys, xs = np.nonzero(sil)
+            # (drawn at the pixels' own resolution: the test is to within 1.5 px)
+            sil = render_silhouette(model, X_CameraTool, view.K, (h, w), supersample=1)
+            corners = project(view.K, transform(X_CameraTool, model.vertices))
             on_rim = np.zeros(len(uv), bool)
-            if len(xs):  # distance to the silhouette's outline, within its bounding box only
-                x0, y0, x1, y1 = max(xs.min() - 3, 0), max(ys.min() - 3, 0), min(xs.max() + 4, w), min(ys.max() + 4, h)
+            x0, y0 = np.maximum(np.floor(corners.min(axis=0)).astype(int) - 3, 0)
+            x1, y1 = np.minimum(np.ceil(corners.max(axis=0)).astype(int) + 4, [w, h])
+            if x1 > x0 and y1 > y0:  # distance to the silhouette's outline, within its bounding box only
                 box = sil[y0:y1, x0:x1]
                 rim = (box - cv2.erode(box, np.ones((3, 3), np.uint8))) == 0
                 to_rim = cv2.distanceTransform(rim.astype(np.uint8), cv2.DIST_L2, 3)

@@ -49,13 +49,16 @@ def _iou(a: np.ndarray, b: np.ndarray, ignore: np.ndarray) -> float:
 class ToolTracker:
     def __init__(self, tool: ToolModel, stereo: StereoBackend | None = None, rotations: int = 1500,
                  roi_px: int = 24, lost_iou: float = 0.55, good_iou: float = 0.7, seed: int = 0,
-                 flip_tie: float = 0.03, hop_deg: tuple[float, ...] = (8.0, 20.0), sweep_iou: float = 0.8):
+                 flip_tie: float = 0.03, hop_deg: float = 45.0, hop_step_deg: float = 5.0, hop_refits: int = 3,
+                 sweep_iou: float = 0.8):
         self.model = MeshModel.from_trimesh(tool.mesh)
         self.held, self.flip_tie = tool.held, flip_tie
         self.flip = _turn(self.model.long_axis, self.model.centroid)
         axes = np.linalg.svd(np.eye(3) - np.outer(self.model.long_axis, self.model.long_axis))[0][:, :2]
+        steps = np.arange(hop_step_deg, hop_deg + 1e-9, hop_step_deg)
         self.hops = [_turn(a, self.model.centroid, np.radians(s * d))
-                     for d in hop_deg for a in (self.model.long_axis, *axes.T) for s in (-1, 1)]
+                     for d in steps for a in (self.model.long_axis, *axes.T) for s in (-1, 1)]
+        self.hop_refits = hop_refits
         self.turns = [Rotation.from_rotvec(np.radians(d) * a).as_matrix()
                       for a in (self.model.long_axis, *axes.T) for d in (-90, -30, 30, 90, 180)]
         if any(pose_error(S, self.flip)[1] < 5.0 for S in self.model.symmetries):
@@ -256,11 +259,20 @@ class ToolTracker:
         return best, best_iou
 
     def _hop(self, fit, contrasts, hands, seen, Ks, X_TaskCameras):
-        """The best of a fit (pose, IoU) and the fits from it turned by each of hop_deg about each of three
-        axes: a thin part (a pan's handle) moves the outline little, and a turn may land in a better basin
-        (a pan spun 10 degrees off about its rim's axis: its handle's outline is out of the fit's reach)."""
-        for hop in self.hops:
-            X, iou = self._fit(fit[0] @ hop, contrasts, hands, seen, Ks, X_TaskCameras)
+        """The best of a fit (pose, IoU) and the fits from its turns about three axes (every hop_step_deg up
+        to hop_deg either way), of which the `hop_refits` whose silhouettes best overlap the evidence (at
+        half resolution) are refit: a thin part (a pan's handle) moves the outline little, and a pan spun
+        10-40 degrees off about its rim's axis has its handle's outline out of the fit's reach."""
+        scale = 0.5
+        small = tuple(int(n * scale) for n in hands[0].shape)
+        shrink = [cv2.resize(e.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for e in seen]
+        hidden = [cv2.resize(m.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for m in hands]
+        turned = [fit[0] @ hop for hop in self.hops]
+        overlap = [np.mean([_iou(s, e, o) for s, e, o in
+                            zip(self._silhouettes(X, Ks, X_TaskCameras, small, scale, 2), shrink, hidden)])
+                   for X in turned]
+        for i in np.argsort(overlap)[::-1][: self.hop_refits]:
+            X, iou = self._fit(turned[i], contrasts, hands, seen, Ks, X_TaskCameras)
             if iou > fit[1]:
                 fit = (X, iou)
         return fit
