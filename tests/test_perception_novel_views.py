@@ -1,0 +1,123 @@
+"""Novel views on synthetic scenes with known geometry."""
+
+import cv2
+import numpy as np
+import pytest
+
+from tia_drake.perception import novel_views as nv
+from tia_drake.perception.task_frame import PerceptionError
+
+K = np.array([[503.17, 0.0, 319.5], [0.0, 503.17, 239.5], [0.0, 0.0, 1.0]])
+
+
+def look_at(eye, target=(0.0, 0.0, 0.05)) -> np.ndarray:
+    eye, target = np.asarray(eye, float), np.asarray(target, float)
+    z = (target - eye) / np.linalg.norm(target - eye)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    X = np.eye(4)
+    X[:3, :3], X[:3, 3] = np.c_[x, np.cross(z, x), z], eye
+    return X
+
+
+CAMERAS = [look_at([0.5, -0.45, 0.55]), look_at([0.55, 0.35, 0.5])]
+
+
+def project(K, X_TaskCamera, p):
+    p_C = (p - X_TaskCamera[:3, 3]) @ X_TaskCamera[:3, :3]
+    return np.c_[K[0, 0] * p_C[:, 0] / p_C[:, 2] + K[0, 2], K[1, 1] * p_C[:, 1] / p_C[:, 2] + K[1, 2]]
+
+
+def test_points_render_at_their_projections_nearest_in_front():
+    p = np.array([[0.0, 0.0, 0.05], [0.05, 0.02, 0.0], [0.0, 0.0, 0.0]], np.float32)
+    rgb = np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255]], np.uint8)
+    X = CAMERAS[0]
+    # the third point lies on the ray through the first, farther: hidden behind it
+    ray = p[0] - X[:3, 3]
+    p[2] = X[:3, 3] + 1.2 * ray
+    scene = nv.PointScene(p, rgb, np.full(3, 1e-4, np.float32))
+    image, covered = nv.render(scene, K, X, (480, 640), fill=False)
+    uv = np.round(project(K, X, p.astype(float))).astype(int)
+    np.testing.assert_array_equal(image[uv[0, 1], uv[0, 0]], [255, 0, 0])  # the near point, not the blue one
+    np.testing.assert_array_equal(image[uv[1, 1], uv[1, 0]], [0, 255, 0])
+    assert covered.sum() == 2
+
+
+def test_a_textured_plane_is_reconstructed_at_its_height_and_rendered_from_between():
+    """Two views of a textured plane 8 cm above the table: its points come back at that height, and a view
+    halfway between the cameras shows the plane's texture where the plane's own projection puts it."""
+    rng = np.random.default_rng(3)
+    side, size = 512, 0.4  # texture pixels across the 40 cm square, centred on the task origin
+    texture = cv2.resize(rng.integers(0, 256, (64, 64, 3), dtype=np.uint8), (side, side),
+                         interpolation=cv2.INTER_LINEAR)
+    h = 0.08
+
+    def view(X, K=K, shape=(480, 640)):
+        corners = np.array([[-size / 2, -size / 2, h], [size / 2, -size / 2, h], [size / 2, size / 2, h],
+                            [-size / 2, size / 2, h]])
+        H = cv2.getPerspectiveTransform(np.float32([[0, 0], [side, 0], [side, side], [0, side]]) - 0.5,
+                                        np.float32(project(K, X, corners)))
+        return cv2.warpPerspective(texture, H, shape[::-1], flags=cv2.INTER_LINEAR, borderValue=(90, 90, 90))
+
+    images = [view(X) for X in CAMERAS]
+    scene = nv.reconstruct(images, [K, K], CAMERAS)
+    on_plane = (np.abs(scene.p_Task[:, 0]) < 0.15) & (np.abs(scene.p_Task[:, 1]) < 0.15)
+    heights = scene.p_Task[on_plane, 2]
+    assert np.median(np.abs(heights - h)) < 0.003, np.median(np.abs(heights - h))
+    assert np.mean(np.abs(heights - h) < 0.01) > 0.8
+    X = nv.interpolated_pose(CAMERAS[0], CAMERAS[1], 0.5)
+    novel = nv.render_view(scene, K, X, (480, 640))  # the dataset's 128x128 view
+    K_view = nv.crop_intrinsics(K, (480, 640), 128)
+    truth = cv2.resize(view(X, nv.crop_intrinsics(K, (480, 640), 512), (512, 512)), (128, 128),
+                       interpolation=cv2.INTER_AREA)  # drawn finer and area-averaged, as a camera integrates
+    inner = np.zeros((128, 128), np.uint8)
+    uv = project(K_view, X, np.array([[-0.12, -0.12, h], [0.12, -0.12, h], [0.12, 0.12, h], [-0.12, 0.12, h]]))
+    cv2.fillConvexPoly(inner, np.round(uv).astype(np.int32), 1)
+    error = np.abs(novel.astype(float) - truth.astype(float))[inner > 0].mean()
+    assert error < 12.0, error  # measured 9.5 grey levels, of a texture whose contrast is about 70
+
+
+def test_novel_camera_poses_are_where_they_say():
+    target = nv.look_point(CAMERAS)
+    np.testing.assert_allclose(target, [0.0, 0.0, 0.05], atol=1e-9)  # both look at it
+    np.testing.assert_allclose(nv.interpolated_pose(CAMERAS[0], CAMERAS[1], 0.0), CAMERAS[0], atol=1e-9)
+    np.testing.assert_allclose(nv.interpolated_pose(CAMERAS[0], CAMERAS[1], 1.0), CAMERAS[1], atol=1e-9)
+    for yaw in (10.0, 20.0, 30.0):
+        X = nv.orbited_pose(CAMERAS[0], target, yaw)
+        assert nv.view_angle_deg(X, target, [CAMERAS[0]]) == pytest.approx(yaw, abs=1e-6)
+        # still looking at the target: it projects to the image centre
+        np.testing.assert_allclose(project(K, X, target[None])[0], K[:2, 2], atol=1e-6)
+    rng_a, rng_b = np.random.default_rng(7), np.random.default_rng(7)
+    for _ in range(5):  # seeded: the same seed, the same cameras
+        (kind_a, A), (kind_b, B) = nv.sample_pose(CAMERAS, rng_a), nv.sample_pose(CAMERAS, rng_b)
+        assert kind_a == kind_b and np.array_equal(A, B)
+
+
+def test_render_view_matches_the_datasets_crop_and_resize():
+    from tia_drake.perception.pipeline import crop_resize
+
+    rng = np.random.default_rng(0)
+    p = np.c_[rng.uniform(-0.3, 0.3, (200000, 2)), np.zeros(200000)].astype(np.float32)
+    rgb = (np.c_[p[:, 0] * 300 + 128, p[:, 1] * 300 + 128, np.full(len(p), 60)]).clip(0, 255).astype(np.uint8)
+    scene = nv.PointScene(p, rgb, np.full(len(p), 0.002, np.float32))
+    full, _ = nv.render(scene, K, CAMERAS[0], (480, 640))
+    small = nv.render_view(scene, K, CAMERAS[0], (480, 640))
+    assert small.shape == (128, 128, 3)
+    assert np.abs(small.astype(float) - crop_resize(full).astype(float)).mean() < 3.0
+
+
+def test_empty_or_degenerate_inputs_are_clear_errors():
+    empty = nv.PointScene(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint8), np.zeros(0, np.float32))
+    with pytest.raises(PerceptionError, match="empty"):
+        nv.render(empty, K, CAMERAS[0], (480, 640))
+    behind = nv.PointScene(np.array([[0.0, 0.0, 5.0]], np.float32), np.zeros((1, 3), np.uint8),
+                           np.full(1, 1e-3, np.float32))
+    with pytest.raises(PerceptionError, match="in view"):
+        nv.render(behind, K, CAMERAS[0], (480, 640))
+    blank = [np.full((480, 640, 3), 128, np.uint8)] * 2
+    with pytest.raises(PerceptionError, match="texture"):
+        nv.reconstruct(blank, [K, K], CAMERAS)
+    with pytest.raises(PerceptionError, match="same place"):
+        nv.reconstruct([np.zeros((480, 640, 3), np.uint8)] * 2, [K, K], [CAMERAS[0], CAMERAS[0]])
+    with pytest.raises(PerceptionError, match="camera pose"):
+        nv.reconstruct(blank, [K, K], [CAMERAS[0], np.full((4, 4), np.nan)])

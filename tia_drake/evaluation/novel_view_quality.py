@@ -1,0 +1,132 @@
+"""How good are the novel views? The recorded episode simulated again with extra cameras at the novel poses.
+
+A demo is seeded (`tia collect`: the same seed, the same episode), so its scene can be rendered again
+from any camera: MakeHumanStation with the episode's two tripods and, beside them, cameras at the
+novel poses (a camera adds no dynamics). Perception's side is the real pipeline's: the task frame
+from the board, the hand masks from the segmenter, the hand filled by the background, the two-view
+reconstruction rendered at the novel pose. Both go through the dataset's crop-then-resize to 128x128,
+and PSNR and SSIM are taken where the ground-truth render shows no hand (the hand is masked out of
+the novel view as out of the real ones). This module reads the simulator; perception never does.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from tia_drake.perception import novel_views as nv
+from tia_drake.perception.pipeline import crop_resize, open_episode, read_frames
+
+
+@dataclass(frozen=True)
+class ViewScore:
+    episode: str
+    frame: int
+    kind: str  # "real", "between", "around"
+    angle_deg: float  # from the nearest real camera, seen from the point both look at
+    psnr_db: float
+    ssim: float
+
+
+def psnr(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
+    d = (a.astype(np.float64) - b.astype(np.float64))[mask]
+    mse = float(np.mean(d**2)) if d.size else 0.0
+    return float("inf") if mse == 0 else 10.0 * np.log10(255.0**2 / mse)
+
+
+def ssim(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
+    """Mean SSIM (Wang et al. 2004; 7x7 Gaussian window, sigma 1.5, on grey levels) over `mask`."""
+    x, y = (cv2.cvtColor(im, cv2.COLOR_RGB2GRAY).astype(np.float64) for im in (a, b))
+    blur = lambda z: cv2.GaussianBlur(z, (7, 7), 1.5)  # noqa: E731
+    mx, my = blur(x), blur(y)
+    vx, vy, cxy = blur(x * x) - mx**2, blur(y * y) - my**2, blur(x * y) - mx * my
+    c1, c2 = (0.01 * 255) ** 2, (0.03 * 255) ** 2
+    s = ((2 * mx * my + c1) * (2 * cxy + c2)) / ((mx**2 + my**2 + c1) * (vx + vy + c2))
+    return float(s[mask].mean())
+
+
+def ground_truth_views(folder: Path, requests: list[tuple[int, np.ndarray]]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(rgb [H, W, 3], hand [H, W] bool) at each (frame, X_TaskCamera) of `requests`: the episode of
+    `folder` simulated again with a camera at every requested pose."""
+    from pydrake.math import RigidTransform
+    from pydrake.systems.analysis import Simulator
+
+    from tia_drake.human.record import RATE
+    from tia_drake.human.station import MakeHumanStation, TripodCamera, tripod_cameras
+
+    meta = json.loads((folder / "meta.json").read_text())
+    if "tool_visual" in meta:
+        raise ValueError(f"{folder}: a scanned-tool recording; the quality harness renders the project's tools only")
+    real = tripod_cameras(meta["seed"], wobble_deg=meta.get("camera_wobble_deg", 0.0))
+    poses = list({tuple(np.round(X, 9).ravel()): X for _, X in requests}.values())
+    extra = [TripodCamera(f"novel{k}", RigidTransform(X), real[0].width, real[0].height) for k, X in enumerate(poses)]
+    station = MakeHumanStation(task=meta["task"], seed=meta["seed"], cameras=real + extra, rate=RATE,
+                               speed=meta.get("tempo", 1.0), wobble_deg=meta.get("camera_wobble_deg", 0.0))
+    simulator = Simulator(station.diagram)
+    context = simulator.get_mutable_context()
+    station.SetInitialState(context)
+    simulator.Initialize()
+    hand = int(station.hand_body.index())
+    wanted = sorted({frame for frame, _ in requests})
+    shots = {}
+    for frame in wanted:
+        simulator.AdvanceTo((frame + 1) / RATE)  # frame k is sampled at k / RATE, read after the step to (k+1)/RATE
+        for k, image in enumerate(station.images[len(real):]):
+            image_context = image.GetMyContextFromRoot(context)
+            shots[frame, k] = (np.array(image.GetOutputPort("rgb").Eval(image_context)),
+                               np.array(image.GetOutputPort("label").Eval(image_context)) == hand)
+    index = {tuple(np.round(X, 9).ravel()): k for k, X in enumerate(poses)}
+    return [shots[frame, index[tuple(np.round(X, 9).ravel())]] for frame, X in requests]
+
+
+def novel_poses_for_scoring(X_TaskCameras: list[np.ndarray], angles=(10.0, 20.0, 30.0),
+                            weights=(0.25, 0.5, 0.75)) -> list[tuple[str, np.ndarray]]:
+    """The real cameras (0 degrees), each turned by +-`angles` about the task z axis through the point both
+    look at, and the poses `weights` of the way between them."""
+    target = nv.look_point(X_TaskCameras)
+    out = [("real", X) for X in X_TaskCameras]
+    for X in X_TaskCameras:
+        for a in angles:
+            out += [("around", nv.orbited_pose(X, target, s * a, 0.0, 1.0)) for s in (-1, 1)]
+    out += [("between", nv.interpolated_pose(X_TaskCameras[0], X_TaskCameras[1], w)) for w in weights]
+    return out
+
+
+def score_episode(folder: Path, hand_masks: np.ndarray, X_TaskCamera: np.ndarray, frames: list[int],
+                  **reconstruct) -> tuple[list[ViewScore], list[np.ndarray]]:
+    """Scores of the novel views of `frames` (hand masks [V, T, H, W] and X_TaskCamera [V, T, 4, 4] from
+    perception), and per frame an image grid: rows real | novel | ground truth, a column a pose."""
+    from tia_drake.perception.segmentation import background
+
+    episode = open_episode(folder)
+    videos = read_frames(episode)
+    Ks = [v.K for v in episode.views]
+    stills = [background(f, m) for f, m in zip(videos, hand_masks)]
+    plans = []
+    for t in frames:
+        cams = [X_TaskCamera[v, t] for v in range(2)]
+        if any(np.isnan(X).any() for X in cams):
+            continue
+        plans += [(t, kind, X, cams) for kind, X in novel_poses_for_scoring(cams)]
+    truth = ground_truth_views(folder, [(t, X) for t, _, X, _ in plans])
+    scores, grids, row = [], [], {}
+    scenes = {}
+    for (t, kind, X, cams), (gt_rgb, gt_hand) in zip(plans, truth):
+        if t not in scenes:
+            filled = [np.where(hand_masks[v, t][..., None], stills[v], videos[v][t]) for v in range(2)]
+            scenes[t] = (nv.reconstruct(filled, Ks, cams, **reconstruct), filled)
+        scene, filled = scenes[t]
+        image, _ = nv.render(scene, Ks[0], X, gt_rgb.shape[:2])
+        novel, gt = crop_resize(image), crop_resize(gt_rgb)
+        seen = crop_resize(gt_hand.astype(np.uint8) * 255) < 8  # no hand in the ground truth's pixel
+        angle = nv.view_angle_deg(X, nv.look_point(cams), cams)
+        scores.append(ViewScore(folder.name, t, kind, round(angle, 1), psnr(novel, gt, seen), ssim(novel, gt, seen)))
+        nearest = int(np.argmin([nv.view_angle_deg(X, nv.look_point(cams), [c]) for c in cams]))
+        row.setdefault(t, []).append(np.concatenate([crop_resize(filled[nearest]), novel, gt], 0))
+    for t, columns in row.items():
+        grids.append(np.concatenate(columns, 1))
+    return scores, grids

@@ -1,0 +1,307 @@
+"""Novel viewpoints from one frame pair: a coloured point scene from the two views, rendered from new camera poses.
+
+Reconstruction (`reconstruct`): each view's depth by plane sweep against the other view — the other
+image warped onto planes parallel to this view's image at inverse-uniform depths, a colour cost
+box-filtered over a window, the best depth per pixel — kept where the two views' depths agree
+(a point one view sees and the other does not, or a pixel matched wrongly, is dropped). Where the
+cost says nothing (a textureless table), the table plane of the task frame (z = 0, the board's)
+is taken when it fits as well as the best depth. The images come in with the hand already filled by
+the background (as the dataset's real views), so the hand is masked out of every novel view exactly
+as it is out of the real ones.
+
+Rendering (`render`): the points projected into the new camera, each splatted as a small square,
+nearest first (a z-buffer by sorting), then the pixels no point reached filled from their
+neighbours (OpenCV's inpainting). Numpy, not a differentiable renderer: points at the views'
+resolution already carry more detail than a 128x128 view shows, and one sort per view keeps it
+cheap on a CPU.
+
+Camera poses (`novel_poses`): between the two real cameras (the paper's interpolation: positions
+blended linearly about the look-at point, orientations by SLERP, weights from Beta(5, 2) or
+Beta(2, 5)) or around them (yaw, pitch and distance offsets about the point both look at).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from tia_drake.perception.task_frame import PerceptionError
+
+
+@dataclass(frozen=True)
+class PointScene:
+    p_Task: np.ndarray  # [N, 3] float32, task frame
+    rgb: np.ndarray  # [N, 3] uint8
+    spacing: np.ndarray  # [N] float32: metres between neighbouring points (a point's footprint)
+
+
+def _scaled(K: np.ndarray, scale: float) -> np.ndarray:
+    """K of the image resized by `scale` (pixel centres kept: u' = (u + 0.5) s - 0.5)."""
+    S = np.array([[scale, 0.0, 0.5 * scale - 0.5], [0.0, scale, 0.5 * scale - 0.5], [0.0, 0.0, 1.0]])
+    return S @ K
+
+
+def _rays(K: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """[H, W, 3] camera-frame rays with z = 1 through every pixel centre."""
+    h, w = shape
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    return np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], axis=-1)
+
+
+def _table_depth(K: np.ndarray, X_TaskCamera: np.ndarray, shape) -> np.ndarray:
+    """[H, W] depth (camera z) at which each pixel's ray meets the task frame's z = 0 plane (inf if never)."""
+    rays = _rays(K, shape) @ X_TaskCamera[:3, :3].T  # task-frame directions, scaled to unit camera z
+    height = X_TaskCamera[2, 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = -height / rays[..., 2]
+    return np.where(depth > 0, depth, np.inf)
+
+
+def _plane_cost(a: np.ndarray, other: np.ndarray, K, K_other, X_OC: np.ndarray, n: np.ndarray, d: float,
+                window: int, clip: float) -> np.ndarray:
+    """[H, W]: the mean absolute colour difference over a window between image `a` (float) and `other` warped
+    onto the plane n.X = d of `a`'s camera (X_OC: that camera in the other's frame); `clip` where the warp
+    leaves `other`."""
+    h, w = a.shape[:2]
+    H = K_other @ (X_OC[:3, :3] + np.outer(X_OC[:3, 3], n / d)) @ np.linalg.inv(K)
+    warped = cv2.warpPerspective(other, H, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+    seen = cv2.warpPerspective(np.ones(other.shape[:2], np.uint8), H, (w, h),
+                               flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP)
+    c = np.minimum(np.abs(a - warped.astype(np.float32)).mean(axis=-1), clip)
+    c[seen == 0] = clip
+    return cv2.blur(c, (window, window))
+
+
+def depth_map(image, other, K, K_other, X_TaskCamera, X_TaskOther, heights: tuple[float, float] = (-0.02, 0.6),
+              planes: int = 160, window: int = 7, clip: float = 40.0, table_slack: float = 3.0) -> np.ndarray:
+    """[H, W] depth (camera z, metres) of `image` by plane sweep against `other` over planes parallel to the
+    task frame's table (z = const, from heights[0] to heights[1]: nothing is under the table, the work is
+    within reach above it; a table, a board, a pan lie flat in them, so a window sees no slant). nan
+    where the best match is no match (cost at `clip`) or the pixel looks above every plane. Where the
+    table plane itself (z = 0) costs within `table_slack` of the best, the table."""
+    levels = np.unique(np.r_[np.linspace(heights[0], heights[1], planes), 0.0])
+    X_OC = np.linalg.inv(X_TaskOther) @ X_TaskCamera
+    a = image.astype(np.float32)
+    n, above = -X_TaskCamera[2, :3], X_TaskCamera[2, 3]  # task z in this camera's frame (down); the camera's height
+    rise = (_rays(K, image.shape[:2]) @ X_TaskCamera[2, :3]).astype(np.float32)  # task z per metre of depth
+    costs = np.stack([_plane_cost(a, other, K, K_other, X_OC, n, above - z, window, clip) if above - z > 0.05
+                      else np.full(a.shape[:2], clip, np.float32) for z in levels])
+    best = np.argmin(costs, axis=0)
+    least = np.take_along_axis(costs, best[None], 0)[0]
+    # sub-plane refinement: a parabola through the best plane's cost and its two neighbours
+    i0, i2 = np.clip(best - 1, 0, len(levels) - 1), np.clip(best + 1, 0, len(levels) - 1)
+    c0 = np.take_along_axis(costs, i0[None], 0)[0]
+    c2 = np.take_along_axis(costs, i2[None], 0)[0]
+    curve = c0 - 2 * least + c2
+    shift = np.where((curve > 1e-6) & (i0 != best) & (i2 != best), 0.5 * (c0 - c2) / np.maximum(curve, 1e-6), 0.0)
+    height = np.interp(best + np.clip(shift, -0.5, 0.5), np.arange(len(levels)), levels)
+    table = int(np.flatnonzero(levels == 0.0)[0])
+    height = np.where((costs[table] < clip * 0.999) & (costs[table] <= least + table_slack), 0.0, height)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = (height - above) / rise
+    depth[(least >= clip * 0.999) & (height != 0.0)] = np.nan
+    depth[~(depth > 0)] = np.nan
+    return depth
+
+
+def backdrop(depth: np.ndarray, K: np.ndarray, X_TaskCamera: np.ndarray, far: float = 3.0,
+             sky: float = 6.0) -> np.ndarray:
+    """`depth` with its holes (nan: no match, a surface only this view sees or without texture) on the
+    table plane where the pixel's ray meets it within `far`, else at `sky` (the backdrop)."""
+    table = _table_depth(K, X_TaskCamera, depth.shape)
+    fill = np.where(np.isfinite(table) & (table < far), table, sky)
+    return np.where(np.isnan(depth), fill, depth)
+
+
+def _points(depth: np.ndarray, K: np.ndarray, X_TaskCamera: np.ndarray) -> np.ndarray:
+    p_C = _rays(K, depth.shape) * depth[..., None]
+    return p_C @ X_TaskCamera[:3, :3].T + X_TaskCamera[:3, 3]
+
+
+def _project(K, X_TaskCamera, p_Task):
+    p_C = (p_Task - X_TaskCamera[:3, 3]) @ X_TaskCamera[:3, :3]
+    z = p_C[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = np.stack([K[0, 0] * p_C[..., 0] / z + K[0, 2], K[1, 1] * p_C[..., 1] / z + K[1, 2]], axis=-1)
+    return uv, z
+
+
+def reconstruct(images, Ks, X_TaskCameras, scale: float = 0.5, agree: float = 0.03, **sweep) -> PointScene:
+    """The coloured points of one frame pair (images hand-filled, [H, W, 3] uint8 RGB; Ks 3x3; X_TaskCamera
+    4x4 from the board) at `scale` of the views' resolution: each view's plane-sweep depth, kept where
+    the other view's depth at the point's projection agrees within `agree` of the depth (relative);
+    pixels without a match on the table plane or the far backdrop."""
+    if len(images) != 2:
+        raise PerceptionError(f"novel views: {len(images)} views given; the reconstruction needs two")
+    if any(np.isnan(X).any() for X in X_TaskCameras):
+        raise PerceptionError("novel views: a view has no camera pose (the board was not seen in this frame)")
+    baseline = np.linalg.norm(X_TaskCameras[0][:3, 3] - X_TaskCameras[1][:3, 3])
+    if baseline < 0.01:
+        raise PerceptionError(f"novel views: the two cameras are at the same place ({baseline * 1000:.1f} mm apart); "
+                              f"depth from two views needs a baseline")
+    for i, image in enumerate(images):
+        grey = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY).astype(np.float32)
+        spread = np.sqrt(np.maximum(cv2.blur(grey**2, (7, 7)) - cv2.blur(grey, (7, 7)) ** 2, 0.0))
+        if np.mean(spread > 2.0) < 0.01:
+            raise PerceptionError(f"novel views: view {i} has no texture to match (a blank or uniform image)")
+    small = [cv2.resize(im, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) for im in images]
+    Ks_ = [_scaled(K, scale) for K in Ks]
+    depths = [depth_map(small[i], small[1 - i], Ks_[i], Ks_[1 - i], X_TaskCameras[i], X_TaskCameras[1 - i], **sweep)
+              for i in range(2)]
+    points, colours, spacing = [], [], []
+    for i in range(2):
+        matched = np.isfinite(depths[i])
+        uv, z = _project(Ks_[1 - i], X_TaskCameras[1 - i], _points(np.where(matched, depths[i], 1.0), Ks_[i],
+                                                                    X_TaskCameras[i]))
+        h, w = depths[1 - i].shape
+        ij = np.round(np.nan_to_num(uv, nan=-1.0)).astype(int)
+        inside = matched & (ij[..., 0] >= 0) & (ij[..., 0] < w) & (ij[..., 1] >= 0) & (ij[..., 1] < h)
+        there = np.full(depths[i].shape, np.nan)
+        there[inside] = depths[1 - i][ij[..., 1][inside], ij[..., 0][inside]]
+        # a match is kept where the other view's depth there is the same surface (or it falls outside the
+        # other view, whose image the sweep matched it in anyway); a pixel without a match joins the backdrop
+        keep = (matched & (~inside | (np.abs(there - z) <= agree * z))) | ~matched
+        depth = backdrop(depths[i], Ks_[i], X_TaskCameras[i])
+        points.append(_points(depth, Ks_[i], X_TaskCameras[i])[keep])
+        colours.append(small[i][keep])
+        spacing.append((depth[keep] / Ks_[i][0, 0]).astype(np.float32))
+    p = np.concatenate(points).astype(np.float32)
+    if len(p) < 100:
+        raise PerceptionError(f"novel views: the reconstruction has {len(p)} points (expected thousands): the two "
+                              f"views share too little of the scene")
+    return PointScene(p, np.concatenate(colours), np.concatenate(spacing))
+
+
+def render(scene: PointScene, K: np.ndarray, X_TaskCamera: np.ndarray, shape: tuple[int, int],
+           fill: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """(image [H, W, 3] uint8, covered [H, W] bool) of the scene seen by a camera with intrinsics K at
+    X_TaskCamera: every point a square of its footprint, the nearest in front; where no point lands, the
+    neighbours' colours filled in (`fill`). An empty scene, or one of which nothing is in view, is an error."""
+    h, w = shape
+    if len(scene.p_Task) == 0:
+        raise PerceptionError("novel views: the scene is empty; nothing to render")
+    uv, z = _project(K, X_TaskCamera, scene.p_Task)
+    front = z > 1e-3
+    radius = np.clip(np.ceil(0.5 * K[0, 0] * scene.spacing[front] / z[front] - 0.5), 0, 3).astype(int)
+    uv, z, rgb = uv[front], z[front], scene.rgb[front]
+    order = np.argsort(-z)  # far first: a nearer point written later wins
+    uv, z, rgb, radius = uv[order], z[order], rgb[order], radius[order]
+    image = np.zeros((h, w, 3), np.uint8)
+    depth = np.full((h, w), np.inf, np.float32)
+    covered = np.zeros((h, w), bool)
+    base = np.round(uv).astype(int)
+    for r in range(int(radius.max(initial=0)) + 1):
+        sel = radius >= r
+        for dx in range(-r, r + 1):
+            for dy in range(-r, r + 1):
+                if max(abs(dx), abs(dy)) != r:
+                    continue
+                x, y = base[sel, 0] + dx, base[sel, 1] + dy
+                ok = (x >= 0) & (x < w) & (y >= 0) & (y < h)
+                xs, ys, zs, cs = x[ok], y[ok], z[sel][ok], rgb[sel][ok]
+                # a ring written after the centres only where it is nearer than what is there
+                nearer = zs < depth[ys, xs] - (0.0 if r == 0 else 0.01 * zs)
+                xs, ys, zs, cs = xs[nearer], ys[nearer], zs[nearer], cs[nearer]
+                image[ys, xs], depth[ys, xs], covered[ys, xs] = cs, zs, True
+    if not covered.any():
+        raise PerceptionError("novel views: no point of the scene is in view of the novel camera")
+    if fill and not covered.all():
+        image = cv2.inpaint(image, (~covered).astype(np.uint8), 3, cv2.INPAINT_TELEA)
+    return image, covered
+
+
+def crop_intrinsics(K: np.ndarray, shape: tuple[int, int], side: int) -> np.ndarray:
+    """K of the dataset's view of an image of `shape` (H, W): its centred square crop area-resized to side."""
+    h, w = shape
+    s = min(h, w)
+    K = np.array(K, float)
+    K[0, 2] -= (w - s) // 2
+    K[1, 2] -= (h - s) // 2
+    return _scaled(K, side / s)
+
+
+def render_view(scene: PointScene, K: np.ndarray, X_TaskCamera: np.ndarray, shape: tuple[int, int], side: int = 128,
+                supersample: int = 2) -> np.ndarray:
+    """[side, side, 3] uint8: what the dataset holds of a camera (intrinsics K, images of `shape`) at
+    X_TaskCamera — the centred square crop, area-resized — rendered `supersample` times finer, then
+    area-averaged as the real views are."""
+    fine = side * supersample
+    image, _ = render(scene, crop_intrinsics(K, shape, fine), X_TaskCamera, (fine, fine))
+    return cv2.resize(image, (side, side), interpolation=cv2.INTER_AREA)
+
+
+@dataclass(frozen=True)
+class NovelViewOptions:
+    """Where novel cameras go: with probability `between` the paper's interpolation between the two real
+    cameras (weight from Beta(5, 2) or Beta(2, 5)), else around a real camera by uniform yaw, pitch and
+    distance offsets."""
+
+    between: float = 0.5
+    yaw_deg: float = 30.0
+    pitch_deg: float = 15.0
+    distance: tuple[float, float] = (0.9, 1.1)
+
+
+def sample_pose(X_TaskCameras, rng: np.random.Generator, options: NovelViewOptions = NovelViewOptions()):
+    """(kind, X_TaskCamera) of one seeded novel camera for the two real ones."""
+    if rng.random() < options.between:
+        w = rng.beta(5, 2) if rng.random() < 0.5 else rng.beta(2, 5)
+        return "between", interpolated_pose(X_TaskCameras[0], X_TaskCameras[1], w)
+    X = X_TaskCameras[int(rng.integers(2))]
+    return "around", orbited_pose(X, look_point(X_TaskCameras), rng.uniform(-1, 1) * options.yaw_deg,
+                                  rng.uniform(-1, 1) * options.pitch_deg, rng.uniform(*options.distance))
+
+
+def look_point(X_TaskCameras) -> np.ndarray:
+    """The point nearest both cameras' optical axes (least squares)."""
+    A, b = np.zeros((3, 3)), np.zeros(3)
+    for X in X_TaskCameras:
+        d = X[:3, 2] / np.linalg.norm(X[:3, 2])
+        P = np.eye(3) - np.outer(d, d)
+        A += P
+        b += P @ X[:3, 3]
+    return np.linalg.solve(A, b)
+
+
+def interpolated_pose(X0: np.ndarray, X1: np.ndarray, weight: float) -> np.ndarray:
+    """The camera `weight` of the way from X0 to X1: the distance to the look-at point and the direction from it
+    blended, the orientation by SLERP."""
+    target = look_point([X0, X1])
+    r0, r1 = X0[:3, 3] - target, X1[:3, 3] - target
+    direction = (1 - weight) * r0 / np.linalg.norm(r0) + weight * r1 / np.linalg.norm(r1)
+    distance = (1 - weight) * np.linalg.norm(r0) + weight * np.linalg.norm(r1)
+    X = np.eye(4)
+    X[:3, :3] = Slerp([0.0, 1.0], Rotation.from_matrix([X0[:3, :3], X1[:3, :3]]))(weight).as_matrix()
+    X[:3, 3] = target + distance * direction / np.linalg.norm(direction)
+    return X
+
+
+def orbited_pose(X: np.ndarray, target: np.ndarray, yaw_deg: float, pitch_deg: float = 0.0,
+                 distance_scale: float = 1.0) -> np.ndarray:
+    """Camera X moved on a sphere about `target`, still looking the same way at it: turned by `yaw_deg` about
+    the axis through the target that is upright (task z) but for the part along the view, then tilted by
+    `pitch_deg` about the level axis across the view, its distance scaled. A yaw (or a pitch) alone moves
+    the camera's direction from the target by exactly that angle."""
+    d = (X[:3, 3] - target) / np.linalg.norm(X[:3, 3] - target)
+    up = np.array([0.0, 0.0, 1.0]) - d[2] * d
+    up = up / np.linalg.norm(up) if np.linalg.norm(up) > 1e-6 else np.cross(d, [1.0, 0.0, 0.0])
+    across = np.cross(d, up)
+    R = Rotation.from_rotvec(np.radians(pitch_deg) * across).as_matrix() @ \
+        Rotation.from_rotvec(np.radians(yaw_deg) * up).as_matrix()
+    out = np.eye(4)
+    out[:3, :3] = R @ X[:3, :3]
+    out[:3, 3] = target + distance_scale * (R @ (X[:3, 3] - target))
+    return out
+
+
+def view_angle_deg(X: np.ndarray, target: np.ndarray, real: list[np.ndarray]) -> float:
+    """Degrees between the directions from `target` to camera X and to the nearest real camera."""
+    d = X[:3, 3] - target
+    angles = []
+    for Y in real:
+        e = Y[:3, 3] - target
+        angles.append(np.degrees(np.arccos(np.clip(d @ e / (np.linalg.norm(d) * np.linalg.norm(e)), -1.0, 1.0))))
+    return float(min(angles))
