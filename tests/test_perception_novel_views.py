@@ -43,22 +43,23 @@ def test_points_render_at_their_projections_nearest_in_front():
     assert covered.sum() == 2
 
 
+def plane_view(X, K=K, shape=(480, 640), h=0.08, seed=3):
+    """A camera's image of a randomly textured 40 cm square at height h above the task origin, grey around."""
+    side, size = 512, 0.4  # texture pixels across the square
+    texture = cv2.resize(np.random.default_rng(seed).integers(0, 256, (64, 64, 3), dtype=np.uint8), (side, side),
+                         interpolation=cv2.INTER_LINEAR)
+    corners = np.array([[-size / 2, -size / 2, h], [size / 2, -size / 2, h], [size / 2, size / 2, h],
+                        [-size / 2, size / 2, h]])
+    H = cv2.getPerspectiveTransform(np.float32([[0, 0], [side, 0], [side, side], [0, side]]) - 0.5,
+                                    np.float32(project(K, X, corners)))
+    return cv2.warpPerspective(texture, H, shape[::-1], flags=cv2.INTER_LINEAR, borderValue=(90, 90, 90))
+
+
 def test_a_textured_plane_is_reconstructed_at_its_height_and_rendered_from_between():
     """Two views of a textured plane 8 cm above the table: its points come back at that height, and a view
     halfway between the cameras shows the plane's texture where the plane's own projection puts it."""
-    rng = np.random.default_rng(3)
-    side, size = 512, 0.4  # texture pixels across the 40 cm square, centred on the task origin
-    texture = cv2.resize(rng.integers(0, 256, (64, 64, 3), dtype=np.uint8), (side, side),
-                         interpolation=cv2.INTER_LINEAR)
     h = 0.08
-
-    def view(X, K=K, shape=(480, 640)):
-        corners = np.array([[-size / 2, -size / 2, h], [size / 2, -size / 2, h], [size / 2, size / 2, h],
-                            [-size / 2, size / 2, h]])
-        H = cv2.getPerspectiveTransform(np.float32([[0, 0], [side, 0], [side, side], [0, side]]) - 0.5,
-                                        np.float32(project(K, X, corners)))
-        return cv2.warpPerspective(texture, H, shape[::-1], flags=cv2.INTER_LINEAR, borderValue=(90, 90, 90))
-
+    view = plane_view
     images = [view(X) for X in CAMERAS]
     scene = nv.reconstruct(images, [K, K], CAMERAS)
     on_plane = (np.abs(scene.p_Task[:, 0]) < 0.15) & (np.abs(scene.p_Task[:, 1]) < 0.15)
@@ -121,3 +122,29 @@ def test_empty_or_degenerate_inputs_are_clear_errors():
         nv.reconstruct([np.zeros((480, 640, 3), np.uint8)] * 2, [K, K], [CAMERAS[0], CAMERAS[0]])
     with pytest.raises(PerceptionError, match="camera pose"):
         nv.reconstruct(blank, [K, K], [CAMERAS[0], np.full((4, 4), np.nan)])
+
+
+def test_novel_steps_keep_the_real_actions_and_are_seeded():
+    from pathlib import Path
+
+    from tia_drake.perception.pipeline import EpisodePerception, filled_frames, masked_steps, novel_steps
+    from tia_drake.perception.tool_tracking import TRACKED
+
+    T = 3
+    poses = np.stack([np.eye(4)] * T)
+    poses[:, 0, 3] = np.arange(T) * 0.01
+    X_TaskCamera = np.stack([np.stack([X] * T) for X in CAMERAS])
+    hands = np.zeros((2, T, 480, 640), bool)
+    frames = [np.stack([plane_view(X)] * T) for X in CAMERAS]
+    result = EpisodePerception(Path("x"), X_TaskCamera, np.zeros((2, T)), hands, poses, np.full(T, TRACKED),
+                               np.ones(T))
+    filled = filled_frames(result, frames)
+    real = list(masked_steps(result, filled))
+    runs = [list(novel_steps(result, filled, [K, K], 2, np.random.default_rng(5))) for _ in range(2)]
+    assert len(runs[0]) == 2  # one run of steps (0, 1), two cameras
+    for (k, kind, X, first, images, tool_pose, action), again in zip(runs[0], runs[1]):
+        assert first == 0 and images.shape == (2, 128, 128, 3) and kind in ("between", "around")
+        np.testing.assert_array_equal(tool_pose, real[0][3])  # the same task-frame poses and actions as the real views
+        np.testing.assert_array_equal(action, real[0][4])
+        assert np.array_equal(images, again[4]) and np.array_equal(X, again[2])  # the same seed, the same views
+        assert images.std() > 20  # the plane's texture, not a blank

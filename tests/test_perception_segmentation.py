@@ -89,7 +89,7 @@ def test_dataset_steps_pair_each_pose_with_the_next_and_skip_lost_frames():
     from pathlib import Path
 
     from tia_drake.frames import pose_to_vector9
-    from tia_drake.perception.pipeline import EpisodePerception, masked_steps
+    from tia_drake.perception.pipeline import EpisodePerception, filled_frames, masked_steps
     from tia_drake.perception.tool_tracking import LOST, TRACKED
     from pydrake.math import RigidTransform
 
@@ -104,7 +104,7 @@ def test_dataset_steps_pair_each_pose_with_the_next_and_skip_lost_frames():
         hands[:, t, :10, 10 * t:10 * t + 10] = True  # a hand moving along the top
     frames = [np.where(hands[v][..., None], 255, np.full((T, h, w, 3), 50)).astype(np.uint8) for v in range(2)]
     result = EpisodePerception(Path("x"), np.zeros((2, T, 4, 4)), np.zeros((2, T)), hands, poses, status, np.ones(T))
-    runs = list(masked_steps(result, frames))
+    runs = list(masked_steps(result, filled_frames(result, frames)))
     # steps 0 and 1 (step 2's next pose is lost), then step 4 (to 5), in each view
     assert [(v, first, len(images)) for v, first, images, _, _ in runs] == [(0, 0, 2), (0, 4, 1), (1, 0, 2), (1, 4, 1)]
     for v, first, images, tool_pose, action in runs:

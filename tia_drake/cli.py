@@ -258,6 +258,13 @@ def make_parser() -> argparse.ArgumentParser:
                       help="hand segmenter folder from `tia train-segmenter`, or 'colour' (default: %(default)s)")
     proc.add_argument("--score", action="store_true", help="grade against each episode's ground_truth.npz")
     proc.add_argument("--jobs", type=int, default=1, help="episodes perceived at a time (default: 1)")
+    proc.add_argument("--novel-views", type=int, default=0, metavar="K",
+                      help="K synthetic camera views per run of steps, from the two-view reconstruction (default: 0)")
+    proc.add_argument("--novel-seed", type=int, default=0, help="seed of the novel cameras (default: 0)")
+    proc.add_argument("--novel-between", type=float, default=0.5,
+                      help="share of novel cameras between the real two; the rest go around one (default: 0.5)")
+    proc.add_argument("--novel-yaw", type=float, default=30.0, help="around a real camera: yaw range +- deg (30)")
+    proc.add_argument("--novel-pitch", type=float, default=15.0, help="around a real camera: pitch range +- deg (15)")
     proc.add_argument("--quiet", action="store_true", help="no progress bar")
     proc.set_defaults(func=_process)
 
@@ -300,7 +307,11 @@ def _process(args) -> int:
     from tia_drake.perception.task_frame import PerceptionError
 
     try:
-        summary, results = process(args.demos, args.out, args.tool_model, args.segmenter, args.quiet, args.jobs)
+        from tia_drake.perception.novel_views import NovelViewOptions
+
+        options = NovelViewOptions(args.novel_between, args.novel_yaw, args.novel_pitch)
+        summary, results = process(args.demos, args.out, args.tool_model, args.segmenter, args.quiet, args.jobs,
+                                   args.novel_views, args.novel_seed, options)
         print(f"{args.out}: {summary['steps']} steps in {summary['buffer_episodes']} runs from {summary['episodes']} "
               f"episodes x 2 views; {summary['frames_lost']} frames without a tool pose; cache {summary['cache']}")
         if args.score:

@@ -244,6 +244,13 @@ class NovelViewOptions:
     pitch_deg: float = 15.0
     distance: tuple[float, float] = (0.9, 1.1)
 
+    def __post_init__(self):
+        if not 0.0 <= self.between <= 1.0:
+            raise PerceptionError(f"novel views: between={self.between}; expected a share in [0, 1]")
+        if self.yaw_deg < 0 or self.pitch_deg < 0 or not 0 < self.distance[0] <= self.distance[1]:
+            raise PerceptionError(f"novel views: yaw {self.yaw_deg}, pitch {self.pitch_deg}, distance "
+                                  f"{self.distance}; expected ranges >= 0 and 0 < near <= far")
+
 
 def sample_pose(X_TaskCameras, rng: np.random.Generator, options: NovelViewOptions = NovelViewOptions()):
     """(kind, X_TaskCamera) of one seeded novel camera for the two real ones."""

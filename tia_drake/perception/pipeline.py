@@ -130,31 +130,66 @@ def crop_resize(image: np.ndarray, side: int = IMAGE_SIDE) -> np.ndarray:
     return cv2.resize(image[y0:y0 + s, x0:x0 + s], (side, side), interpolation=cv2.INTER_AREA)
 
 
-def masked_steps(result: EpisodePerception, frames: list[np.ndarray]):
-    """Yields (view, first frame, images [L,128,128,3], tool_pose [L,9], action [L,9]) per run of steps."""
-    from pydrake.math import RigidTransform
-
-    from tia_drake.frames import pose_to_vector9
-
+def _runs(result: EpisodePerception) -> list[tuple[int, int]]:
+    """[a, b) runs of frames that each have a pose now and next (a lost frame ends a run)."""
     valid = result.status != LOST
-    usable = valid[:-1] & valid[1:]  # a step needs the pose now and the next one
-    pose9 = np.array([pose_to_vector9(RigidTransform(X)) if ok else np.full(9, np.nan)
-                      for X, ok in zip(result.X_TaskTool, valid)])
+    usable = list(valid[:-1] & valid[1:]) + [False]
     runs, start = [], None
-    for t, ok in enumerate(list(usable) + [False]):
+    for t, ok in enumerate(usable):
         if ok and start is None:
             start = t
         elif not ok and start is not None:
             runs.append((start, t))
             start = None
+    return runs
+
+
+def filled_frames(result: EpisodePerception, frames: list[np.ndarray]) -> list[np.ndarray]:
+    """Per view [T, H, W, 3]: the frames with the hand's pixels filled by the static background behind them."""
+    out = []
     for v, view_frames in enumerate(frames):
         still = background(view_frames, result.hand_masks[v])
-        for a, b in runs:
-            images = []
-            for t in range(a, b):
-                image = np.where(result.hand_masks[v, t][..., None], still, view_frames[t])
-                images.append(crop_resize(image))
-            yield v, a, np.stack(images), pose9[a:b], pose9[a + 1:b + 1]
+        out.append(np.where(result.hand_masks[v][..., None], still, view_frames))
+    return out
+
+
+def _pose9(result: EpisodePerception) -> np.ndarray:
+    from pydrake.math import RigidTransform
+
+    from tia_drake.frames import pose_to_vector9
+
+    return np.array([pose_to_vector9(RigidTransform(X)) if ok else np.full(9, np.nan)
+                     for X, ok in zip(result.X_TaskTool, result.status != LOST)])
+
+
+def masked_steps(result: EpisodePerception, filled: list[np.ndarray]):
+    """Yields (view, first frame, images [L,128,128,3], tool_pose [L,9], action [L,9]) per run of steps."""
+    pose9 = _pose9(result)
+    for v, view_frames in enumerate(filled):
+        for a, b in _runs(result):
+            yield v, a, np.stack([crop_resize(view_frames[t]) for t in range(a, b)]), pose9[a:b], pose9[a + 1:b + 1]
+
+
+def novel_steps(result: EpisodePerception, filled: list[np.ndarray], Ks: list[np.ndarray], count: int,
+                rng: np.random.Generator, options=None):
+    """Yields (k, kind, X_TaskCamera, first frame, images, tool_pose, action) for `count` seeded novel cameras
+    per run of steps (each fixed in the task frame for its run, placed from the real cameras at the run's
+    first frame): every frame of the run reconstructed from its two hand-filled views and rendered there.
+    The actions are the real steps': they live in the task frame, whatever the viewpoint."""
+    from tia_drake.perception.novel_views import NovelViewOptions, reconstruct, render_view, sample_pose
+
+    options = options or NovelViewOptions()
+    pose9 = _pose9(result)
+    shape = filled[0].shape[1:3]
+    for a, b in _runs(result):
+        cameras = [sample_pose([result.X_TaskCamera[v, a] for v in range(2)], rng, options) for _ in range(count)]
+        images = [[] for _ in cameras]
+        for t in range(a, b):
+            scene = reconstruct([f[t] for f in filled], Ks, [result.X_TaskCamera[v, t] for v in range(2)])
+            for out, (_, X) in zip(images, cameras):
+                out.append(render_view(scene, Ks[0], X, shape, IMAGE_SIDE))
+        for k, ((kind, X), views) in enumerate(zip(cameras, images)):
+            yield k, kind, X, a, np.stack(views), pose9[a:b], pose9[a + 1:b + 1]
 
 
 def _fingerprint(segmenter: str | Path) -> str:
@@ -176,10 +211,11 @@ def _perceive_and_cache(folder: Path, tool: tuple[Path, Path | None], segmenter:
 
 
 def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = None,
-            segmenter: str | Path = SEGMENTER, quiet: bool = False,
-            jobs: int = 1) -> tuple[dict, list[EpisodePerception]]:
+            segmenter: str | Path = SEGMENTER, quiet: bool = False, jobs: int = 1, novel_views: int = 0,
+            novel_seed: int = 0, novel_options=None) -> tuple[dict, list[EpisodePerception]]:
     """Perceives every episode under `demos` (resuming from the cache; `jobs` episodes at a time) and
-    writes the replay buffer `out`."""
+    writes the replay buffer `out`, with `novel_views` synthetic cameras per run of steps beside the two
+    real ones (seeded by `novel_seed`; where they go: novel_views.NovelViewOptions)."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     from tqdm import tqdm
@@ -208,18 +244,32 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
             save(perceive(folder, model, segmenter), path, settings)
             bar.update()
     bar.close()
+    if novel_views < 0:
+        raise PerceptionError(f"--novel-views {novel_views}: expected 0 or more synthetic views per run")
     episodes, sources, lost, results = [], [], {}, []
-    for folder, model, path, settings in plans:
+    rng = np.random.default_rng(novel_seed)
+    for folder, model, path, settings in tqdm(plans, desc="dataset", disable=quiet or not novel_views, unit="episode"):
         result = load(path, folder, settings)
         results.append(result)
         lost[folder.name] = int((result.status == LOST).sum())
-        frames = read_frames(open_episode(folder))
-        for view, first, images, tool_pose, action in masked_steps(result, frames):
+        recording = open_episode(folder)
+        filled = filled_frames(result, read_frames(recording))
+        for view, first, images, tool_pose, action in masked_steps(result, filled):
             episodes.append(Episode(images, tool_pose, action))
-            sources.append({"episode": folder.name, "view": f"view{view}", "first_frame": first})
+            sources.append({"episode": folder.name, "view": f"view{view}", "first_frame": first, "synthetic": False})
+        if novel_views:
+            Ks = [v.K for v in recording.views]
+            for k, kind, X, first, images, tool_pose, action in novel_steps(result, filled, Ks, novel_views, rng,
+                                                                             novel_options):
+                episodes.append(Episode(images, tool_pose, action))
+                sources.append({"episode": folder.name, "view": f"novel{k}", "first_frame": first, "synthetic": True,
+                                "camera": kind, "X_TaskCamera": np.round(X, 6).tolist()})
+    augmentation = "none" if not novel_views else (
+        f"{novel_views} novel views per run (seed {novel_seed}): two-view reconstruction rendered at cameras "
+        f"between or around the real ones, same task-frame actions")
     attrs = {"source": "human video (tia process)", "demos": str(demos), "segmenter": str(segmenter),
              "image": "hand-filled, centre crop, "
-             f"area-resized to {IMAGE_SIDE}", "augmentation": "none", "rate_hz": 10.0, "episodes": sources,
+             f"area-resized to {IMAGE_SIDE}", "augmentation": augmentation, "rate_hz": 10.0, "episodes": sources,
              "frames_lost": lost}
     write_dataset(out, episodes, attrs)
     summary = {"episodes": len(folders), "buffer_episodes": len(episodes),
