@@ -268,6 +268,14 @@ def make_parser() -> argparse.ArgumentParser:
     proc.add_argument("--quiet", action="store_true", help="no progress bar")
     proc.set_defaults(func=_process)
 
+    nvq = sub.add_parser("novel-view-quality", help="score novel views against the episode simulated again")
+    nvq.add_argument("demos", help="folder of episode_NNNN/ recordings made by `tia collect`")
+    nvq.add_argument("--dataset", required=True, help="the dataset.zarr `tia process DEMOS --out` wrote (its cache)")
+    nvq.add_argument("--episodes", default="0", help="episode indices, comma-separated (default: 0)")
+    nvq.add_argument("--frames", default="5,15,25", help="frame indices, comma-separated (default: 5,15,25)")
+    nvq.add_argument("--out", required=True, help="folder for table.md, scores.json and image grids")
+    nvq.set_defaults(func=_novel_view_quality)
+
     seg = sub.add_parser("train-segmenter", help="train the learned hand segmenter on recordings with ground truth")
     seg.add_argument("demos", nargs="+", help="folders of episode_NNNN/ recordings (not those you will score)")
     seg.add_argument("--out", required=True, help="segmenter folder to write (model.safetensors, config.json)")
@@ -299,6 +307,24 @@ def make_parser() -> argparse.ArgumentParser:
     play.add_argument("--port", type=int, default=0, help="port on 127.0.0.1 (default: a free one)")
     play.set_defaults(func=_playback)
     return parser
+
+
+def _novel_view_quality(args) -> int:
+    from tia_drake.evaluation.novel_view_quality import run
+    from tia_drake.perception.task_frame import PerceptionError
+
+    try:
+        episodes, frames = ([int(x) for x in text.split(",")] for text in (args.episodes, args.frames))
+    except ValueError:
+        print(f"error: --episodes {args.episodes!r} / --frames {args.frames!r}: expected comma-separated integers",
+              file=sys.stderr)
+        return 2
+    try:
+        print(run(args.demos, args.dataset, episodes, frames, args.out))
+    except (PerceptionError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
 
 
 def _process(args) -> int:

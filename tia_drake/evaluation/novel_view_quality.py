@@ -97,9 +97,10 @@ def novel_poses_for_scoring(X_TaskCameras: list[np.ndarray], angles=(10.0, 20.0,
 
 
 def score_episode(folder: Path, hand_masks: np.ndarray, X_TaskCamera: np.ndarray, frames: list[int],
-                  **reconstruct) -> tuple[list[ViewScore], list[np.ndarray]]:
+                  **reconstruct) -> tuple[list[ViewScore], dict[int, np.ndarray]]:
     """Scores of the novel views of `frames` (hand masks [V, T, H, W] and X_TaskCamera [V, T, 4, 4] from
-    perception), and per frame an image grid: rows real | novel | ground truth, a column a pose."""
+    perception; a frame where a view has no camera pose is left out), and per frame scored an image grid:
+    rows real (the nearest real view) | novel | ground truth, a column a pose."""
     from tia_drake.perception.segmentation import background
 
     episode = open_episode(folder)
@@ -113,7 +114,7 @@ def score_episode(folder: Path, hand_masks: np.ndarray, X_TaskCamera: np.ndarray
             continue
         plans += [(t, kind, X, cams) for kind, X in novel_poses_for_scoring(cams)]
     truth = ground_truth_views(folder, [(t, X) for t, _, X, _ in plans])
-    scores, grids, row = [], [], {}
+    scores, row = [], {}
     scenes = {}
     for (t, kind, X, cams), (gt_rgb, gt_hand) in zip(plans, truth):
         if t not in scenes:
@@ -127,6 +128,47 @@ def score_episode(folder: Path, hand_masks: np.ndarray, X_TaskCamera: np.ndarray
         scores.append(ViewScore(folder.name, t, kind, round(angle, 1), psnr(novel, gt, seen), ssim(novel, gt, seen)))
         nearest = int(np.argmin([nv.view_angle_deg(X, nv.look_point(cams), [c]) for c in cams]))
         row.setdefault(t, []).append(np.concatenate([crop_resize(filled[nearest]), novel, gt], 0))
-    for t, columns in row.items():
-        grids.append(np.concatenate(columns, 1))
-    return scores, grids
+    return scores, {t: np.concatenate(columns, 1) for t, columns in row.items()}
+
+
+def table(scores: list[ViewScore]) -> str:
+    """Markdown: PSNR and SSIM (medians, and PSNR's 10th percentile) per kind of view and angle from the nearest
+    real camera."""
+    rows, groups = [], {}
+    for s in scores:
+        key = ("between", "interpolated") if s.kind == "between" else (s.kind, f"{round(s.angle_deg / 5) * 5:g} deg")
+        groups.setdefault(key, []).append(s)
+    lines = ["| view | angle from nearest real | n | PSNR median (dB) | PSNR p10 (dB) | SSIM median |",
+             "|---|---|---|---|---|---|"]
+    for (kind, angle), group in sorted(groups.items(), key=lambda kv: (kv[0][0] == "between", kv[1][0].angle_deg)):
+        p = np.array([g.psnr_db for g in group])
+        angles = f"{angle} ({np.median([g.angle_deg for g in group]):.1f} median)" if kind == "between" else angle
+        rows.append(f"| {kind} | {angles} | {len(group)} | {np.median(p):.1f} | {np.percentile(p, 10):.1f} | "
+                    f"{np.median([g.ssim for g in group]):.3f} |")
+    return "\n".join(lines + rows)
+
+
+def run(demos: str | Path, dataset: str | Path, episodes: list[int], frames: list[int], out: str | Path) -> str:
+    """Scores the novel views of `frames` of `episodes` (indices into demos' episode folders) from what `tia process
+    demos --out dataset` cached; writes table.md, scores.json and one image grid per episode and frame to `out`."""
+    from tia_drake.files import write_atomic
+    from tia_drake.perception.pipeline import cached_results, episode_folders
+
+    folders = episode_folders(demos)
+    chosen = [folders[i] for i in episodes if 0 <= i < len(folders)]
+    if len(chosen) != len(episodes):
+        raise ValueError(f"{demos}: episodes {episodes} asked for, {len(folders)} there")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    everything = []
+    for folder, result in zip(chosen, cached_results(chosen, dataset)):
+        usable = [t for t in frames if t < result.X_TaskCamera.shape[1]]
+        scores, grids = score_episode(folder, result.hand_masks, result.X_TaskCamera, usable)
+        everything += scores
+        for t, grid in grids.items():
+            ok, png = cv2.imencode(".png", grid[..., ::-1])
+            write_atomic(out / f"grid_{folder.name}_frame{t:03d}.png", png.tobytes())
+    text = table(everything)
+    write_atomic(out / "table.md", text + "\n")
+    write_atomic(out / "scores.json", json.dumps([s.__dict__ for s in everything], indent=1) + "\n")
+    return text

@@ -210,6 +210,30 @@ def _perceive_and_cache(folder: Path, tool: tuple[Path, Path | None], segmenter:
     save(perceive(folder, tool, segmenter), path, settings)
 
 
+def _plans(folders: list[Path], cache: Path, tool_model, segmenter) -> list[tuple[Path, tuple, Path, str]]:
+    """(episode folder, tool model, cache file, settings) per episode."""
+    plans = []
+    for folder in folders:
+        model = tool_source(folder, tool_model)
+        plans.append((folder, model, cache / f"{folder.name}.npz",
+                      json.dumps({"tool_model": [str(m) for m in model], "segmenter": _fingerprint(segmenter)})))
+    return plans
+
+
+def cached_results(folders: list[Path], out: str | Path, tool_model: str | Path | None = None,
+                   segmenter: str | Path = SEGMENTER) -> list[EpisodePerception]:
+    """What `tia process ... --out OUT` (same tool model and segmenter) cached for each episode folder."""
+    out = Path(out)
+    found = []
+    for folder, _, path, settings in _plans(folders, out.with_name(out.name + ".cache"), tool_model, segmenter):
+        result = load(path, folder, settings)
+        if result is None:
+            raise PerceptionError(f"{path}: no perception results of this version for {folder} (expected `tia process "
+                                  f"{folder.parent} --out {out}` to have run)")
+        found.append(result)
+    return found
+
+
 def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = None,
             segmenter: str | Path = SEGMENTER, quiet: bool = False, jobs: int = 1, novel_views: int = 0,
             novel_seed: int = 0, novel_options=None) -> tuple[dict, list[EpisodePerception]]:
@@ -225,11 +249,7 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     folders = episode_folders(demos)
     out = Path(out)
     cache = out.with_name(out.name + ".cache")
-    plans = []
-    for folder in folders:
-        model = tool_source(folder, tool_model)
-        plans.append((folder, model, cache / f"{folder.name}.npz",
-                      json.dumps({"tool_model": [str(m) for m in model], "segmenter": _fingerprint(segmenter)})))
+    plans = _plans(folders, cache, tool_model, segmenter)
     todo = [p for p in plans if load(p[2], p[0], p[3]) is None]
     bar = tqdm(total=len(folders), initial=len(folders) - len(todo), desc=f"process {Path(demos).name}",
                disable=quiet, unit="episode")
