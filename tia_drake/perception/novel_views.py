@@ -36,6 +36,8 @@ class PointScene:
     p_Task: np.ndarray  # [N, 3] float32, task frame
     rgb: np.ndarray  # [N, 3] uint8
     spacing: np.ndarray  # [N] float32: metres between neighbouring points (a point's footprint)
+    view: np.ndarray | None = None  # [N] int8: the real view each point came from
+    cameras: tuple | None = None  # the real views' X_TaskCamera (4x4 each)
 
 
 def _scaled(K: np.ndarray, scale: float) -> np.ndarray:
@@ -76,12 +78,15 @@ def _plane_cost(a: np.ndarray, other: np.ndarray, K, K_other, X_OC: np.ndarray, 
 
 
 def depth_map(image, other, K, K_other, X_TaskCamera, X_TaskOther, heights: tuple[float, float] = (-0.02, 0.6),
-              planes: int = 160, window: int = 7, clip: float = 40.0, table_slack: float = 3.0) -> np.ndarray:
+              planes: int = 160, window: int = 7, clip: float = 40.0, table_slack: float = 3.0,
+              distinct: float = 5.0) -> np.ndarray:
     """[H, W] depth (camera z, metres) of `image` by plane sweep against `other` over planes parallel to the
     task frame's table (z = const, from heights[0] to heights[1]: nothing is under the table, the work is
     within reach above it; a table, a board, a pan lie flat in them, so a window sees no slant). nan
-    where the best match is no match (cost at `clip`) or the pixel looks above every plane. Where the
-    table plane itself (z = 0) costs within `table_slack` of the best, the table."""
+    where the best match is no match (cost at `clip`), is not `distinct` grey levels better than the mean
+    of the planes the pixel sees in the other view (no texture, or a surface the other view does not
+    show: any plane fits), or the pixel looks above every plane. Where the table plane itself (z = 0)
+    costs within `table_slack` of the best, the table."""
     levels = np.unique(np.r_[np.linspace(heights[0], heights[1], planes), 0.0])
     X_OC = np.linalg.inv(X_TaskOther) @ X_TaskCamera
     a = image.astype(np.float32)
@@ -102,15 +107,52 @@ def depth_map(image, other, K, K_other, X_TaskCamera, X_TaskOther, heights: tupl
     height = np.where((costs[table] < clip * 0.999) & (costs[table] <= least + table_slack), 0.0, height)
     with np.errstate(divide="ignore", invalid="ignore"):
         depth = (height - above) / rise
-    depth[(least >= clip * 0.999) & (height != 0.0)] = np.nan
+    inview = costs < clip * 0.999
+    typical = np.sum(np.where(inview, costs, 0.0), axis=0) / np.maximum(inview.sum(axis=0), 1)
+    depth[((least >= clip * 0.999) | (typical - least < distinct)) & (height != 0.0)] = np.nan
     depth[~(depth > 0)] = np.nan
     return depth
 
 
+def fill_holes(depth: np.ndarray, K: np.ndarray, X_TaskCamera: np.ndarray, flat_m: float = 0.004) -> np.ndarray:
+    """`depth` with each hole (a connected region without a match: a textureless pan's floor, a board square)
+    on the plane its rim lies in, where the rim's points lie in one within `flat_m` (RMS) and the plane
+    puts the hole in front of the camera; other holes stay nan."""
+    hole = np.isnan(depth)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(hole.astype(np.uint8), connectivity=4)
+    if count <= 1:
+        return depth
+    rays = _rays(K, depth.shape)
+    found = np.where(hole, 0.0, depth)
+    rim = cv2.dilate(labels.astype(np.float32), np.ones((3, 3), np.uint8)).astype(np.int32)  # a neighbour's label
+    out = depth.copy()
+    ys, xs = np.nonzero(~hole & (rim > 0))
+    owner = rim[ys, xs]
+    order = np.argsort(owner)
+    ys, xs, owner = ys[order], xs[order], owner[order]
+    starts = np.searchsorted(owner, np.arange(count + 1))
+    for label in range(1, count):
+        a, b = starts[label], starts[label + 1]
+        if b - a < 6:
+            continue
+        p = rays[ys[a:b], xs[a:b]] * found[ys[a:b], xs[a:b], None]  # camera frame
+        centre = p.mean(axis=0)
+        normal = np.linalg.svd(p - centre, full_matrices=False)[2][-1]
+        if np.sqrt(np.mean(((p - centre) @ normal) ** 2)) > flat_m:
+            continue
+        region = labels == label
+        facing = rays[region] @ normal
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fill = (centre @ normal) / facing
+        out[region] = np.where(fill > 0, fill, np.nan)
+    return out
+
+
 def backdrop(depth: np.ndarray, K: np.ndarray, X_TaskCamera: np.ndarray, far: float = 3.0,
              sky: float = 6.0) -> np.ndarray:
-    """`depth` with its holes (nan: no match, a surface only this view sees or without texture) on the
-    table plane where the pixel's ray meets it within `far`, else at `sky` (the backdrop)."""
+    """`depth` with its holes on the plane of their rim (fill_holes), and those left on the table plane where
+    the pixel's ray meets it within `far`, else at `sky` (the backdrop)."""
+    depth = fill_holes(depth, K, X_TaskCamera)
     table = _table_depth(K, X_TaskCamera, depth.shape)
     fill = np.where(np.isfinite(table) & (table < far), table, sky)
     return np.where(np.isnan(depth), fill, depth)
@@ -151,7 +193,7 @@ def reconstruct(images, Ks, X_TaskCameras, scale: float = 0.5, agree: float = 0.
     Ks_ = [_scaled(K, scale) for K in Ks]
     depths = [depth_map(small[i], small[1 - i], Ks_[i], Ks_[1 - i], X_TaskCameras[i], X_TaskCameras[1 - i], **sweep)
               for i in range(2)]
-    points, colours, spacing = [], [], []
+    points, colours, spacing, source = [], [], [], []
     for i in range(2):
         matched = np.isfinite(depths[i])
         uv, z = _project(Ks_[1 - i], X_TaskCameras[1 - i], _points(np.where(matched, depths[i], 1.0), Ks_[i],
@@ -161,37 +203,31 @@ def reconstruct(images, Ks, X_TaskCameras, scale: float = 0.5, agree: float = 0.
         inside = matched & (ij[..., 0] >= 0) & (ij[..., 0] < w) & (ij[..., 1] >= 0) & (ij[..., 1] < h)
         there = np.full(depths[i].shape, np.nan)
         there[inside] = depths[1 - i][ij[..., 1][inside], ij[..., 0][inside]]
-        # a match is kept where the other view's depth there is the same surface (or it falls outside the
-        # other view, whose image the sweep matched it in anyway); a pixel without a match joins the backdrop
-        keep = (matched & (~inside | (np.abs(there - z) <= agree * z))) | ~matched
-        depth = backdrop(depths[i], Ks_[i], X_TaskCameras[i])
-        points.append(_points(depth, Ks_[i], X_TaskCameras[i])[keep])
-        colours.append(small[i][keep])
-        spacing.append((depth[keep] / Ks_[i][0, 0]).astype(np.float32))
+        # a match stands where the other view's depth there is the same surface (or it falls outside the
+        # other view, whose image the sweep matched it in anyway); the rest are holes: on their rim's plane,
+        # else the table or the backdrop. Every pixel is kept: the view's own pose shows its image.
+        agreed = matched & (~inside | (np.abs(there - z) <= agree * z))
+        depth = backdrop(np.where(agreed, depths[i], np.nan), Ks_[i], X_TaskCameras[i])
+        points.append(_points(depth, Ks_[i], X_TaskCameras[i]).reshape(-1, 3))
+        colours.append(small[i].reshape(-1, 3))
+        spacing.append((depth / Ks_[i][0, 0]).astype(np.float32).ravel())
+        source.append(np.full(depth.size, i, np.int8))
     p = np.concatenate(points).astype(np.float32)
     if len(p) < 100:
         raise PerceptionError(f"novel views: the reconstruction has {len(p)} points (expected thousands): the two "
                               f"views share too little of the scene")
-    return PointScene(p, np.concatenate(colours), np.concatenate(spacing))
+    return PointScene(p, np.concatenate(colours), np.concatenate(spacing), np.concatenate(source),
+                      tuple(np.array(X, float) for X in X_TaskCameras))
 
 
-def render(scene: PointScene, K: np.ndarray, X_TaskCamera: np.ndarray, shape: tuple[int, int],
-           fill: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """(image [H, W, 3] uint8, covered [H, W] bool) of the scene seen by a camera with intrinsics K at
-    X_TaskCamera: every point a square of its footprint, the nearest in front; where no point lands, the
-    neighbours' colours filled in (`fill`). An empty scene, or one of which nothing is in view, is an error."""
-    h, w = shape
-    if len(scene.p_Task) == 0:
-        raise PerceptionError("novel views: the scene is empty; nothing to render")
-    uv, z = _project(K, X_TaskCamera, scene.p_Task)
-    front = z > 1e-3
-    radius = np.clip(np.ceil(0.5 * K[0, 0] * scene.spacing[front] / z[front] - 0.5), 0, 3).astype(int)
-    uv, z, rgb = uv[front], z[front], scene.rgb[front]
-    order = np.argsort(-z)  # far first: a nearer point written later wins
+SHARED_DEG = 10.0  # a camera within this of being as near to both real views draws both in one z-buffer
+
+
+def _splat(uv, z, rgb, radius, image, depth, covered, allowed) -> None:
+    """Draws points (far first, so the nearest wins) as squares of their radius into the pixels `allowed`."""
+    h, w = covered.shape
+    order = np.argsort(-z)
     uv, z, rgb, radius = uv[order], z[order], rgb[order], radius[order]
-    image = np.zeros((h, w, 3), np.uint8)
-    depth = np.full((h, w), np.inf, np.float32)
-    covered = np.zeros((h, w), bool)
     base = np.round(uv).astype(int)
     for r in range(int(radius.max(initial=0)) + 1):
         sel = radius >= r
@@ -203,9 +239,41 @@ def render(scene: PointScene, K: np.ndarray, X_TaskCamera: np.ndarray, shape: tu
                 ok = (x >= 0) & (x < w) & (y >= 0) & (y < h)
                 xs, ys, zs, cs = x[ok], y[ok], z[sel][ok], rgb[sel][ok]
                 # a ring written after the centres only where it is nearer than what is there
-                nearer = zs < depth[ys, xs] - (0.0 if r == 0 else 0.01 * zs)
+                nearer = (zs < depth[ys, xs] - (0.0 if r == 0 else 0.01 * zs)) & allowed[ys, xs]
                 xs, ys, zs, cs = xs[nearer], ys[nearer], zs[nearer], cs[nearer]
                 image[ys, xs], depth[ys, xs], covered[ys, xs] = cs, zs, True
+
+
+def render(scene: PointScene, K: np.ndarray, X_TaskCamera: np.ndarray, shape: tuple[int, int],
+           fill: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """(image [H, W, 3] uint8, covered [H, W] bool) of the scene seen by a camera with intrinsics K at
+    X_TaskCamera: every point a square of its footprint, the nearest in front. Where the scene knows its
+    views and one is nearer the camera by SHARED_DEG or more, its points are drawn first and the other
+    view's only where they left a pixel empty (a point the far view placed wrongly does not cover what
+    the near view saw right; measured on flip_egg: 23.1 -> 31.8 dB at the real poses, 21.0 -> 22.3 at
+    10 degrees off); about as near to both, one z-buffer for all (a flat textured plane: 9.5 grey levels
+    off, 14.7 drawing one view first). Where no point lands, the neighbours' colours are filled in (`fill`). An empty scene, or
+    one of which nothing is in view, is an error."""
+    h, w = shape
+    if len(scene.p_Task) == 0:
+        raise PerceptionError("novel views: the scene is empty; nothing to render")
+    uv, z = _project(K, X_TaskCamera, scene.p_Task)
+    front = z > 1e-3
+    radius = np.zeros(len(z), int)
+    radius[front] = np.clip(np.ceil(0.5 * K[0, 0] * scene.spacing[front] / z[front] - 0.5), 0, 3)
+    image = np.zeros((h, w, 3), np.uint8)
+    depth = np.full((h, w), np.inf, np.float32)
+    covered = np.zeros((h, w), bool)
+    groups = [front]
+    if scene.view is not None and scene.cameras is not None:
+        target = look_point(scene.cameras)
+        angles = [view_angle_deg(X_TaskCamera, target, [X]) for X in scene.cameras]
+        if abs(angles[0] - angles[1]) >= SHARED_DEG:
+            near = int(np.argmin(angles))
+            groups = [front & (scene.view == near), front & (scene.view != near)]
+    for group in groups:
+        allowed = ~covered
+        _splat(uv[group], z[group], scene.rgb[group], radius[group], image, depth, covered, allowed)
     if not covered.any():
         raise PerceptionError("novel views: no point of the scene is in view of the novel camera")
     if fill and not covered.all():
