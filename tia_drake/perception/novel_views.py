@@ -1,23 +1,26 @@
 """Novel viewpoints from one frame pair: a coloured point scene from the two views, rendered from new camera poses.
 
 Reconstruction (`reconstruct`): each view's depth by plane sweep against the other view — the other
-image warped onto planes parallel to this view's image at inverse-uniform depths, a colour cost
-box-filtered over a window, the best depth per pixel — kept where the two views' depths agree
-(a point one view sees and the other does not, or a pixel matched wrongly, is dropped). Where the
-cost says nothing (a textureless table), the table plane of the task frame (z = 0, the board's)
-is taken when it fits as well as the best depth. The images come in with the hand already filled by
-the background (as the dataset's real views), so the hand is masked out of every novel view exactly
-as it is out of the real ones.
+image warped onto planes parallel to the task frame's table (z = 0 .. 0.6 m: a table, a board, a
+pan lie flat in them), a colour cost box-filtered over a window, the best plane per pixel refined
+by a parabola — standing where the two views' depths agree. A pixel without a distinct match (no
+texture, or a surface the other view does not show) or whose match the other view contradicts is a
+hole: on the plane its rim lies in where the rim is flat (a pan's floor), else on the table plane,
+else on a far backdrop (the sky). Every pixel of both views becomes a point, so a real pose shows
+its own image. The images come in with the hand already filled by the background (as the dataset's
+real views), so the hand is masked out of every novel view exactly as it is out of the real ones.
 
-Rendering (`render`): the points projected into the new camera, each splatted as a small square,
-nearest first (a z-buffer by sorting), then the pixels no point reached filled from their
-neighbours (OpenCV's inpainting). Numpy, not a differentiable renderer: points at the views'
-resolution already carry more detail than a 128x128 view shows, and one sort per view keeps it
-cheap on a CPU.
+Rendering (`render`, `render_view`): the points projected into the new camera, each splatted as a
+small square, nearest in front (a z-buffer by sorting; the nearer real view's points first when the
+camera is clearly nearer one), then the pixels no point reached filled from their neighbours
+(OpenCV's inpainting); the dataset's view is drawn at twice 128x128 and area-averaged. Numpy, not a
+differentiable renderer or fitted 3-D Gaussians: the points already carry more detail than a
+128x128 view shows, one sort per view keeps it cheap on a CPU (see benchmarks/novel_view_throughput.py),
+and fitting splats per frame pair would cost seconds each here.
 
-Camera poses (`novel_poses`): between the two real cameras (the paper's interpolation: positions
-blended linearly about the look-at point, orientations by SLERP, weights from Beta(5, 2) or
-Beta(2, 5)) or around them (yaw, pitch and distance offsets about the point both look at).
+Camera poses (`sample_pose`): between the two real cameras (the paper's interpolation: the distance
+and direction from the point both look at blended, orientations by SLERP, weights from Beta(5, 2)
+or Beta(2, 5)) or around one (yaw and pitch about that point, distance scaled; NovelViewOptions).
 """
 
 from __future__ import annotations
@@ -252,8 +255,8 @@ def render(scene: PointScene, K: np.ndarray, X_TaskCamera: np.ndarray, shape: tu
     view's only where they left a pixel empty (a point the far view placed wrongly does not cover what
     the near view saw right; measured on flip_egg: 23.1 -> 31.8 dB at the real poses, 21.0 -> 22.3 at
     10 degrees off); about as near to both, one z-buffer for all (a flat textured plane: 9.5 grey levels
-    off, 14.7 drawing one view first). Where no point lands, the neighbours' colours are filled in (`fill`). An empty scene, or
-    one of which nothing is in view, is an error."""
+    off, 14.7 drawing one view first). Where no point lands, the neighbours' colours are filled in
+    (`fill`). An empty scene, or one of which nothing is in view, is an error."""
     h, w = shape
     if len(scene.p_Task) == 0:
         raise PerceptionError("novel views: the scene is empty; nothing to render")
