@@ -167,6 +167,7 @@ def _points(depth: np.ndarray, K: np.ndarray, X_TaskCamera: np.ndarray) -> np.nd
 
 
 def _project(K, X_TaskCamera, p_Task):
+    """(pixels [..., 2], camera z [...]) of task-frame points (in double precision: a pixel's rounding)."""
     p_C = (p_Task - X_TaskCamera[:3, 3]) @ X_TaskCamera[:3, :3]
     z = p_C[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -263,7 +264,9 @@ def render(scene: PointScene, K: np.ndarray, X_TaskCamera: np.ndarray, shape: tu
     uv, z = _project(K, X_TaskCamera, scene.p_Task)
     front = z > 1e-3
     radius = np.zeros(len(z), int)
-    radius[front] = np.clip(np.ceil(0.5 * K[0, 0] * scene.spacing[front] / z[front] - 0.5), 0, 3)
+    # a square as wide as the point's footprint in pixels (1 px up to a footprint of 3; inpainting fills the rest)
+    radius[front] = np.clip(np.round(0.5 * K[0, 0] * scene.spacing[front] / z[front] - 0.5), 0, 3)
+    front &= (uv[:, 0] > -4) & (uv[:, 0] < w + 3) & (uv[:, 1] > -4) & (uv[:, 1] < h + 3)  # in view
     image = np.zeros((h, w, 3), np.uint8)
     depth = np.full((h, w), np.inf, np.float32)
     covered = np.zeros((h, w), bool)
