@@ -6,8 +6,8 @@ with no pose to go by is initialised globally, with no hint: the tool's 3-D posi
 views (triangulated SIFT matches on the tool, else the centres of the changed regions that hold
 tool colours), rotations about the triangulated long axis and about the direction to the hand (then a
 seeded random set; where the last frame has a pose, its rotation and its turns too) scored by the
-two-view silhouette IoU, the best few refined by the contour fit and the best three's turns by 8 and 20
-degrees refit. Every fit pulls the tool's grip into the hand where a view shows it outside (a pan's
+two-view silhouette IoU, the best few refined by the contour fit; the best three's turns by 5 to 45
+degrees about three axes scored the same way and the best of those refit. Every fit pulls the tool's grip into the hand where a view shows it outside (a pan's
 handle, thin, leaves its outline weak: a pan spun about its rim's axis fits nearly as well). Where
 the fit and its half turn about the handle score alike (a spoon bowl up or down), the one with the
 hand on the side the tool model says a person holds it from. Later frames start from the last pose and a
