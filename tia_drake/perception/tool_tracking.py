@@ -7,10 +7,11 @@ views (triangulated SIFT matches on the tool, else the centres of the changed re
 tool colours), rotations about the triangulated long axis and about the direction to the hand (then a
 seeded random set; where the last frame has a pose, its rotation and its turns too) scored by the
 two-view silhouette IoU, the best few refined by the contour fit; the best three's turns by 5 to 45
-degrees about three axes scored the same way and the best of those refit. Every fit pulls the tool's grip into the hand where a view shows it outside (a pan's
-handle, thin, leaves its outline weak: a pan spun about its rim's axis fits nearly as well). Where
-the fit and its half turn about the handle score alike (a spoon bowl up or down), the one with the
-hand on the side the tool model says a person holds it from. Later frames start from the last pose and a
+degrees about three axes scored the same way and the best of those refit. Every fit pulls the tool's
+grip into the hand where a view shows it outside (a pan's handle, thin, leaves its outline weak: a
+pan spun about its rim's axis fits nearly as well). Where the fit and its half turn about the handle
+score alike (a spoon bowl up or down), the one with the hand on the side the tool model says a
+person holds it from. Later frames start from the last pose and a
 constant-velocity prediction, look only near it, and search afresh where the fit got worse; a
 backward and a second forward sweep refit fair frames from their neighbours. A frame
 still without a good fit is flagged lost, never guessed. The camera poses come in per frame
