@@ -6,21 +6,11 @@ import pytest
 
 from tia_drake.perception import novel_views as nv
 from tia_drake.perception.task_frame import PerceptionError
+from tests.test_perception_tool_pose import look_at
 
 K = np.array([[503.17, 0.0, 319.5], [0.0, 503.17, 239.5], [0.0, 0.0, 1.0]])
 
-
-def look_at(eye, target=(0.0, 0.0, 0.05)) -> np.ndarray:
-    eye, target = np.asarray(eye, float), np.asarray(target, float)
-    z = (target - eye) / np.linalg.norm(target - eye)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    X = np.eye(4)
-    X[:3, :3], X[:3, 3] = np.c_[x, np.cross(z, x), z], eye
-    return X
-
-
-CAMERAS = [look_at([0.5, -0.45, 0.55]), look_at([0.55, 0.35, 0.5])]
+CAMERAS = [look_at([0.5, -0.45, 0.55], (0.0, 0.0, 0.05)), look_at([0.55, 0.35, 0.5], (0.0, 0.0, 0.05))]
 
 
 def project(K, X_TaskCamera, p):
