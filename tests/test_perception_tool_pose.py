@@ -102,12 +102,12 @@ def test_the_contour_fit_places_a_change_masks_edge_within_its_pixels():
 
 
 def test_a_grip_outside_the_hand_is_pulled_to_the_nearest_hand_pixel():
-    from tia_drake.perception.contour_fit import _grip_pairs, _nearest_occluder_pixel
+    from tia_drake.perception.contour_fit import _grip_pairs, nearest_occluder_pixel
 
     hand = np.zeros((480, 640), bool)
     hand[200:260, 300:340] = True  # the hand: x 300..339, y 200..259
     view = SilhouetteView(K, np.eye(4), np.zeros_like(hand), hand)
-    nearest = _nearest_occluder_pixel(view)
+    nearest = nearest_occluder_pixel(view)
     X = np.eye(4)
     grip = np.array([(250.0 - K[0, 2]) / K[0, 0], (230.0 - K[1, 2]) / K[1, 1], 1.0])  # seen at (250, 230)
     points, targets, normals = _grip_pairs(view, nearest, X, grip, weight=5)
@@ -117,7 +117,7 @@ def test_a_grip_outside_the_hand_is_pulled_to_the_nearest_hand_pixel():
     inside = np.array([(320.0 - K[0, 2]) / K[0, 0], (230.0 - K[1, 2]) / K[1, 1], 1.0])
     assert _grip_pairs(view, nearest, X, inside, weight=5) is None  # held: no pull
     no_hand = SilhouetteView(K, np.eye(4), np.zeros_like(hand), np.zeros_like(hand))
-    assert _nearest_occluder_pixel(no_hand) is None
+    assert nearest_occluder_pixel(no_hand) is None
 
 
 def test_symmetries_are_found_only_where_the_mesh_has_them():

@@ -122,7 +122,7 @@ def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteVie
     return float(((rendered & view.tool_mask) & seen).sum() / union) if union else 0.0
 
 
-def _nearest_occluder_pixel(view: SilhouetteView) -> np.ndarray | None:
+def nearest_occluder_pixel(view: SilhouetteView) -> np.ndarray | None:
     """[H, W, 2]: for every pixel the (x, y) of the nearest occluder pixel (None with under 50 of them)."""
     hidden = view.occluder_mask
     ys, xs = np.nonzero(hidden)
@@ -150,11 +150,16 @@ def _grip_pairs(view: SilhouetteView, nearest: np.ndarray | None, X: np.ndarray,
 
 def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.ndarray, iterations: int = 30,
                  reach_px: float = 20.0, scale_px: float = 0.7, spacing: float = 0.001, refine: int = 8,
-                 grip: np.ndarray | None = None, grip_weight: int = 20) -> ContourFit:
+                 grip: np.ndarray | None = None, grip_weight: int = 20, nearest=None) -> ContourFit:
     """The fitted pose from X_TaskTool. `grip`, a tool-frame point the hand holds (the occluder): where it
-    projects outside the hand mask it is pulled to the nearest hand pixel, as `grip_weight` outline pairs."""
+    projects outside the hand mask it is pulled to the nearest hand pixel, as `grip_weight` outline pairs.
+    `nearest`: per view nearest_occluder_pixel of it, where the caller has it already (the same hand mask
+    for every fit of a frame)."""
     outlines = [_outline(v) for v in views]
-    nearest = [_nearest_occluder_pixel(v) if grip is not None else None for v in views]
+    if grip is None:
+        nearest = [None] * len(views)
+    elif nearest is None:
+        nearest = [nearest_occluder_pixel(v) for v in views]
     trees = [cKDTree(o[0]) if len(o[0]) else None for o in outlines]
     X = np.array(X_TaskTool, float)
     rms, inliers = float("nan"), 0.0

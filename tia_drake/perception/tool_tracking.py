@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from tia_drake.perception.contour_fit import SilhouetteView, fit_contours
+from tia_drake.perception.contour_fit import SilhouetteView, nearest_occluder_pixel, fit_contours
 from tia_drake.perception.segmentation import background, colour_table, lookup, moving
 from tia_drake.perception.silhouette import MeshModel, project, render_silhouette, transform
 from tia_drake.perception.stereo import FeatureStereo, StereoBackend, projection_matrix, triangulate
@@ -69,6 +69,7 @@ class ToolTracker:
         self.rotations = Rotation.random(rotations, random_state=seed).as_matrix()
         self.roi = np.ones((2 * roi_px + 1,) * 2, np.uint8)
         self.lost_iou, self.good_iou, self.sweep_iou = lost_iou, good_iou, sweep_iou
+        self._nearest = None  # (hand masks, their nearest-hand-pixel maps) of the frame last fitted
 
     # -- evidence -------------------------------------------------------------------------
     def _evidence(self, image: np.ndarray, hand: np.ndarray, still: np.ndarray) -> np.ndarray:
@@ -112,8 +113,12 @@ class ToolTracker:
         for K, X_TC, colour, hand, sil, contrast in zip(Ks, X_TaskCameras, colours, hands, near, contrasts):
             roi = cv2.dilate(sil.astype(np.uint8), self.roi).astype(bool)
             views.append(SilhouetteView(K, X_TC, colour & roi, hand, contrast))
-        fit = fit_contours(self.model, views, X0, grip=None if self.held is None else self.held[0])
-        return fit.X_TaskTool, fit.iou
+        if self.held is None:
+            return _as_pair(fit_contours(self.model, views, X0))
+        # the hand's nearest-pixel map, once per hand mask (a frame's fits all share it)
+        if self._nearest is None or any(a is not b for a, b in zip(self._nearest[0], hands)):
+            self._nearest = (list(hands), [nearest_occluder_pixel(v) for v in views])
+        return _as_pair(fit_contours(self.model, views, X0, grip=self.held[0], nearest=self._nearest[1]))
 
     # -- global initialisation ----------------------------------------------------------------
     def _centre(self, images, evidence, Ks, X_TaskCameras) -> np.ndarray | None:
@@ -380,6 +385,10 @@ class ToolTracker:
                     if iou > ious[t] and iou >= self.lost_iou * 0.75:
                         accept(t, X, iou, TRACKED if status[t] == LOST else status[t], step)
         return ToolTrack(smooth(poses, status != LOST), status, ious)
+
+
+def _as_pair(fit) -> tuple[np.ndarray, float]:
+    return fit.X_TaskTool, fit.iou
 
 
 def _turn(axis: np.ndarray, centre: np.ndarray, angle: float = np.pi) -> np.ndarray:
