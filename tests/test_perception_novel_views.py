@@ -170,3 +170,66 @@ def test_holes_are_parted_by_the_image_edges_and_filled_on_their_own_rims_plane(
     inner = disc & (np.hypot(p[..., 0], p[..., 1]) < 0.045)
     np.testing.assert_allclose(filled[inner], lifted[inner], rtol=1e-3)
     assert np.isnan(nv.fill_holes(depth, Ks, X)[inner]).all()  # one hole with the table's: no plane fits
+
+
+def test_mesh_depth_is_the_depth_of_the_nearest_face_at_each_pixel():
+    """A 10 cm cube seen face-on: every pixel of its front face at the face's depth, exactly; outside its
+    projection nothing; and a second cube behind it hidden where the first covers it."""
+    import trimesh
+
+    from tia_drake.perception.silhouette import mesh_depth
+
+    cube = trimesh.creation.box([0.1, 0.1, 0.1])
+    X_CameraTool = np.eye(4)
+    X_CameraTool[:3, 3] = [0.0, 0.0, 0.55]  # the front face at z = 0.5 m
+    depth = mesh_depth(cube.vertices, cube.faces, X_CameraTool, K, (480, 640))
+    half = 0.05 / 0.5 * K[0, 0]  # the face's half width in pixels
+    du, dv = np.abs(np.arange(640) - K[0, 2])[None, :], np.abs(np.arange(480) - K[1, 2])[:, None]
+    inside = (du < half - 1) & (dv < half - 1)
+    np.testing.assert_allclose(depth[inside], 0.5, atol=1e-9)
+    outside = (du > half + 1) | (dv > half + 1)
+    assert np.isinf(depth[outside]).all()
+    both = trimesh.util.concatenate([cube, cube.copy().apply_translation([0.06, 0.0, 0.3])])
+    depth = mesh_depth(both.vertices, both.faces, X_CameraTool, K, (480, 640))
+    np.testing.assert_allclose(depth[inside], 0.5, atol=1e-9)  # the far cube hidden behind the near one
+    assert np.isclose(depth[240, int(K[0, 2] + 0.09 / 0.8 * K[0, 0])], 0.8)  # and seen past its side
+
+
+def test_the_tracked_tool_gives_a_textureless_tool_its_depth():
+    """A black box 12 cm over a textured table has nothing to match: the plane sweep leaves it to a hole's
+    fill (on the plane of its rim, partly the table seen past it: 7 mm off). With the tool's mesh at its
+    tracked pose the box's pixels come back on its surface; where the hand covers it, they do not take the
+    mesh's depth."""
+    import trimesh
+
+    from tia_drake.perception.silhouette import MeshModel, render_silhouette
+
+    box = trimesh.creation.box([0.12, 0.06, 0.03])
+    X_TaskTool = np.eye(4)
+    X_TaskTool[:3, 3] = [0.02, 0.0, 0.12]
+    model = MeshModel.from_trimesh(box)
+    images, masks = [], []
+    for X in CAMERAS:
+        image = plane_view(X, h=0.0)
+        mask = render_silhouette(model, np.linalg.inv(X) @ X_TaskTool, K, (480, 640)).astype(bool)
+        image[mask] = 12
+        images.append(image)
+        masks.append(mask)
+    no_hand = tuple(np.zeros((480, 640), bool) for _ in CAMERAS)
+
+    def box_error(scene):
+        """Median distance (m) of view 0's points inside the box's silhouette from the box's surface."""
+        small = cv2.resize(masks[0].astype(np.uint8), (320, 240), interpolation=cv2.INTER_AREA) > 0
+        points = scene.p_Task[scene.view == 0][cv2.erode(small.astype(np.uint8), np.ones((3, 3))).ravel() > 0]
+        off = np.abs(points - X_TaskTool[:3, 3]) - [0.06, 0.03, 0.015]  # past each half extent of the box
+        outside = np.linalg.norm(np.maximum(off, 0.0), axis=1)
+        return np.median(np.where(outside > 0, outside, -off.max(axis=1)))
+
+    assert box_error(nv.reconstruct(images, [K, K], CAMERAS)) > 0.004  # measured 6.9 mm: the rim's plane
+    prior = nv.ToolPrior(np.asarray(box.vertices), np.asarray(box.faces), X_TaskTool, no_hand)
+    assert box_error(nv.reconstruct(images, [K, K], CAMERAS, tool=prior)) < 0.0005
+    hand = tuple(np.ones((480, 640), bool) for _ in CAMERAS)  # the hand over everything: the mesh says nothing
+    held = nv.ToolPrior(np.asarray(box.vertices), np.asarray(box.faces), X_TaskTool, hand)
+    assert box_error(nv.reconstruct(images, [K, K], CAMERAS, tool=held)) > 0.004
+    lost = nv.ToolPrior(np.asarray(box.vertices), np.asarray(box.faces), np.full((4, 4), np.nan), no_hand)
+    assert box_error(nv.reconstruct(images, [K, K], CAMERAS, tool=lost)) > 0.004  # a frame lost by the tracker

@@ -98,10 +98,12 @@ def novel_poses_for_scoring(X_TaskCameras: list[np.ndarray], angles=(10.0, 20.0,
 
 
 def score_episode(folder: Path, hand_masks: np.ndarray, X_TaskCamera: np.ndarray, frames: list[int],
+                  tool=None, X_TaskTool: np.ndarray | None = None,
                   **reconstruct) -> tuple[list[ViewScore], dict[int, np.ndarray]]:
     """Scores of the novel views of `frames` (hand masks [V, T, H, W] and X_TaskCamera [V, T, 4, 4] from
     perception; a frame where a view has no camera pose is left out), and per frame scored an image grid:
-    rows real (the nearest real view) | novel | ground truth, a column a pose."""
+    rows real (the nearest real view) | novel | ground truth, a column a pose. With the `tool` mesh and
+    perception's X_TaskTool [T, 4, 4], the reconstruction knows the tracked tool (novel_views.ToolPrior)."""
     from tia_drake.perception.segmentation import background
 
     episode = open_episode(folder)
@@ -120,7 +122,9 @@ def score_episode(folder: Path, hand_masks: np.ndarray, X_TaskCamera: np.ndarray
     for (t, kind, X, cams), (gt_rgb, gt_hand) in zip(plans, truth):
         if t not in scenes:
             filled = [np.where(hand_masks[v, t][..., None], stills[v], videos[v][t]) for v in range(2)]
-            scenes[t] = (nv.reconstruct(filled, Ks, cams, **reconstruct), filled)
+            prior = None if tool is None else nv.ToolPrior(np.asarray(tool.vertices), np.asarray(tool.faces),
+                                                           X_TaskTool[t], tuple(hand_masks[:, t]))
+            scenes[t] = (nv.reconstruct(filled, Ks, cams, tool=prior, **reconstruct), filled)
         scene, filled = scenes[t]
         image, _ = nv.render(scene, Ks[0], X, gt_rgb.shape[:2])
         novel, gt = crop_resize(image), crop_resize(gt_rgb)
@@ -153,7 +157,8 @@ def run(demos: str | Path, dataset: str | Path, episodes: list[int], frames: lis
     """Scores the novel views of `frames` of `episodes` (indices into demos' episode folders) from what `tia process
     demos --out dataset` cached; writes table.md, scores.json and one image grid per episode and frame to `out`."""
     from tia_drake.files import write_atomic
-    from tia_drake.perception.pipeline import cached_results, episode_folders
+    from tia_drake.perception.pipeline import cached_results, episode_folders, tool_source
+    from tia_drake.perception.tool_model import load_tool_mesh
 
     folders = episode_folders(demos)
     chosen = [folders[i] for i in episodes if 0 <= i < len(folders)]
@@ -164,7 +169,9 @@ def run(demos: str | Path, dataset: str | Path, episodes: list[int], frames: lis
     everything = []
     for folder, result in zip(chosen, cached_results(chosen, dataset)):
         usable = [t for t in frames if t < result.X_TaskCamera.shape[1]]
-        scores, grids = score_episode(folder, result.hand_masks, result.X_TaskCamera, usable)
+        model, _ = tool_source(folder, None)
+        scores, grids = score_episode(folder, result.hand_masks, result.X_TaskCamera, usable,
+                                      tool=load_tool_mesh(model), X_TaskTool=result.X_TaskTool)
         everything += scores
         for t, grid in grids.items():
             ok, png = cv2.imencode(".png", grid[..., ::-1])

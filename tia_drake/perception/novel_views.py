@@ -31,6 +31,7 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
+from tia_drake.perception.silhouette import mesh_depth
 from tia_drake.perception.task_frame import PerceptionError
 
 
@@ -117,6 +118,11 @@ def depth_map(image, other, K, K_other, X_TaskCamera, X_TaskOther, heights: tupl
     return depth
 
 
+def edge_map(image: np.ndarray) -> np.ndarray:
+    """[H, W] bool: the image's Canny edges (what parts one textureless region from another)."""
+    return cv2.Canny(cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY), 20, 40) > 0
+
+
 def fill_holes(depth: np.ndarray, K: np.ndarray, X_TaskCamera: np.ndarray, flat_m: float = 0.004,
                image: np.ndarray | None = None) -> np.ndarray:
     """`depth` with each hole (a connected region without a match: a textureless pan's floor, a board square)
@@ -125,8 +131,7 @@ def fill_holes(depth: np.ndarray, K: np.ndarray, X_TaskCamera: np.ndarray, flat_
     table's edge); other holes stay nan. With the `image`, its edges part holes
     (a black pan's floor from the tan table beside it, both without texture) and the edge pixels left
     take their nearest filled neighbour's depth (an object's outline belongs to the object)."""
-    edges = np.zeros(depth.shape, bool) if image is None else cv2.Canny(
-        cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY), 20, 40) > 0
+    edges = np.zeros(depth.shape, bool) if image is None else edge_map(image)
     hole = np.isnan(depth) & ~edges
     count, labels, stats, _ = cv2.connectedComponentsWithStats(hole.astype(np.uint8), connectivity=4)
     if count <= 1:
@@ -190,11 +195,25 @@ def _project(K, X_TaskCamera, p_Task):
     return uv, z
 
 
-def reconstruct(images, Ks, X_TaskCameras, scale: float = 0.5, agree: float = 0.03, **sweep) -> PointScene:
+@dataclass(frozen=True)
+class ToolPrior:
+    """The tracked tool in a frame pair: its mesh (tool frame, metres) at perception's X_TaskTool, and the
+    hand's pixels per view (where the hand-filled image shows background, not the tool)."""
+
+    vertices: np.ndarray  # [N, 3]
+    faces: np.ndarray  # [F, 3]
+    X_TaskTool: np.ndarray  # 4x4
+    hand_masks: tuple[np.ndarray, ...]  # per view [H, W] bool
+
+
+def reconstruct(images, Ks, X_TaskCameras, scale: float = 0.5, agree: float = 0.03, tool: ToolPrior | None = None,
+                **sweep) -> PointScene:
     """The coloured points of one frame pair (images hand-filled, [H, W, 3] uint8 RGB; Ks 3x3; X_TaskCamera
     4x4 from the board) at `scale` of the views' resolution: each view's plane-sweep depth, kept where
     the other view's depth at the point's projection agrees within `agree` of the depth (relative);
-    pixels without a match on the table plane or the far backdrop."""
+    pixels without a match on the table plane or the far backdrop. With the tracked `tool`, the pixels
+    its mesh covers (not the hand's) take the mesh's depth: a black pan or a steel head has no texture
+    to match, and perception already knows where it is."""
     if len(images) != 2:
         raise PerceptionError(f"novel views: {len(images)} views given; the reconstruction needs two")
     if any(np.isnan(X).any() for X in X_TaskCameras):
@@ -212,6 +231,15 @@ def reconstruct(images, Ks, X_TaskCameras, scale: float = 0.5, agree: float = 0.
     Ks_ = [_scaled(K, scale) for K in Ks]
     depths = [depth_map(small[i], small[1 - i], Ks_[i], Ks_[1 - i], X_TaskCameras[i], X_TaskCameras[1 - i], **sweep)
               for i in range(2)]
+    known = [np.zeros(d.shape, bool) for d in depths]
+    if tool is not None and np.isfinite(tool.X_TaskTool).all():
+        for i in range(2):
+            X_CameraTool = np.linalg.inv(X_TaskCameras[i]) @ tool.X_TaskTool
+            z = mesh_depth(tool.vertices, tool.faces, X_CameraTool, Ks_[i], depths[i].shape)
+            hand = cv2.resize(tool.hand_masks[i].astype(np.float32), depths[i].shape[::-1],
+                              interpolation=cv2.INTER_AREA) > 0
+            known[i] = np.isfinite(z) & ~hand
+            depths[i][known[i]] = z[known[i]]
     points, colours, spacing, source = [], [], [], []
     for i in range(2):
         matched = np.isfinite(depths[i])
@@ -227,7 +255,7 @@ def reconstruct(images, Ks, X_TaskCameras, scale: float = 0.5, agree: float = 0.
         # outside the other view; not where the other view sees past it or has no match either (a sky's
         # chance match); those are holes: on their rim's plane, else the table or the backdrop. Every pixel
         # is kept: its own view shows it.
-        agreed = matched & (~inside | (there <= (1.0 + agree) * z))
+        agreed = known[i] | (matched & (~inside | (there <= (1.0 + agree) * z)))
         depth = backdrop(np.where(agreed, depths[i], np.nan), Ks_[i], X_TaskCameras[i], image=small[i])
         points.append(_points(depth, Ks_[i], X_TaskCameras[i]).reshape(-1, 3))
         colours.append(small[i].reshape(-1, 3))

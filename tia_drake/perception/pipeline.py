@@ -26,7 +26,7 @@ from tia_drake.files import write_atomic
 from tia_drake.perception.episode import RecordedEpisode, open_episode
 from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background
 from tia_drake.perception.task_frame import PerceptionError, read_video, track_frames
-from tia_drake.perception.tool_model import load_tool_model
+from tia_drake.perception.tool_model import load_tool_mesh, load_tool_model
 from tia_drake.perception.tool_tracking import LOST, ToolTracker
 
 CACHE_VERSION = 6
@@ -180,12 +180,13 @@ def masked_steps(result: EpisodePerception, filled: list[np.ndarray]):
 
 
 def novel_steps(result: EpisodePerception, filled: list[np.ndarray], Ks: list[np.ndarray], count: int,
-                rng: np.random.Generator, options=None):
+                rng: np.random.Generator, options=None, tool=None):
     """Yields (k, kind, X_TaskCamera, first frame, images, tool_pose, action) for `count` seeded novel cameras
     per run of steps (each fixed in the task frame for its run, placed from the real cameras at the run's
-    first frame): every frame of the run reconstructed from its two hand-filled views and rendered there.
-    The actions are the real steps': they live in the task frame, whatever the viewpoint."""
-    from tia_drake.perception.novel_views import NovelViewOptions, reconstruct, render_view, sample_pose
+    first frame): every frame of the run reconstructed from its two hand-filled views (and the `tool` mesh
+    at the tracked pose: novel_views.ToolPrior) and rendered there. The actions are the real steps': they
+    live in the task frame, whatever the viewpoint."""
+    from tia_drake.perception.novel_views import NovelViewOptions, ToolPrior, reconstruct, render_view, sample_pose
 
     options = options or NovelViewOptions()
     pose9 = _pose9(result)
@@ -194,7 +195,9 @@ def novel_steps(result: EpisodePerception, filled: list[np.ndarray], Ks: list[np
         cameras = [sample_pose([result.X_TaskCamera[v, a] for v in range(2)], rng, options) for _ in range(count)]
         images = [[] for _ in cameras]
         for t in range(a, b):
-            scene = reconstruct([f[t] for f in filled], Ks, [result.X_TaskCamera[v, t] for v in range(2)])
+            prior = None if tool is None else ToolPrior(np.asarray(tool.vertices), np.asarray(tool.faces),
+                                                        result.X_TaskTool[t], tuple(result.hand_masks[:, t]))
+            scene = reconstruct([f[t] for f in filled], Ks, [result.X_TaskCamera[v, t] for v in range(2)], tool=prior)
             for out, (_, X) in zip(images, cameras):
                 out.append(render_view(scene, Ks[0], X, shape, IMAGE_SIDE))
         for k, ((kind, X), views) in enumerate(zip(cameras, images)):
@@ -300,8 +303,9 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
             sources.append({"episode": folder.name, "view": f"view{view}", "first_frame": first, "synthetic": False})
         if novel_views:
             Ks = [v.K for v in recording.views]
+            mesh = load_tool_mesh(model[0])
             for k, kind, X, first, images, tool_pose, action in novel_steps(result, filled, Ks, novel_views, rng,
-                                                                             novel_options):
+                                                                             novel_options, mesh):
                 episodes.append(Episode(images, tool_pose, action))
                 sources.append({"episode": folder.name, "view": f"novel{k}", "first_frame": first, "synthetic": True,
                                 "camera": kind, "X_TaskCamera": np.round(X, 6).tolist()})

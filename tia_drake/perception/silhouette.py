@@ -1,4 +1,4 @@
-"""A mesh seen by a calibrated camera: projection, its silhouette, and its occluding contour.
+"""A mesh seen by a calibrated camera: projection, its silhouette, its occluding contour and its depth.
 
 Everything here is plain numpy / OpenCV on the tool mesh's vertices and faces (the tool frame), a
 pose X_CameraTool as a 4x4 matrix and OpenCV intrinsics K — what the tool tracker aligns to the
@@ -123,3 +123,49 @@ def contour_points(model: MeshModel, X_CameraTool: np.ndarray, spacing: float = 
     owner = np.repeat(np.arange(len(a)), counts)
     step = (np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts) + 0.5) / counts[owner]
     return a[owner] + step[:, None] * (b - a)[owner]
+
+def mesh_depth(vertices: np.ndarray, faces: np.ndarray, X_CameraTool: np.ndarray, K: np.ndarray,
+               shape: tuple[int, int], chunk: int = 2_000_000) -> np.ndarray:
+    """[H, W] float64: the camera-frame depth (z) of the nearest surface of the mesh (`vertices` [N, 3] in the
+    tool frame, `faces` [F, 3]) at each pixel centre, inf where the mesh is not seen; a z-buffer over every
+    face in front of the camera, each pixel's depth where its ray meets the face's plane (exact, not
+    interpolated across the face's corners)."""
+    h, w = shape
+    depth = np.full(h * w, np.inf)
+    p_C = vertices @ X_CameraTool[:3, :3].T + X_CameraTool[:3, 3]
+    tri = p_C[faces]  # [F, 3, 3]
+    tri = tri[(tri[..., 2] > 1e-4).all(axis=1)]  # faces wholly in front of the camera
+    if len(tri) == 0:
+        return depth.reshape(h, w)
+    uv = np.stack([K[0, 0] * tri[..., 0] / tri[..., 2] + K[0, 2], K[1, 1] * tri[..., 1] / tri[..., 2] + K[1, 2]], -1)
+    lo = np.maximum(np.ceil(uv.min(axis=1)), 0).astype(np.int64)  # the pixel centres inside each face's box
+    hi = np.minimum(np.floor(uv.max(axis=1)), [w - 1, h - 1]).astype(np.int64)
+    size = np.maximum(hi - lo + 1, 0)
+    count = size[:, 0] * size[:, 1]
+    keep = count > 0
+    tri, uv, lo, size, count = tri[keep], uv[keep], lo[keep], size[keep], count[keep]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    offset = np.einsum("ij,ij->i", normal, tri[:, 0])
+    bounds = np.concatenate([[0], np.cumsum(count)])
+    start = 0
+    while start < len(tri):  # faces in chunks of about `chunk` candidate pixels
+        stop = int(np.searchsorted(bounds, bounds[start] + chunk, side="right")) - 1
+        stop = max(stop, start + 1)
+        f = np.repeat(np.arange(start, stop), count[start:stop])
+        k = np.arange(bounds[start], bounds[stop]) - bounds[f]
+        x = lo[f, 0] + k % size[f, 0]
+        y = lo[f, 1] + k // size[f, 0]
+        a, b, c = uv[f, 0], uv[f, 1], uv[f, 2]
+        # inside: the three edge functions of the pixel centre share the sign of the face's area
+        e0 = (b[:, 0] - a[:, 0]) * (y - a[:, 1]) - (b[:, 1] - a[:, 1]) * (x - a[:, 0])
+        e1 = (c[:, 0] - b[:, 0]) * (y - b[:, 1]) - (c[:, 1] - b[:, 1]) * (x - b[:, 0])
+        e2 = (a[:, 0] - c[:, 0]) * (y - c[:, 1]) - (a[:, 1] - c[:, 1]) * (x - c[:, 0])
+        inside = ((e0 >= 0) & (e1 >= 0) & (e2 >= 0)) | ((e0 <= 0) & (e1 <= 0) & (e2 <= 0))
+        ray = np.stack([(x - K[0, 2]) / K[0, 0], (y - K[1, 2]) / K[1, 1], np.ones(len(x))], -1)
+        along = np.einsum("ij,ij->i", normal[f], ray)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = offset[f] / along
+        inside &= np.isfinite(z) & (z > 0)
+        np.minimum.at(depth, (y * w + x)[inside], z[inside])
+        start = stop
+    return depth.reshape(h, w)
