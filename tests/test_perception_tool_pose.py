@@ -235,3 +235,29 @@ def test_tool_colours_that_are_the_scenes_do_not_mark_the_tool_out_of_its_backgr
     still[:20] = np.round(np.array(blue) * 255)  # half blue, half grey: no colour of its own left
     still[20:] = np.round(np.array(grey) * 255)
     assert tracker.distinct_table([still, still]) is None
+
+
+def test_a_tool_with_no_grip_to_go_by_takes_the_half_turn_that_fits_better():
+    """A scan in its own frame says nothing of how it is held: of two fits a half turn apart about its long
+    axis, the better IoU wins; within the tie, the one nearer the previous frame's pose (continuity)."""
+    import trimesh
+
+    from tia_drake.perception.tool_model import ToolModel
+    from tia_drake.perception.tool_tracking import ToolTracker
+
+    handle = trimesh.creation.box([0.25, 0.025, 0.02])  # a handle along x, a head at one end, a claw one side
+    head = trimesh.creation.box([0.03, 0.11, 0.03], transform=trimesh.transformations.translation_matrix([0.11, 0.0,
+                                                                                                          0.0]))
+    claw = trimesh.creation.box([0.02, 0.04, 0.05], transform=trimesh.transformations.translation_matrix([0.11, 0.07,
+                                                                                                          0.01]))
+    mesh = trimesh.util.concatenate([handle, head, claw])
+    tracker = ToolTracker(ToolModel(mesh, ((0.5, 0.5, 0.5),)), rotations=1)
+    assert tracker.held is None and not tracker.flip_symmetric
+    X = pose([5.0, -10.0, 30.0], [0.0, 0.0, 0.1])
+    turned = X @ tracker.flip
+    assert tracker.unheld_half_turn((X, 0.59), (turned, 0.76), previous=X)[0] is turned  # fits better: wins
+    assert tracker.unheld_half_turn((X, 0.75), (turned, 0.76), previous=X)[0] is X  # a tie: the previous pose's
+    assert tracker.unheld_half_turn((X, 0.75), (turned, 0.76), previous=turned)[0] is turned
+    assert tracker.unheld_half_turn((X, 0.75), (turned, 0.76), previous=None)[0] is turned
+    # the project's claw-less hammer looks the same either way round: no such check
+    assert ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), rotations=1).flip_symmetric

@@ -63,7 +63,8 @@ class ToolTracker:
         self.hop_refits = hop_refits
         self.turns = [Rotation.from_rotvec(np.radians(d) * a).as_matrix()
                       for a in (self.model.long_axis, *axes.T) for d in (-90, -30, 30, 90, 180)]
-        if any(pose_error(S, self.flip)[1] < 5.0 for S in self.model.symmetries):
+        self.flip_symmetric = any(pose_error(S, self.flip)[1] < 5.0 for S in self.model.symmetries)
+        if self.flip_symmetric:
             self.held = None  # the half turn is a symmetry: both poses look and score the same
         self.colours = list(tool.colours)
         self.table = _tool_table(self.colours)
@@ -264,6 +265,10 @@ class ToolTracker:
             other = self._hop(self._fit(best @ self.flip, contrasts, hands, seen, Ks, X_TaskCameras), contrasts,
                               hands, seen, Ks, X_TaskCameras)
             best, best_iou = self.half_turn_choice((best, best_iou), other, hands, Ks, X_TaskCameras)
+        elif not self.flip_symmetric:  # no hand to go by (a scan's own frame): the half turn that fits better
+            other = self._hop(self._fit(best @ self.flip, contrasts, hands, seen, Ks, X_TaskCameras), contrasts,
+                              hands, seen, Ks, X_TaskCameras)
+            best, best_iou = self.unheld_half_turn((best, best_iou), other, previous)
         return best, best_iou
 
     def _hop(self, fit, contrasts, hands, seen, Ks, X_TaskCameras):
@@ -295,6 +300,15 @@ class ToolTracker:
         if abs(other[1] - fit[1]) > tie:
             return max(fit, other, key=lambda f: f[1])
         return other if agree[1] > agree[0] else fit
+
+    def unheld_half_turn(self, fit, other, previous: np.ndarray | None):
+        """Of two fits (pose, IoU) a half turn apart about the long axis of a tool with no grip to go by
+        (a scan in its own frame), the better one; within `flip_tie`, the one nearer the `previous` frame's
+        pose where there is one. A scanned hammer's head turned over about its handle fits 0.59 against
+        0.76 (episode 0, frame 12) and was tracked that way for 13 frames."""
+        if abs(other[1] - fit[1]) > self.flip_tie or previous is None:
+            return max(fit, other, key=lambda f: f[1])
+        return min(fit, other, key=lambda f: pose_error(f[0], previous)[1])
 
     def against_hand(self, X_TaskTool, hands, Ks, X_TaskCameras) -> bool:
         """Whether pose X's half turn about the handle puts the hand on the side a person holds the tool from
@@ -398,6 +412,10 @@ class ToolTracker:
                 # tracked onto the bowl turned over (a spoon rolled slowly about its handle): the hand says so
                 other = self._fit(best @ self.flip, contrasts, hands, near, Ks, cams)
                 best, best_iou = self.half_turn_choice((best, best_iou), other, hands, Ks, cams)
+            elif best is not None and self.held is None and not self.flip_symmetric:
+                last = poses[t - 1] if t > 0 and status[t - 1] != LOST else None
+                other = self._fit(best @ self.flip, contrasts, hands, near, Ks, cams)
+                best, best_iou = self.unheld_half_turn((best, best_iou), other, last)
             if best is not None and best_iou >= self.lost_iou * 0.75:
                 accept(t, best, best_iou, how, 1)
             if progress is not None:
