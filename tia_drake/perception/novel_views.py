@@ -83,14 +83,16 @@ def _plane_cost(a: np.ndarray, other: np.ndarray, K, K_other, X_OC: np.ndarray, 
 
 def depth_map(image, other, K, K_other, X_TaskCamera, X_TaskOther, heights: tuple[float, float] = (-0.02, 0.6),
               planes: int = 160, window: int = 7, clip: float = 40.0, table_slack: float = 3.0,
-              distinct: float = 5.0) -> np.ndarray:
+              distinct: float = 5.0, unique: tuple[float, int] = (4.0, 6)) -> np.ndarray:
     """[H, W] depth (camera z, metres) of `image` by plane sweep against `other` over planes parallel to the
     task frame's table (z = const, from heights[0] to heights[1]: nothing is under the table, the work is
     within reach above it; a table, a board, a pan lie flat in them, so a window sees no slant). nan
     where the best match is no match (cost at `clip`), is not `distinct` grey levels better than the mean
     of the planes the pixel sees in the other view (no texture, or a surface the other view does not
-    show: any plane fits), or the pixel looks above every plane. Where the table plane itself (z = 0)
-    costs within `table_slack` of the best, the table."""
+    show: any plane fits), is not `unique` (more than unique[1] planes cost within unique[0] grey levels of
+    the best: an edge along the epipolar line, or a patch of sky, fits all along it), or the pixel looks
+    above every plane. Where the table plane itself (z = 0) costs within `table_slack` of the best, the
+    table."""
     levels = np.unique(np.r_[np.linspace(heights[0], heights[1], planes), 0.0])
     X_OC = np.linalg.inv(X_TaskOther) @ X_TaskCamera
     a = image.astype(np.float32)
@@ -113,7 +115,8 @@ def depth_map(image, other, K, K_other, X_TaskCamera, X_TaskOther, heights: tupl
         depth = (height - above) / rise
     inview = costs < clip * 0.999
     typical = np.sum(np.where(inview, costs, 0.0), axis=0) / np.maximum(inview.sum(axis=0), 1)
-    depth[((least >= clip * 0.999) | (typical - least < distinct)) & (height != 0.0)] = np.nan
+    vague = (costs <= least + unique[0]).sum(axis=0) > unique[1]
+    depth[((least >= clip * 0.999) | (typical - least < distinct) | vague) & (height != 0.0)] = np.nan
     depth[~((depth > 0) & np.isfinite(depth))] = np.nan
     return depth
 
