@@ -132,3 +132,19 @@ def test_hand_regions_away_from_the_arm_that_leaves_the_image_are_dropped():
     inside = np.zeros_like(mask)
     inside[40:60, 40:60] = inside[90:100, 120:130] = True  # nothing reaches the edge: all kept
     np.testing.assert_array_equal(attached_to_arm(inside), inside)
+
+
+def test_the_background_median_is_numpys_nanmedian_value_for_value():
+    """segmentation.nan_median (one sort) against np.nanmedian: odd and even counts, pixels with no value."""
+    import warnings
+
+    from tia_drake.perception.segmentation import nan_median
+
+    rng = np.random.default_rng(0)
+    for frames in (1, 2, 5, 24):
+        stack = rng.integers(0, 256, (frames, 30, 40, 3)).astype(np.float32)
+        stack[rng.random(stack.shape[:3]) < 0.4] = np.nan
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # the pixels without a value
+            expected = np.nanmedian(stack, axis=0)
+        assert np.array_equal(nan_median(stack), expected, equal_nan=True)

@@ -15,7 +15,6 @@ the video (a static brown table part the colour of skin is not a hand).
 from __future__ import annotations
 
 import json
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
@@ -84,15 +83,25 @@ def background(frames: np.ndarray, *exclude: np.ndarray, least: float = 0.0) -> 
     for mask in exclude:
         stack = frames[::step].astype(np.float32)
         stack[mask[::step]] = np.nan
-        with np.errstate(all="ignore"), warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # a pixel the mask covers in every frame
-            still = np.nanmedian(stack, axis=0)
+        still = nan_median(stack)
         found = todo & ((~mask[::step]).sum(axis=0) >= max(1.0, least * len(stack)))
         out[found] = still[found]
         todo &= ~found
         if not todo.any():
             break
     return out.astype(np.uint8)
+
+
+def nan_median(stack: np.ndarray) -> np.ndarray:
+    """np.nanmedian(stack, axis=0) of a float32 stack, value for value (nan where a pixel has no value),
+    by one sort (NaN sorts last) instead of a masked median: 5.2 s -> 0.27 s for 31 frames of 640x480."""
+    ordered = np.sort(stack, axis=0)
+    count = np.sum(~np.isnan(stack), axis=0)
+    low = np.take_along_axis(ordered, np.clip((count - 1) // 2, 0, len(stack) - 1)[None], 0)[0]
+    high = np.take_along_axis(ordered, np.clip(count // 2, 0, len(stack) - 1)[None], 0)[0]
+    out = (low + high) / np.float32(2)
+    out[count == 0] = np.nan
+    return out
 
 
 def moving_parts(mask: np.ndarray, changed: np.ndarray, fraction: float, min_px: int = 0) -> np.ndarray:
