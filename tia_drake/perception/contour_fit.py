@@ -94,24 +94,23 @@ def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: flo
         p_C = transform(X_CameraTask, p_T)
         fx, fy = view.K[0, 0], view.K[1, 1]
         x, y, z = p_C[:, 0], p_C[:, 1], np.maximum(p_C[:, 2], 1e-6)
-        tangent = np.stack([-normal[:, 1], normal[:, 0]], axis=1)
-        axes = np.concatenate([normal[:, None], slide * tangent[:, None]], axis=1)  # [n, 2, 2]
-        r = np.einsum("nkj,nj->nk", axes, np.stack([fx * x / z + view.K[0, 2], fy * y / z + view.K[1, 2]], 1) - target)
-        J_pi = np.zeros((len(P), 2, 3))
-        J_pi[:, 0, 0], J_pi[:, 0, 2] = fx / z, -fx * x / z**2
-        J_pi[:, 1, 1], J_pi[:, 1, 2] = fy / z, -fy * y / z**2
-        J_pi = J_pi @ X_CameraTask[:3, :3]  # d pixel / d p_Task
-        d = p_T - c  # d p_Task / d rotation = -[d]x, / d translation = I
-        skew = np.zeros((len(P), 3, 3))
-        skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -d[:, 2], d[:, 1], -d[:, 0]
-        skew[:, 1, 0], skew[:, 2, 0], skew[:, 2, 1] = d[:, 2], -d[:, 1], d[:, 0]
-        J = axes @ np.concatenate([J_pi @ -skew, J_pi], axis=2)  # [n, 2, 6]
-        w = 1.0 / np.sqrt(1.0 + np.sum(r**2, axis=1) / scale_px**2)  # soft-L1
-        H += np.einsum("n,nki,nkj->ij", w, J, J)
-        g += np.einsum("n,nki,nk->i", w, J, r)
-        residuals.append(r)
+        offset = np.stack([fx * x / z + view.K[0, 2], fy * y / z + view.K[1, 2]], 1) - target
+        nx, ny = normal[:, 0], normal[:, 1]
+        across = nx * offset[:, 0] + ny * offset[:, 1]
+        along = slide * (nx * offset[:, 1] - ny * offset[:, 0])
+        zero = np.zeros_like(z)  # d pixel / d p_Task, per pixel axis
+        du = np.stack([fx / z, zero, -fx * x / z**2], 1) @ X_CameraTask[:3, :3]
+        dv = np.stack([zero, fy / z, -fy * y / z**2], 1) @ X_CameraTask[:3, :3]
+        d = p_T - c  # d p_Task / d rotation = -[d]x, / d translation = I: a row a becomes [d x a, a]
+        w = 1.0 / np.sqrt(1.0 + (across**2 + along**2) / scale_px**2)  # soft-L1
+        for a, r in ((nx[:, None] * du + ny[:, None] * dv, across),
+                     (slide * (nx[:, None] * dv - ny[:, None] * du), along)):
+            J = np.concatenate([np.cross(d, a), a], axis=1)  # [n, 6]
+            H += (J * w[:, None]).T @ J
+            g += (J * w[:, None]).T @ r
+        residuals.append(across)
     delta = -np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(6), g)
-    return delta, np.concatenate(residuals)[:, 0]
+    return delta, np.concatenate(residuals)
 
 
 def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteView) -> float:
