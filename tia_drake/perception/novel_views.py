@@ -6,8 +6,11 @@ pan lie flat in them), a colour cost box-filtered over a window, the best plane 
 by a parabola — standing where the two views' depths agree. A pixel without a distinct match (no
 texture, or a surface the other view does not show) or whose match the other view contradicts is a
 hole: on the plane its rim lies in where the rim is flat (a pan's floor), else on the table plane,
-else on a far backdrop (the sky). Every pixel of both views becomes a point, so a real pose shows
-its own image. The images come in with the hand already filled by the background (as the dataset's
+else on a far backdrop (the sky). A match that fits as well all along the epipolar line (an edge
+along it, the sky) is no match. Where perception tracked the tool, the pixels its mesh covers take
+the mesh's depth at that pose (a black pan or a steel head has no texture to match): flip_bun
+between-view PSNR 20.1 -> 22.6 dB with it, 24.3 with the rule before. Every pixel of both views
+becomes a point, so a real pose shows its own image. The images come in with the hand already filled by the background (as the dataset's
 real views), so the hand is masked out of every novel view exactly as it is out of the real ones.
 
 Rendering (`render`, `render_view`): the points projected into the new camera, each splatted as a
