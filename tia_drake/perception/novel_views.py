@@ -9,9 +9,10 @@ hole: on the plane its rim lies in where the rim is flat (a pan's floor), else o
 else on a far backdrop (the sky). A match that fits as well all along the epipolar line (an edge
 along it, the sky) is no match. Where perception tracked the tool, the pixels its mesh covers take
 the mesh's depth at that pose (a black pan or a steel head has no texture to match): flip_bun
-between-view PSNR 20.1 -> 22.6 dB with it, 24.3 with the rule before. Every pixel of both views
-becomes a point, so a real pose shows its own image. The images come in with the hand already filled by the background (as the dataset's
-real views), so the hand is masked out of every novel view exactly as it is out of the real ones.
+between-view PSNR 20.1 -> 22.6 dB with it, 24.3 with the vague-match rule too. Every pixel of both views
+becomes a point, so a real pose shows its own image. The images come in with the hand already
+filled by the background (as the dataset's real views), so the hand is masked out of every novel
+view exactly as it is out of the real ones.
 
 Rendering (`render`, `render_view`): the points projected into the new camera, each splatted as a
 small square, nearest in front (a z-buffer by sorting; the nearer real view's points first when the
