@@ -261,3 +261,40 @@ def test_a_tool_with_no_grip_to_go_by_takes_the_half_turn_that_fits_better():
     assert tracker.unheld_half_turn((X, 0.75), (turned, 0.76), previous=None)[0] is turned
     # the project's claw-less hammer looks the same either way round: no such check
     assert ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), rotations=1).flip_symmetric
+
+
+def test_a_big_moving_thing_of_other_colours_beside_the_tool_is_not_its_evidence():
+    """A bottle swinging on a hook changes more pixels than the tool's whole silhouette, in colours that are
+    not the tool's: it hides the tool (as the hand does) instead of counting as it. A thing smaller than
+    the silhouette, and the tool's own pixels, stay evidence."""
+    from tia_drake.perception.tool_tracking import ToolTracker
+
+    tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), rotations=1)
+    X = pose([0.0, 0.0, 30.0], [0.0, 0.0, 0.1])
+    sils = tracker._silhouettes(X, [K, K], CAMERAS, (480, 640))
+    steel = np.round(np.array(tracker.colours[0]) * 255).astype(np.uint8)
+
+    def scene(area_ratio):
+        """Per view: (image, changed pixels, the green block) with a block of area_ratio x the silhouette's
+        area touching the silhouette's lowest row."""
+        out = []
+        for sil in sils:
+            image = np.full((480, 640, 3), 120, np.uint8)
+            image[sil] = steel
+            ys, xs = np.nonzero(sil)
+            side, x0 = int(np.sqrt(area_ratio * sil.sum())) + 1, int(xs.mean())
+            block = np.zeros((480, 640), bool)
+            block[ys.max():ys.max() + side, x0:x0 + side] = True
+            block &= ~sil
+            image[block] = (30, 110, 40)
+            out.append((image, sil | block, block))
+        return out
+
+    big = scene(2.0)
+    others = tracker._not_the_tool([v[0] for v in big], [v[1] for v in big], X, [K, K], CAMERAS)
+    for other, (_, _, block), sil in zip(others, big, sils):
+        assert other[block].mean() > 0.8  # all but the band within 7 px of the tool's colours (measured 0.86)
+        assert not other[sil].any()
+    small = scene(0.3)
+    assert not any(o.any() for o in tracker._not_the_tool([v[0] for v in small], [v[1] for v in small], X, [K, K],
+                                                           CAMERAS))

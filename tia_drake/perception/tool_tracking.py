@@ -1,21 +1,20 @@
 """The tool's 6-D pose in every frame: X_TaskTool from two views, the tool model and the hand masks.
 
-The tool's evidence in a view is what changed against the view's background (the median of the
-frames where neither the hand nor the tool's colours the scene lacks cover a pixel) and is not the
-hand. A frame with no pose to go by is initialised globally, with no hint: the tool's 3-D position from the two
-views (triangulated SIFT matches on the tool, else the centres of the changed regions that hold
-tool colours), rotations about the triangulated long axis and about the direction to the hand (then a
-seeded random set; where the last frame has a pose, its rotation and its turns too) scored by the
-two-view silhouette IoU, the best few refined by the contour fit; the best three's turns by 5 to 45
-degrees about three axes scored the same way and the best of those refit. Every fit pulls the tool's
-grip into the hand where a view shows it outside (a pan's handle, thin, leaves its outline weak: a
-pan spun about its rim's axis fits nearly as well). Where the fit and its half turn about the handle
-score alike (a spoon bowl up or down), the one with the hand on the side the tool model says a
-person holds it from. Later frames start from the last pose and a
-constant-velocity prediction, look only near it, and search afresh where the fit got worse; a
-backward and a second forward sweep refit fair frames from their neighbours. A frame
-still without a good fit is flagged lost, never guessed. The camera poses come in per frame
-(X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool holds even for a moving camera.
+The tool's evidence in a view is what changed against the view's background (the median of the frames where
+neither the hand nor the tool's colours the scene lacks cover a pixel) and is not the hand; what changed but
+cannot be the tool (a bottle on a hook) hides it as the hand does. A frame with no pose to go by is
+initialised globally, with no hint: the tool's 3-D position from the two views (triangulated SIFT matches on
+the tool, else the centres of the changed regions that hold tool colours), rotations about the triangulated
+long axis and about the direction to the hand (then a seeded random set; where the last frame has a pose, its
+rotation and its turns too) scored by the two-view silhouette IoU, the best few refined by the contour fit;
+the best three's turns by 5 to 45 degrees about three axes scored the same way and the best of those refit.
+Every fit pulls the tool's grip into the hand where a view shows it outside (a pan's handle, thin, leaves its
+outline weak: a pan spun about its rim's axis fits nearly as well). Where the fit and its half turn about the
+handle score alike (a spoon bowl up or down), the one with the hand on the side the tool model says a person
+holds it from. Later frames start from the last pose and a constant-velocity prediction, look only near it,
+and search afresh where the fit got worse; a backward and a second forward sweep refit fair frames from their
+neighbours. A frame still without a good fit is flagged lost, never guessed. The camera poses come in per
+frame (X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool holds even for a moving camera.
 """
 from __future__ import annotations
 
@@ -26,6 +25,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from tia_drake.perception.contour_fit import SilhouetteView, nearest_occluder_pixel, fit_contours
+from tia_drake.perception.poses import pose_error, smooth
 from tia_drake.perception.segmentation import background, colour_table, lookup, moving
 from tia_drake.perception.silhouette import MeshModel, project, render_silhouette, transform
 from tia_drake.perception.stereo import FeatureStereo, StereoBackend, projection_matrix, triangulate
@@ -100,6 +100,21 @@ class ToolTracker:
                                          supersample).astype(bool))
         return out
 
+    def _not_the_tool(self, images, near, X_TaskTool, Ks, X_TaskCameras) -> list[np.ndarray]:
+        """Per view, the changed regions that cannot be the tool near pose X: away from the tool's colours
+        and larger than its whole silhouette there (a bottle hanging from a hook, swinging with it). They
+        hide the tool, as the hand does: in the evidence a fit near the hook scored under the lost IoU for
+        the whole balancing (wine: 161 of 289 frames lost; episode 0: 68 of 133 -> 0)."""
+        sils = self._silhouettes(X_TaskTool, Ks, X_TaskCameras, near[0].shape)
+        out = []
+        for image, evidence, sil in zip(images, near, sils):
+            coloured = cv2.dilate(lookup(self.table, image).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+            count, labels, stats, _ = cv2.connectedComponentsWithStats((evidence & ~coloured).astype(np.uint8))
+            big = stats[:, cv2.CC_STAT_AREA] > max(sil.sum(), 1)
+            big[0] = False
+            out.append(big[labels])
+        return out
+
     @staticmethod
     def _near_evidence(contrast: np.ndarray, hand: np.ndarray) -> np.ndarray:
         """The evidence a fit near a known pose uses (within its region of interest): every pixel that
@@ -107,20 +122,23 @@ class ToolTracker:
         handle's chroma into its background's, and its shaded side is no longer its albedo's colour."""
         return (contrast > CHANGED_LEVELS) & ~hand
 
-    def _fit(self, X0, contrasts, hands, colours, Ks, X_TaskCameras):
+    def _fit(self, X0, contrasts, hands, colours, Ks, X_TaskCameras, others=None):
         """Contour fit from X0 to the masks `colours`, looking only near X0's silhouette; `contrasts`, per
-        view the image's difference from its background (or None), places the outline within its pixels.
-        Returns (X, mean IoU)."""
+        view the image's difference from its background (or None), places the outline within its pixels;
+        `others`, per view what else hides the tool (_not_the_tool), an occluder as the hand is except for
+        the grip. Returns (X, mean IoU)."""
         views = []
         near = self._silhouettes(X0, Ks, X_TaskCameras, hands[0].shape)
-        for K, X_TC, colour, hand, sil, contrast in zip(Ks, X_TaskCameras, colours, hands, near, contrasts):
+        hidden = hands if others is None else [h | o for h, o in zip(hands, others)]
+        for K, X_TC, colour, occluder, sil, contrast in zip(Ks, X_TaskCameras, colours, hidden, near, contrasts):
             roi = cv2.dilate(sil.astype(np.uint8), self.roi).astype(bool)
-            views.append(SilhouetteView(K, X_TC, colour & roi, hand, contrast))
+            views.append(SilhouetteView(K, X_TC, colour & roi, occluder, contrast))
         if self.held is None:
             return _as_pair(fit_contours(self.model, views, X0))
         # the hand's nearest-pixel map, once per hand mask (a frame's fits all share it)
         if self._nearest is None or any(a is not b for a, b in zip(self._nearest[0], hands)):
-            self._nearest = (list(hands), [nearest_occluder_pixel(v) for v in views])
+            self._nearest = (list(hands), [nearest_occluder_pixel(SilhouetteView(K, X_TC, hand, hand))
+                                           for K, X_TC, hand in zip(Ks, X_TaskCameras, hands)])
         return _as_pair(fit_contours(self.model, views, X0, grip=self.held[0], nearest=self._nearest[1]))
 
     # -- global initialisation ----------------------------------------------------------------
@@ -372,11 +390,17 @@ class ToolTracker:
         status = np.full(T, LOST)
         ious = np.zeros(T)
 
-        def observe(t):
+        def observe(t, step):
+            """Images, hands, evidence near a pose, contrasts, and what cannot be the tool by the neighbour's
+            pose (None without one), which is out of the evidence."""
             images, hands = [f[t] for f in frames], [m[t] for m in hand_masks]
             contrasts = [np.abs(im.astype(np.int16) - st).max(axis=-1).astype(np.float32)
                          for im, st in zip(images, stills)]
-            return images, hands, [self._near_evidence(c, hm) for c, hm in zip(contrasts, hands)], contrasts
+            near, others = [self._near_evidence(c, hm) for c, hm in zip(contrasts, hands)], None
+            if 0 <= t - step < T and status[t - step] != LOST:
+                others = self._not_the_tool(images, near, poses[t - step], Ks, list(X_TaskCamera[:, t]))
+                near = [n & ~o for n, o in zip(near, others)]
+            return images, hands, near, contrasts, others
 
         def starts(t, step):
             """The neighbour's pose, and a constant-velocity prediction from the two before it."""
@@ -393,11 +417,11 @@ class ToolTracker:
 
         seen = [t for t in range(T) if not np.isnan(X_TaskCamera[:, t]).any()]
         for t in seen:  # forward, with a global search wherever the fit is poor
-            images, hands, near, contrasts = observe(t)
+            images, hands, near, contrasts, others = observe(t, 1)
             cams = [X_TaskCamera[v, t] for v in range(V)]
             best, best_iou, how = None, -1.0, TRACKED
             for X0 in starts(t, 1):
-                X, iou = self._fit(X0, contrasts, hands, near, Ks, cams)
+                X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others)
                 if iou > best_iou:
                     best, best_iou = X, iou
             previous = ious[t - 1] if t > 0 and status[t - 1] != LOST else None
@@ -424,10 +448,10 @@ class ToolTracker:
             for t in (reversed(seen) if step < 0 else seen):
                 if ious[t] >= self.sweep_iou:
                     continue
-                images, hands, near, contrasts = observe(t)
+                images, hands, near, contrasts, others = observe(t, step)
                 cams = [X_TaskCamera[v, t] for v in range(V)]
                 for X0 in starts(t, step):
-                    X, iou = self._fit(X0, contrasts, hands, near, Ks, cams)
+                    X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others)
                     if self.against_hand(X, hands, Ks, cams) and not self.against_hand(poses[t], hands, Ks, cams):
                         continue  # a neighbour's half-turned pose does not spread to a frame the hand holds right
                     if iou > ious[t] and iou >= self.lost_iou * 0.75:
@@ -450,34 +474,3 @@ def _turn(axis: np.ndarray, centre: np.ndarray, angle: float = np.pi) -> np.ndar
     F[:3, :3] = Rotation.from_rotvec(angle * axis / np.linalg.norm(axis)).as_matrix()
     F[:3, 3] = centre - F[:3, :3] @ centre
     return F
-
-
-def smooth(poses: np.ndarray, valid: np.ndarray, still_m: float = 0.004, still_deg: float = 2.0) -> np.ndarray:
-    """Temporal smoothing that leaves motion alone: a frame between two valid neighbours is moved a
-    quarter of the way to their mean where the three lie on a line within the noise (second difference
-    under `still_m` and `still_deg`); a hammer's strike, which bends the path far more, is kept."""
-    out = poses.copy()
-    for t in range(1, len(poses) - 1):
-        if not (valid[t - 1] and valid[t] and valid[t + 1]):
-            continue
-        a, b, c = poses[t - 1], poses[t], poses[t + 1]
-        bend = a[:3, 3] - 2 * b[:3, 3] + c[:3, 3]
-        r_ab = Rotation.from_matrix(b[:3, :3] @ a[:3, :3].T).as_rotvec()
-        r_bc = Rotation.from_matrix(c[:3, :3] @ b[:3, :3].T).as_rotvec()
-        if np.linalg.norm(bend) > still_m or np.degrees(np.linalg.norm(r_bc - r_ab)) > still_deg:
-            continue
-        out[t, :3, 3] = b[:3, 3] + 0.25 * bend
-        out[t, :3, :3] = Rotation.from_rotvec(0.25 * (r_bc - r_ab)).as_matrix() @ b[:3, :3]
-    return out
-
-
-def pose_error(X_est: np.ndarray, X_true: np.ndarray, symmetries=(np.eye(4),)) -> tuple[float, float]:
-    """(translation m, rotation deg) between two 4x4 poses, the least over the tool's symmetries."""
-    best = (np.inf, np.inf)
-    for S in symmetries:
-        X = X_est @ S
-        dp = float(np.linalg.norm(X[:3, 3] - X_true[:3, 3]))
-        dR = float(np.degrees(Rotation.from_matrix(X[:3, :3] @ X_true[:3, :3].T).magnitude()))
-        best = min(best, (dp, dR), key=lambda e: e[0] / 0.003 + e[1] / 2.0)
-    return best
-
