@@ -277,17 +277,16 @@ class ToolTracker:
         fits.sort(key=lambda f: -f[1])
         best, best_iou = max((self._hop(f, contrasts, hands, seen, Ks, X_TaskCameras) for f in fits[:hop_top]),
                              key=lambda f: f[1])
+        if self.flip_symmetric:
+            return best, best_iou
+        # a half turn about the handle (a spoon's bowl up or down) changes a silhouette little: where the two
+        # fit alike, the one held the way a person holds the tool; with no hand to go by (a scan's own frame)
+        # the one that fits better
+        other = self._hop(self._fit(best @ self.flip, contrasts, hands, seen, Ks, X_TaskCameras), contrasts,
+                          hands, seen, Ks, X_TaskCameras)
         if self.held is not None:
-            # a half turn about the handle (a spoon's bowl up or down) changes a silhouette little: where the
-            # two fit alike, the one held the way a person holds the tool
-            other = self._hop(self._fit(best @ self.flip, contrasts, hands, seen, Ks, X_TaskCameras), contrasts,
-                              hands, seen, Ks, X_TaskCameras)
-            best, best_iou = self.half_turn_choice((best, best_iou), other, hands, Ks, X_TaskCameras)
-        elif not self.flip_symmetric:  # no hand to go by (a scan's own frame): the half turn that fits better
-            other = self._hop(self._fit(best @ self.flip, contrasts, hands, seen, Ks, X_TaskCameras), contrasts,
-                              hands, seen, Ks, X_TaskCameras)
-            best, best_iou = self.unheld_half_turn((best, best_iou), other, previous)
-        return best, best_iou
+            return self.half_turn_choice((best, best_iou), other, hands, Ks, X_TaskCameras)
+        return self.unheld_half_turn((best, best_iou), other, previous)
 
     def _hop(self, fit, contrasts, hands, seen, Ks, X_TaskCameras):
         """The best of a fit (pose, IoU) and the fits from its turns about three axes (every hop_step_deg up
