@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tia_drake.perception.pipeline import crop_resize, episode_folders
-from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background, moving_parts
+from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background, moving_parts, seldom_free
 from tia_drake.perception.task_frame import PerceptionError
 
 SKIN, SLEEVE, TABLE = (0.80, 0.60, 0.45), (0.15, 0.25, 0.55), (0.47, 0.44, 0.38)
@@ -64,6 +64,18 @@ def test_the_background_takes_the_strictest_exclusion_that_leaves_a_frame():
     tool[:4, 0, 1] = True
     assert background(frames, tool, hand)[0, 1, 0] == 30
     assert background(frames, tool, hand, least=0.3)[0, 1, 0] == 200
+
+
+def test_a_pixel_covered_in_nine_frames_of_ten_has_no_background_to_go_by():
+    """A tool held still over one spot for most of the video leaves its background there a guess (the median
+    takes the tool's colours): those pixels are the ones seldom_free marks, over the frames background() uses."""
+    covered = np.zeros((48, 2, 3), bool)
+    covered[:46, 0, 0] = True  # free in 2 of 48 frames (1 of the 24 the median takes)
+    covered[:40, 0, 1] = True  # free in 8 of 48 (4 of 24): enough
+    covered[:, 1, 2] = True  # never free
+    found = seldom_free(covered, 0.1)
+    np.testing.assert_array_equal(found, [[True, False, False], [False, False, True]])
+    assert not seldom_free(covered, 0.0)[0, 0] and seldom_free(covered, 0.0)[1, 2]  # no frame at all: still unknown
 
 
 def test_bad_prompts_and_folders_fail_in_one_line(tmp_path):

@@ -298,3 +298,32 @@ def test_a_big_moving_thing_of_other_colours_beside_the_tool_is_not_its_evidence
     small = scene(0.3)
     assert not any(o.any() for o in tracker._not_the_tool([v[0] for v in small], [v[1] for v in small], X, [K, K],
                                                            CAMERAS))
+
+
+def test_a_turn_the_outline_cannot_see_keeps_the_start_and_one_it_sees_is_fitted():
+    """A hook's rod is round: with its bend behind a bottle, its roll about the rod is not in the outline, and
+    an unanchored fit wanders off (measured 17.7 mm / 4.5 deg from an 8 deg roll); the tracker's pull back to
+    the start (prior_pairs, as half an outline pair) keeps the start's pose. With the bend in sight the same
+    pull leaves 1.3 deg of the 8 (0.07 without it)."""
+    from tia_drake.perception.tool_tracking import ToolTracker
+
+    model = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hook"))
+    prior = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hook"), rotations=1).prior_pairs
+    X_true = pose([10.0, -20.0, 30.0], [0.02, -0.03, 0.15])
+    start = X_true @ pose([8.0, 0.0, 0.0], [0.0, 0.0, 0.0])  # rolled 8 deg about the rod (tool x)
+    yy, xx = np.mgrid[:480, :640]
+    fits = {}
+    for hidden in (False, True):
+        views = []
+        for X_TC in CAMERAS:
+            mask = render_silhouette(model, np.linalg.inv(X_TC) @ X_true, K, (480, 640)).astype(bool)
+            bend = project(K, transform(np.linalg.inv(X_TC) @ X_true, np.zeros((1, 3))))[0]  # origin: the bend
+            bottle = (np.hypot(xx - bend[0], yy - bend[1]) < 45) if hidden else np.zeros_like(mask)
+            views.append(SilhouetteView(K, X_TC, mask & ~bottle, bottle))
+        for pairs in (0.0, prior):
+            fits[hidden, pairs] = fit_contours(model, views, start, prior_pairs=pairs).X_TaskTool
+    assert pose_error(fits[False, 0.0], X_true)[1] < 0.3
+    assert pose_error(fits[False, prior], X_true)[1] < 2.0  # seen: most of the 8 deg made good
+    assert pose_error(fits[True, 0.0], X_true)[0] > 0.01  # unseen, unanchored: it wanders
+    moved = pose_error(fits[True, prior], start)
+    assert moved[0] < 0.003 and moved[1] < 1.0, moved  # unseen, anchored: it stays where it started

@@ -80,7 +80,8 @@ def _pose(x: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:
     return X
 
 
-def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: float, slide: float = 0.0):
+def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: float, slide: float = 0.0,
+                       prior=None):
     """One robust (soft-L1 weighted) Gauss-Newton step of the pose update [rotation vector about the tool
     point `centre_T`, translation] (task frame) for the pairs (view, model points, outline points, outline
     normals): a pair's residual is its pixel offset across the outline and `slide` times its offset along
@@ -109,8 +110,18 @@ def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: flo
             H += (J * w[:, None]).T @ J
             g += (J * w[:, None]).T @ r
         residuals.append(across)
+    if prior is not None:  # (weights [6], the pose's offset from the start [6]): a pull back to the start
+        weights, offset = prior
+        H += np.diag(weights)
+        g += weights * offset
     delta = -np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(6), g)
     return delta, np.concatenate(residuals)
+
+
+def _offset(X: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:
+    """[rotation vector, translation of the tool point `centre_T`] (task frame) that takes X0 to X."""
+    r = Rotation.from_matrix(X[:3, :3] @ X0[:3, :3].T).as_rotvec()
+    return np.concatenate([r, transform(X, centre_T[None])[0] - transform(X0, centre_T[None])[0]])
 
 
 def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteView) -> float:
@@ -149,11 +160,14 @@ def _grip_pairs(view: SilhouetteView, nearest: np.ndarray | None, X: np.ndarray,
 
 def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.ndarray, iterations: int = 30,
                  reach_px: float = 20.0, scale_px: float = 0.7, spacing: float = 0.001, refine: int = 8,
-                 grip: np.ndarray | None = None, grip_weight: int = 20, nearest=None) -> ContourFit:
+                 grip: np.ndarray | None = None, grip_weight: int = 20, nearest=None,
+                 prior_pairs: float = 0.0) -> ContourFit:
     """The fitted pose from X_TaskTool. `grip`, a tool-frame point the hand holds (the occluder): where it
     projects outside the hand mask it is pulled to the nearest hand pixel, as `grip_weight` outline pairs.
     `nearest`: per view nearest_occluder_pixel of it, where the caller has it already (the same hand mask
-    for every fit of a frame)."""
+    for every fit of a frame). `prior_pairs`: a pull back to X_TaskTool as strong as that many outline pairs
+    a pixel off where a turn moves a point at the model's radius (or a shift moves the tool) by a pixel: a turn
+    the outline barely sees (a round rod's roll) stays near the start, one it sees is hardly slowed."""
     outlines = [_outline(v) for v in views]
     if grip is None:
         nearest = [None] * len(views)
@@ -161,6 +175,12 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
         nearest = [nearest_occluder_pixel(v) for v in views]
     trees = [cKDTree(o[0]) if len(o[0]) else None for o in outlines]
     X = np.array(X_TaskTool, float)
+    X0 = X.copy()
+    weights = None
+    if prior_pairs > 0:  # as `prior_pairs` outline pairs a pixel off where the model's radius moves a pixel
+        px_per_m = np.mean([v.K[0, 0] / max(transform(np.linalg.inv(v.X_TaskCamera) @ X, model.centroid[None])[0, 2],
+                                            1e-3) for v in views])
+        weights = prior_pairs * px_per_m**2 * np.r_[[model.radius**2] * 3, [1.0] * 3]
     rms, inliers = float("nan"), 0.0
     # first each pair's whole offset counts (point to point: a wide basin), with a shrinking reach, until
     # the pose settles; then, up to `refine` more times, only the offset across the outline (point to line),
@@ -218,7 +238,8 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
             break
         step = np.zeros(6)
         for _ in range(3):  # Gauss-Newton steps with these pairs
-            delta, r = _gauss_newton_step(pairs, X, model.centroid, scale_px, slide)
+            prior = None if weights is None else (weights, _offset(X, X0, model.centroid))
+            delta, r = _gauss_newton_step(pairs, X, model.centroid, scale_px, slide, prior)
             X = _pose(delta, X, model.centroid)
             step += np.abs(delta)
         good = np.abs(r) < 3 * scale_px

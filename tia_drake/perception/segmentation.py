@@ -92,6 +92,13 @@ def background(frames: np.ndarray, *exclude: np.ndarray, least: float = 0.0) -> 
     return out.astype(np.uint8)
 
 
+def seldom_free(covered: np.ndarray, least: float) -> np.ndarray:
+    """[H, W] bool: the pixels `covered` ([T, H, W] bool) leaves free in under `least` of the frames that
+    background() takes its median over (its background is then a guess)."""
+    step = max(1, len(covered) // 24)
+    return (~covered[::step]).sum(axis=0) < max(1.0, least * len(covered[::step]))
+
+
 def nan_median(stack: np.ndarray) -> np.ndarray:
     """np.nanmedian(stack, axis=0) of a float32 stack, value for value (nan where a pixel has no value),
     by one sort (NaN sorts last) instead of a masked median: 5.2 s -> 0.27 s for 31 frames of 640x480."""

@@ -2,7 +2,8 @@
 
 The tool's evidence in a view is what changed against the view's background (the median of the frames where
 neither the hand nor the tool's colours the scene lacks cover a pixel) and is not the hand; what changed but
-cannot be the tool (a bottle on a hook) hides it as the hand does. A frame with no pose to go by is
+cannot be the tool (a bottle on a hook), and where the tool's own colours cover a pixel nine frames in ten
+(its background unknown), hide it as the hand does. A frame with no pose to go by is
 initialised globally, with no hint: the tool's 3-D position from the two views (triangulated SIFT matches on
 the tool, else the centres of the changed regions that hold tool colours), rotations about the triangulated
 long axis and about the direction to the hand (then a seeded random set; where the last frame has a pose, its
@@ -11,7 +12,8 @@ the best three's turns by 5 to 45 degrees about three axes scored the same way a
 Every fit pulls the tool's grip into the hand where a view shows it outside (a pan's handle, thin, leaves its
 outline weak: a pan spun about its rim's axis fits nearly as well). Where the fit and its half turn about the
 handle score alike (a spoon bowl up or down), the one with the hand on the side the tool model says a person
-holds it from. Later frames start from the last pose and a constant-velocity prediction, look only near it,
+holds it from. Later frames start from the last pose and a constant-velocity prediction (each fit pulled back
+to its start a little, so what the outline cannot tell keeps the neighbour's value), look only near it,
 and search afresh where the fit got worse; a backward and a second forward sweep refit fair frames from their
 neighbours. A frame still without a good fit is flagged lost, never guessed. The camera poses come in per
 frame (X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool holds even for a moving camera.
@@ -26,7 +28,7 @@ from scipy.spatial.transform import Rotation
 
 from tia_drake.perception.contour_fit import SilhouetteView, nearest_occluder_pixel, fit_contours
 from tia_drake.perception.poses import pose_error, smooth
-from tia_drake.perception.segmentation import background, colour_table, lookup, moving
+from tia_drake.perception.segmentation import background, colour_table, lookup, moving, seldom_free
 from tia_drake.perception.silhouette import MeshModel, project, render_silhouette, transform
 from tia_drake.perception.stereo import FeatureStereo, StereoBackend, projection_matrix, triangulate
 from tia_drake.perception.tool_model import ToolModel
@@ -51,7 +53,8 @@ class ToolTracker:
     def __init__(self, tool: ToolModel, stereo: StereoBackend | None = None, rotations: int = 1500,
                  roi_px: int = 24, lost_iou: float = 0.55, good_iou: float = 0.7, seed: int = 0,
                  flip_tie: float = 0.03, grip_decisive_m: float = 0.04, decisive_tie: float = 0.1,
-                 hop_deg: float = 45.0, hop_step_deg: float = 5.0, hop_refits: int = 3, sweep_iou: float = 0.8):
+                 hop_deg: float = 45.0, hop_step_deg: float = 5.0, hop_refits: int = 3, sweep_iou: float = 0.8,
+                 prior_pairs: float = 0.5):
         self.model = MeshModel.from_trimesh(tool.mesh)
         self.held, self.flip_tie = tool.held, flip_tie
         self.grip_decisive_m, self.decisive_tie = grip_decisive_m, decisive_tie
@@ -72,6 +75,7 @@ class ToolTracker:
         self.rotations = Rotation.random(rotations, random_state=seed).as_matrix()
         self.roi = np.ones((2 * roi_px + 1,) * 2, np.uint8)
         self.lost_iou, self.good_iou, self.sweep_iou = lost_iou, good_iou, sweep_iou
+        self.prior_pairs = prior_pairs
         self._nearest = None  # (hand masks, their nearest-hand-pixel maps) of the frame last fitted
 
     # -- evidence -------------------------------------------------------------------------
@@ -122,24 +126,29 @@ class ToolTracker:
         handle's chroma into its background's, and its shaded side is no longer its albedo's colour."""
         return (contrast > CHANGED_LEVELS) & ~hand
 
-    def _fit(self, X0, contrasts, hands, colours, Ks, X_TaskCameras, others=None):
+    def _fit(self, X0, contrasts, hands, colours, Ks, X_TaskCameras, others=None, anchored=False):
         """Contour fit from X0 to the masks `colours`, looking only near X0's silhouette; `contrasts`, per
         view the image's difference from its background (or None), places the outline within its pixels;
         `others`, per view what else hides the tool (_not_the_tool), an occluder as the hand is except for
-        the grip. Returns (X, mean IoU)."""
+        the grip. `anchored`: a fit from a neighbour's pose is pulled back to it as `prior_pairs` outline
+        pairs (contour_fit): where the outline says little (a hook's roll about its round rod with the bend
+        behind the bottle it carries) the pose keeps the neighbour's instead of drifting to what the few
+        pixels left favour. Returns (X, mean IoU)."""
         views = []
         near = self._silhouettes(X0, Ks, X_TaskCameras, hands[0].shape)
         hidden = hands if others is None else [h | o for h, o in zip(hands, others)]
         for K, X_TC, colour, occluder, sil, contrast in zip(Ks, X_TaskCameras, colours, hidden, near, contrasts):
             roi = cv2.dilate(sil.astype(np.uint8), self.roi).astype(bool)
             views.append(SilhouetteView(K, X_TC, colour & roi, occluder, contrast))
+        prior = self.prior_pairs if anchored else 0.0
         if self.held is None:
-            return _as_pair(fit_contours(self.model, views, X0))
+            return _as_pair(fit_contours(self.model, views, X0, prior_pairs=prior))
         # the hand's nearest-pixel map, once per hand mask (a frame's fits all share it)
         if self._nearest is None or any(a is not b for a, b in zip(self._nearest[0], hands)):
             self._nearest = (list(hands), [nearest_occluder_pixel(SilhouetteView(K, X_TC, hand, hand))
                                            for K, X_TC, hand in zip(Ks, X_TaskCameras, hands)])
-        return _as_pair(fit_contours(self.model, views, X0, grip=self.held[0], nearest=self._nearest[1]))
+        return _as_pair(fit_contours(self.model, views, X0, grip=self.held[0], nearest=self._nearest[1],
+                                     prior_pairs=prior))
 
     # -- global initialisation ----------------------------------------------------------------
     def _centre(self, images, evidence, Ks, X_TaskCameras) -> np.ndarray | None:
@@ -370,6 +379,18 @@ class ToolTracker:
         keep = [c for c in self.colours if all(lookup(_tool_table([c]), s).mean() < common for s in stills)]
         return _tool_table(keep) if keep else None
 
+    def unknown_background(self, frames, hand_masks, plain, own: float = 0.05) -> list[np.ndarray]:
+        """Per view, the pixels whose background is a guess: where the hand or a colour that is the tool's own
+        (matching under `own` of the plain background: a scanned hammer's blue handle, not steel that matches a
+        grey sky) covers nine frames of ten, the tool was held still there and the median took it in; the tool
+        is neither seen nor missed there (they hide it, as the hand does). Scan episode 0: 3.4 mm / 1.74 deg
+        -> 2.5 / 1.57."""
+        table = self.distinct_table(plain, common=own)
+        if table is None:
+            return [np.zeros(m.shape[1:], bool) for m in hand_masks]
+        return [cv2.dilate(seldom_free(m | np.stack([lookup(table, im) for im in f]), 0.1).astype(np.uint8),
+                           np.ones((5, 5), np.uint8)) > 0 for f, m in zip(frames, hand_masks)]
+
     # -- the whole episode ------------------------------------------------------------------------
     def track(self, frames: list[np.ndarray], Ks: list[np.ndarray], X_TaskCamera: np.ndarray,
               hand_masks: list[np.ndarray], progress=None) -> ToolTrack:
@@ -381,10 +402,12 @@ class ToolTracker:
         # colours that the scene lacks covers it: a tool held still for most of the video (a pan before and
         # after the flip, a scanned hammer's blue handle) is not taken for background; where that leaves
         # under a tenth of the frames, over those without the hand; then over all
-        table = self.distinct_table([background(f, m) for f, m in zip(frames, hand_masks)])
+        plain = [background(f, m) for f, m in zip(frames, hand_masks)]
+        table = self.distinct_table(plain)
         stills = [background(f, m) if table is None else
                   background(f, m | np.stack([lookup(table, im) for im in f]), m, least=0.1)
                   for f, m in zip(frames, hand_masks)]
+        unknown = self.unknown_background(frames, hand_masks, plain)
         poses = np.full((T, 4, 4), np.nan)
         status = np.full(T, LOST)
         ious = np.zeros(T)
@@ -395,10 +418,12 @@ class ToolTracker:
             images, hands = [f[t] for f in frames], [m[t] for m in hand_masks]
             contrasts = [np.abs(im.astype(np.int16) - st).max(axis=-1).astype(np.float32)
                          for im, st in zip(images, stills)]
-            near, others = [self._near_evidence(c, hm) for c, hm in zip(contrasts, hands)], None
+            near = [self._near_evidence(c, hm) & ~u for c, hm, u in zip(contrasts, hands, unknown)]
+            others = unknown
             if 0 <= t - step < T and status[t - step] != LOST:
                 others = self._not_the_tool(images, near, poses[t - step], Ks, list(X_TaskCamera[:, t]))
                 near = [n & ~o for n, o in zip(near, others)]
+                others = [o | u for o, u in zip(others, unknown)]
             return images, hands, near, contrasts, others
 
         def starts(t, step):
@@ -420,7 +445,7 @@ class ToolTracker:
             cams = [X_TaskCamera[v, t] for v in range(V)]
             best, best_iou, how = None, -1.0, TRACKED
             for X0 in starts(t, 1):
-                X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others)
+                X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchored=True)
                 if iou > best_iou:
                     best, best_iou = X, iou
             previous = ious[t - 1] if t > 0 and status[t - 1] != LOST else None
@@ -450,7 +475,7 @@ class ToolTracker:
                 images, hands, near, contrasts, others = observe(t, step)
                 cams = [X_TaskCamera[v, t] for v in range(V)]
                 for X0 in starts(t, step):
-                    X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others)
+                    X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchored=True)
                     if self.against_hand(X, hands, Ks, cams) and not self.against_hand(poses[t], hands, Ks, cams):
                         continue  # a neighbour's half-turned pose does not spread to a frame the hand holds right
                     if iou > ious[t] and iou >= self.lost_iou * 0.75:
