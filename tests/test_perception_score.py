@@ -38,6 +38,7 @@ def test_known_offsets_come_out_in_the_table(tmp_path):
     assert rows[0]["task_frame_mm"] == pytest.approx(1000 * np.hypot(0.001, 2 * np.sin(theta / 2)))
     assert rows[0]["task_frame_deg"] == pytest.approx(0.1) and rows[0]["camera_mm"] == pytest.approx(1.0)
     assert rows[0]["tool_mm_median"] == pytest.approx(2.0) and rows[0]["tool_deg_median"] == pytest.approx(0.0)
+    assert rows[0]["tool_centre_mm_median"] == pytest.approx(2.0)  # shifted, not turned: the centre moves as much
     assert rows[0]["hand_iou_median"] == pytest.approx(0.8) and rows[0]["frames_lost"] == 1
     assert rows[0]["add_s_auc"] == pytest.approx(0.8 * auc(np.array([0.002])), abs=0.01)  # 4 of 5 frames at 2 mm
     assert "| episode_0000 | 5 | 2.01 | 0.100 | 1.00 |" in table and (tmp_path / "out.zarr.score.md").is_file()
@@ -47,3 +48,33 @@ def test_auc_is_one_for_perfect_and_zero_for_all_missed():
     assert auc(np.zeros(10)) == pytest.approx(1.0)
     assert auc(np.full(10, np.inf)) == 0.0
     assert auc(np.full(4, 0.05)) == pytest.approx(0.5, abs=0.01)
+
+
+def test_a_turn_about_the_mesh_centre_moves_the_origin_but_not_the_centre(tmp_path):
+    """The tool frame's origin can lie far from the mesh (a scan's at its handle's end): a turn about the mesh's
+    centre moves the origin by the turn times that distance, the centre not at all."""
+    from scipy.spatial.transform import Rotation
+
+    from tia_drake.perception.silhouette import MeshModel
+    from tia_drake.perception.tool_model import load_tool_mesh
+    from tia_drake.scenario import MODELS_DIR
+
+    folder = tmp_path / "episode_0000"
+    folder.mkdir()
+    (folder / "meta.json").write_text(json.dumps({"tool": "spoon"}))
+    T = 3
+    camera = np.stack([np.stack([np.eye(4)] * T)] * 2)
+    camera[:, :, 2, 3] = -1.0
+    tool = np.stack([np.eye(4)] * T)
+    np.savez(folder / "ground_truth.npz", X_TaskCamera=camera, X_TaskTool=tool, hand_mask=np.zeros((2, T, 4, 4), bool))
+    c = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "spoon")).centroid
+    turn = np.eye(4)
+    turn[:3, :3] = Rotation.from_rotvec(np.radians(2.0) * np.array([0.0, 0.0, 1.0])).as_matrix()
+    turn[:3, 3] = c - turn[:3, :3] @ c  # 2 deg about the vertical through the mesh's centre
+    result = EpisodePerception(folder, camera, np.zeros((2, T)), np.zeros((2, T, 4, 4), bool),
+                               np.stack([turn] * T), np.full(T, TRACKED), np.ones(T))
+    score([result], None, tmp_path / "out.zarr")
+    row = json.loads((tmp_path / "out.zarr.score.json").read_text())[0]
+    assert row["tool_deg_median"] == pytest.approx(2.0, abs=1e-6)
+    assert row["tool_mm_median"] == pytest.approx(1000 * 2 * np.sin(np.radians(1.0)) * np.linalg.norm(c[:2]), rel=1e-6)
+    assert row["tool_centre_mm_median"] == pytest.approx(0.0, abs=1e-9)

@@ -55,6 +55,9 @@ def score_episode(result: EpisodePerception, model: MeshModel) -> dict:
            if not np.isnan(result.X_TaskCamera[v, t]).any()]
     found = result.status != LOST
     tool = np.array([pose_error(result.X_TaskTool[t], tool_true[t], model.symmetries) for t in np.nonzero(found)[0]])
+    centre = np.array([np.linalg.norm(transform(result.X_TaskTool[t], model.centroid[None])
+                                      - transform(tool_true[t], model.centroid[None])) for t in np.nonzero(found)[0]])
+    tool = np.c_[tool, centre] if len(tool) else tool
     adds = np.full(len(found), np.inf)
     adds[found] = [add_s(model, result.X_TaskTool[t], tool_true[t]) for t in np.nonzero(found)[0]]
     ious = []
@@ -62,7 +65,7 @@ def score_episode(result: EpisodePerception, model: MeshModel) -> dict:
         union = (est | true).sum()
         ious.append((est & true).sum() / union if union else 1.0)
     cam = np.array(cam) if cam else np.full((1, 3), np.nan)
-    tool = tool if len(tool) else np.full((1, 2), np.nan)
+    tool = tool if len(tool) else np.full((1, 3), np.nan)
     return {"episode": result.folder.name, "frames": int(len(found)), **_summary(cam, tool, adds, np.array(ious)),
             "frames_lost": int((~found).sum()),
             "_errors": (cam, tool, adds, np.array(ious))}
@@ -70,19 +73,21 @@ def score_episode(result: EpisodePerception, model: MeshModel) -> dict:
 
 def _summary(cam: np.ndarray, tool: np.ndarray, adds: np.ndarray, ious: np.ndarray) -> dict:
     """The table's numbers from per-frame errors: cam [n, 3] (camera position m, task frame deg, task
-    origin m), tool [n, 2] (m, deg), adds [frames] (inf where lost), ious [frame-views]."""
+    origin m), tool [n, 3] (m, deg, the mesh centre's m), adds [frames] (inf where lost), ious [frame-views]."""
     return {"task_frame_mm": float(np.nanmedian(cam[:, 2]) * 1000), "task_frame_deg": float(np.nanmedian(cam[:, 1])),
             "camera_mm": float(np.nanmedian(cam[:, 0]) * 1000),
             "tool_mm_median": float(np.nanmedian(tool[:, 0]) * 1000),
             "tool_mm_p95": float(np.nanpercentile(tool[:, 0], 95) * 1000),
             "tool_deg_median": float(np.nanmedian(tool[:, 1])), "tool_deg_p95": float(np.nanpercentile(tool[:, 1], 95)),
+            "tool_centre_mm_median": float(np.nanmedian(tool[:, 2]) * 1000),
             "add_s_auc": auc(adds), "hand_iou_median": float(np.median(ious))}
 
 
 COLUMNS = [("episode", "{}"), ("frames", "{}"), ("task_frame_mm", "{:.2f}"), ("task_frame_deg", "{:.3f}"),
            ("camera_mm", "{:.2f}"),
            ("tool_mm_median", "{:.1f}"), ("tool_mm_p95", "{:.1f}"), ("tool_deg_median", "{:.2f}"),
-           ("tool_deg_p95", "{:.1f}"), ("add_s_auc", "{:.3f}"), ("hand_iou_median", "{:.3f}"), ("frames_lost", "{}")]
+           ("tool_deg_p95", "{:.1f}"), ("tool_centre_mm_median", "{:.1f}"), ("add_s_auc", "{:.3f}"),
+           ("hand_iou_median", "{:.3f}"), ("frames_lost", "{}")]
 
 
 def score(results: list[EpisodePerception], tool_model: str | Path | None, out: Path) -> str:
