@@ -303,12 +303,10 @@ def test_a_big_moving_thing_of_other_colours_beside_the_tool_is_not_its_evidence
 def test_a_turn_the_outline_cannot_see_keeps_the_start_and_one_it_sees_is_fitted():
     """A hook's rod is round: with its bend behind a bottle, its roll about the rod is not in the outline, and
     an unanchored fit wanders off (measured 17.7 mm / 4.5 deg from an 8 deg roll); the tracker's pull back to
-    the start (prior_pairs, as half an outline pair) keeps the start's pose. With the bend in sight the same
-    pull leaves 1.3 deg of the 8 (0.07 without it)."""
-    from tia_drake.perception.tool_tracking import ToolTracker
-
+    the start (prior_pairs, here as half an outline pair) keeps the start's pose. With the bend in sight the
+    same pull leaves 1.3 deg of the 8 (0.07 without it): the lag that keeps the tracker's default at 0."""
     model = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hook"))
-    prior = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hook"), rotations=1).prior_pairs
+    prior = 0.5
     X_true = pose([10.0, -20.0, 30.0], [0.02, -0.03, 0.15])
     start = X_true @ pose([8.0, 0.0, 0.0], [0.0, 0.0, 0.0])  # rolled 8 deg about the rod (tool x)
     yy, xx = np.mgrid[:480, :640]

@@ -12,8 +12,8 @@ the best three's turns by 5 to 45 degrees about three axes scored the same way a
 Every fit pulls the tool's grip into the hand where a view shows it outside (a pan's handle, thin, leaves its
 outline weak: a pan spun about its rim's axis fits nearly as well). Where the fit and its half turn about the
 handle score alike (a spoon bowl up or down), the one with the hand on the side the tool model says a person
-holds it from. Later frames start from the last pose and a constant-velocity prediction (each fit pulled back
-to its start a little, so what the outline cannot tell keeps the neighbour's value), look only near it,
+holds it from. Later frames start from the last pose and a constant-velocity prediction (`prior_pairs` > 0 pulls
+each such fit back to its start, so what the outline cannot tell keeps the neighbour's value), look only near it,
 and search afresh where the fit got worse; a backward and a second forward sweep refit fair frames from their
 neighbours. A frame still without a good fit is flagged lost, never guessed. The camera poses come in per
 frame (X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool holds even for a moving camera.
@@ -54,7 +54,7 @@ class ToolTracker:
                  roi_px: int = 24, lost_iou: float = 0.55, good_iou: float = 0.7, seed: int = 0,
                  flip_tie: float = 0.03, grip_decisive_m: float = 0.04, decisive_tie: float = 0.1,
                  hop_deg: float = 45.0, hop_step_deg: float = 5.0, hop_refits: int = 3, sweep_iou: float = 0.8,
-                 prior_pairs: float = 0.5):
+                 prior_pairs: float = 0.0):
         self.model = MeshModel.from_trimesh(tool.mesh)
         self.held, self.flip_tie = tool.held, flip_tie
         self.grip_decisive_m, self.decisive_tie = grip_decisive_m, decisive_tie
@@ -131,9 +131,9 @@ class ToolTracker:
         view the image's difference from its background (or None), places the outline within its pixels;
         `others`, per view what else hides the tool (_not_the_tool), an occluder as the hand is except for
         the grip. `anchored`: a fit from a neighbour's pose is pulled back to it as `prior_pairs` outline
-        pairs (contour_fit): where the outline says little (a hook's roll about its round rod with the bend
-        behind the bottle it carries) the pose keeps the neighbour's instead of drifting to what the few
-        pixels left favour. Returns (X, mean IoU)."""
+        pairs (contour_fit): where the outline says little (a hook's roll, its bend behind the bottle) the pose
+        keeps the neighbour's. Off by default: at 0.5, wine 2.04 -> 1.28 deg, but the golf club's kick lagged
+        out of its basin (soccer episode 0: 0.32 -> 3.40 deg) and scoop 2.00 -> 2.37. Returns (X, mean IoU)."""
         views = []
         near = self._silhouettes(X0, Ks, X_TaskCameras, hands[0].shape)
         hidden = hands if others is None else [h | o for h, o in zip(hands, others)]
