@@ -84,7 +84,7 @@ def background(frames: np.ndarray, *exclude: np.ndarray, least: float = 0.0) -> 
         stack = frames[::step].astype(np.float32)
         stack[mask[::step]] = np.nan
         still = nan_median(stack)
-        found = todo & ((~mask[::step]).sum(axis=0) >= max(1.0, least * len(stack)))
+        found = todo & ~seldom_free(mask, least)
         out[found] = still[found]
         todo &= ~found
         if not todo.any():
