@@ -219,22 +219,21 @@ def test_a_spoon_half_turned_about_its_handle_is_told_apart_by_where_the_hand_is
 def test_tool_colours_that_are_the_scenes_do_not_mark_the_tool_out_of_its_background():
     """A scanned hammer's greys match most of a grey table: they would keep every frame of the table out of
     its background. Colours matching half a hand-free background or more are dropped, distinct ones kept."""
+    from tia_drake.perception.evidence import ToolEvidence
     from tia_drake.perception.segmentation import lookup
-    from tia_drake.perception.tool_tracking import ToolTracker
 
-    tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), rotations=1)
     blue, grey = (0.11, 0.23, 0.39), (0.54, 0.53, 0.49)
-    tracker.colours = [blue, grey]
+    evidence = ToolEvidence([blue, grey])
     still = np.zeros((40, 40, 3), np.uint8)
     still[:, :] = np.round(np.array(grey) * 255)  # a grey table ...
     still[:10] = (200, 220, 240)  # ... under a pale sky
-    table = tracker.distinct_table([still, still])
+    table = evidence.distinct_table([still, still])
     patch = np.zeros((2, 2, 3), np.uint8)
     assert lookup(table, patch + np.round(np.array(blue) * 255).astype(np.uint8)).all()
     assert not lookup(table, still).any()  # the grey is the scene's
     still[:20] = np.round(np.array(blue) * 255)  # half blue, half grey: no colour of its own left
     still[20:] = np.round(np.array(grey) * 255)
-    assert tracker.distinct_table([still, still]) is None
+    assert evidence.distinct_table([still, still]) is None
 
 
 def test_a_tool_with_no_grip_to_go_by_takes_the_half_turn_that_fits_better():
@@ -272,7 +271,7 @@ def test_a_big_moving_thing_of_other_colours_beside_the_tool_is_not_its_evidence
     tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), rotations=1)
     X = pose([0.0, 0.0, 30.0], [0.0, 0.0, 0.1])
     sils = tracker._silhouettes(X, [K, K], CAMERAS, (480, 640))
-    steel = np.round(np.array(tracker.colours[0]) * 255).astype(np.uint8)
+    steel = np.round(np.array(tracker.evidence.colours[0]) * 255).astype(np.uint8)
 
     def scene(area_ratio):
         """Per view: (image, changed pixels, the green block) with a block of area_ratio x the silhouette's
@@ -291,13 +290,12 @@ def test_a_big_moving_thing_of_other_colours_beside_the_tool_is_not_its_evidence
         return out
 
     big = scene(2.0)
-    others = tracker._not_the_tool([v[0] for v in big], [v[1] for v in big], X, [K, K], CAMERAS)
+    others = tracker.evidence.not_the_tool([v[0] for v in big], [v[1] for v in big], sils)
     for other, (_, _, block), sil in zip(others, big, sils):
         assert other[block].mean() > 0.8  # all but the band within 7 px of the tool's colours (measured 0.86)
         assert not other[sil].any()
     small = scene(0.3)
-    assert not any(o.any() for o in tracker._not_the_tool([v[0] for v in small], [v[1] for v in small], X, [K, K],
-                                                           CAMERAS))
+    assert not any(o.any() for o in tracker.evidence.not_the_tool([v[0] for v in small], [v[1] for v in small], sils))
 
 
 def test_a_turn_the_outline_cannot_see_keeps_the_start_and_one_it_sees_is_fitted():

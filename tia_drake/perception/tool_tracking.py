@@ -27,14 +27,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from tia_drake.perception.contour_fit import SilhouetteView, nearest_occluder_pixel, fit_contours
+from tia_drake.perception.evidence import ToolEvidence
 from tia_drake.perception.poses import pose_error, smooth
-from tia_drake.perception.segmentation import background, colour_table, lookup, moving, seldom_free
+from tia_drake.perception.segmentation import background, lookup
 from tia_drake.perception.silhouette import MeshModel, project, render_silhouette, transform
 from tia_drake.perception.stereo import FeatureStereo, StereoBackend, projection_matrix, triangulate
 from tia_drake.perception.tool_model import ToolModel
 
 TRACKED, INITIALISED, LOST = 0, 1, 2
-CHANGED_LEVELS = 12  # a pixel of the tool's evidence differs from its background by more grey levels than this
 
 
 @dataclass(frozen=True)
@@ -69,8 +69,7 @@ class ToolTracker:
         self.flip_symmetric = any(pose_error(S, self.flip)[1] < 5.0 for S in self.model.symmetries)
         if self.flip_symmetric:
             self.held = None  # the half turn is a symmetry: both poses look and score the same
-        self.colours = list(tool.colours)
-        self.table = _tool_table(self.colours)
+        self.evidence = ToolEvidence(tool.colours)
         self.stereo = stereo or FeatureStereo()
         self.rotations = Rotation.random(rotations, random_state=seed).as_matrix()
         self.roi = np.ones((2 * roi_px + 1,) * 2, np.uint8)
@@ -78,24 +77,7 @@ class ToolTracker:
         self.prior_pairs = prior_pairs
         self._nearest = None  # (hand masks, their nearest-hand-pixel maps) of the frame last fitted
 
-    # -- evidence -------------------------------------------------------------------------
-    def _evidence(self, image: np.ndarray, hand: np.ndarray, still: np.ndarray) -> np.ndarray:
-        """Where the tool is, with no pose to go by: the regions that differ from the hand-free background,
-        are not the hand and hold pixels of the tool's colours (specks and small moving things left out).
-        Where nothing of the tool's colours changed (a tool at rest all along), its colours alone."""
-        core = lookup(self.table, image) & ~hand
-        changed = cv2.morphologyEx((moving(image, still, threshold=CHANGED_LEVELS) & ~hand).astype(np.uint8),
-                                   cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
-        count, labels, stats, _ = cv2.connectedComponentsWithStats(changed)
-        tool_coloured = np.bincount(labels[core], minlength=count)
-        tool_coloured[0] = 0
-        if tool_coloured.max() < 40:
-            return cv2.morphologyEx(core.astype(np.uint8), cv2.MORPH_OPEN, np.ones((2, 2), np.uint8)) > 0
-        area = stats[:, cv2.CC_STAT_AREA]
-        keep = (tool_coloured >= 0.15 * tool_coloured.max()) & (tool_coloured >= 0.2 * area)
-        keep[0] = False
-        return keep[labels]
-
+    # -- evidence and fits ----------------------------------------------------------------
     def _silhouettes(self, X_TaskTool, Ks, X_TaskCameras, shape, scale=1.0, supersample=4):
         out = []
         for K, X_TC in zip(Ks, X_TaskCameras):
@@ -104,32 +86,10 @@ class ToolTracker:
                                          supersample).astype(bool))
         return out
 
-    def _not_the_tool(self, images, near, X_TaskTool, Ks, X_TaskCameras) -> list[np.ndarray]:
-        """Per view, the changed regions that cannot be the tool near pose X: away from the tool's colours
-        and larger than its whole silhouette there (a bottle hanging from a hook, swinging with it). They
-        hide the tool, as the hand does: in the evidence a fit near the hook scored under the lost IoU for
-        the whole balancing (wine: 161 of 289 frames lost; episode 0: 68 of 133 -> 0)."""
-        sils = self._silhouettes(X_TaskTool, Ks, X_TaskCameras, near[0].shape)
-        out = []
-        for image, evidence, sil in zip(images, near, sils):
-            coloured = cv2.dilate(lookup(self.table, image).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
-            count, labels, stats, _ = cv2.connectedComponentsWithStats((evidence & ~coloured).astype(np.uint8))
-            big = stats[:, cv2.CC_STAT_AREA] > max(sil.sum(), 1)
-            big[0] = False
-            out.append(big[labels])
-        return out
-
-    @staticmethod
-    def _near_evidence(contrast: np.ndarray, hand: np.ndarray) -> np.ndarray:
-        """The evidence a fit near a known pose uses (within its region of interest): every pixel that
-        differs from the hand-free background and is not the hand. No colour test: video blurs a thin
-        handle's chroma into its background's, and its shaded side is no longer its albedo's colour."""
-        return (contrast > CHANGED_LEVELS) & ~hand
-
     def _fit(self, X0, contrasts, hands, colours, Ks, X_TaskCameras, others=None, anchored=False):
         """Contour fit from X0 to the masks `colours`, looking only near X0's silhouette; `contrasts`, per
         view the image's difference from its background (or None), places the outline within its pixels;
-        `others`, per view what else hides the tool (_not_the_tool), an occluder as the hand is except for
+        `others`, per view what else hides the tool (ToolEvidence.not_the_tool), an occluder as the hand is except for
         the grip. `anchored`: a fit from a neighbour's pose is pulled back to it as `prior_pairs` outline
         pairs (contour_fit): where the outline says little (a hook's roll, its bend behind the bottle) the pose
         keeps the neighbour's. Off by default: at 0.5, wine 2.04 -> 1.28 deg, but the golf club's kick lagged
@@ -370,27 +330,6 @@ class ToolTracker:
             return min(options, key=lambda Y: Y[2, 2])
         return min(options, key=lambda Y: np.linalg.norm(Y[:3, :3] - previous[:3, :3]))
 
-    def distinct_table(self, stills: list[np.ndarray], common: float = 0.5):
-        """The colour table of the tool's colours that are not the scene's (None if none is left): a colour
-        matching `common` or more of a view's hand-free background (a scanned hammer's greys match 71-73 % of
-        table and sky; the project's steel 22-32 %, the pans' black 10-12 %) would keep every frame of the
-        pixels it matches out of their background. Scan episode 1: the evidence's IoU with the true tool
-        mask 0.32 -> 0.63 (median over frames)."""
-        keep = [c for c in self.colours if all(lookup(_tool_table([c]), s).mean() < common for s in stills)]
-        return _tool_table(keep) if keep else None
-
-    def unknown_background(self, frames, hand_masks, plain, own: float = 0.05) -> list[np.ndarray]:
-        """Per view, the pixels whose background is a guess: where the hand or a colour that is the tool's own
-        (matching under `own` of the plain background: a scanned hammer's blue handle, not steel that matches a
-        grey sky) covers nine frames of ten, the tool was held still there and the median took it in; the tool
-        is neither seen nor missed there (they hide it, as the hand does). Scan episode 0: 3.4 mm / 1.74 deg
-        -> 2.5 / 1.57."""
-        table = self.distinct_table(plain, common=own)
-        if table is None:
-            return [np.zeros(m.shape[1:], bool) for m in hand_masks]
-        return [cv2.dilate(seldom_free(m | np.stack([lookup(table, im) for im in f]), 0.1).astype(np.uint8),
-                           np.ones((5, 5), np.uint8)) > 0 for f, m in zip(frames, hand_masks)]
-
     # -- the whole episode ------------------------------------------------------------------------
     def track(self, frames: list[np.ndarray], Ks: list[np.ndarray], X_TaskCamera: np.ndarray,
               hand_masks: list[np.ndarray], progress=None) -> ToolTrack:
@@ -403,11 +342,11 @@ class ToolTracker:
         # after the flip, a scanned hammer's blue handle) is not taken for background; where that leaves
         # under a tenth of the frames, over those without the hand; then over all
         plain = [background(f, m) for f, m in zip(frames, hand_masks)]
-        table = self.distinct_table(plain)
+        table = self.evidence.distinct_table(plain)
         stills = [background(f, m) if table is None else
                   background(f, m | np.stack([lookup(table, im) for im in f]), m, least=0.1)
                   for f, m in zip(frames, hand_masks)]
-        unknown = self.unknown_background(frames, hand_masks, plain)
+        unknown = self.evidence.unknown_background(frames, hand_masks, plain)
         poses = np.full((T, 4, 4), np.nan)
         status = np.full(T, LOST)
         ious = np.zeros(T)
@@ -418,10 +357,11 @@ class ToolTracker:
             images, hands = [f[t] for f in frames], [m[t] for m in hand_masks]
             contrasts = [np.abs(im.astype(np.int16) - st).max(axis=-1).astype(np.float32)
                          for im, st in zip(images, stills)]
-            near = [self._near_evidence(c, hm) & ~u for c, hm, u in zip(contrasts, hands, unknown)]
+            near = [self.evidence.near(c, hm) & ~u for c, hm, u in zip(contrasts, hands, unknown)]
             others = unknown
             if 0 <= t - step < T and status[t - step] != LOST:
-                others = self._not_the_tool(images, near, poses[t - step], Ks, list(X_TaskCamera[:, t]))
+                sils = self._silhouettes(poses[t - step], Ks, list(X_TaskCamera[:, t]), near[0].shape)
+                others = self.evidence.not_the_tool(images, near, sils)
                 near = [n & ~o for n, o in zip(near, others)]
                 others = [o | u for o, u in zip(others, unknown)]
             return images, hands, near, contrasts, others
@@ -451,7 +391,7 @@ class ToolTracker:
             previous = ious[t - 1] if t > 0 and status[t - 1] != LOST else None
             worse = previous is None or best_iou < previous - 0.05 or best_iou < self.lost_iou
             if best_iou < self.good_iou and worse:  # a fit that got poor may be a local minimum: search afresh
-                colours = [self._evidence(im, hm, st) for im, hm, st in zip(images, hands, stills)]
+                colours = [self.evidence.initial(im, hm, st) for im, hm, st in zip(images, hands, stills)]
                 last = poses[t - 1] if t > 0 and status[t - 1] != LOST else None
                 X, iou = self.initialise(images, hands, colours, Ks, cams, near, previous=last, contrasts=contrasts)
                 if iou > best_iou:
@@ -481,11 +421,6 @@ class ToolTracker:
                     if iou > ious[t] and iou >= self.lost_iou * 0.75:
                         accept(t, X, iou, TRACKED if status[t] == LOST else status[t], step)
         return ToolTrack(smooth(poses, status != LOST), status, ious)
-
-
-def _tool_table(colours) -> np.ndarray:
-    """The RGB bins a tool's albedos can show lit (shaded down to 0.2, lit up to 1.6)."""
-    return colour_table(list(colours), chroma_tol=0.04, shade=(0.2, 1.6))
 
 
 def _as_pair(fit) -> tuple[np.ndarray, float]:

@@ -1,0 +1,89 @@
+"""What in a view is the tool's evidence: the tool's colours, and which changed pixels can be the tool.
+
+The tracker (tool_tracking) fits the mesh's silhouette to the pixels that changed against a view's
+background and are not the hand. This module says which changed pixels those are: where the tool's
+colours are (`table`), which of its colours the scene lacks (`distinct_table`: those keep a still tool
+out of its background), where the background itself is a guess (`unknown_background`), which changed
+regions cannot be the tool (`not_the_tool`: a bottle on a hook), and, with no pose to go by, where the
+tool is at all (`initial`).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from tia_drake.perception.segmentation import colour_table, lookup, moving, seldom_free
+
+CHANGED_LEVELS = 12  # a pixel of the tool's evidence differs from its background by more grey levels than this
+
+
+def tool_table(colours) -> np.ndarray:
+    """The RGB bins a tool's albedos can show lit (shaded down to 0.2, lit up to 1.6)."""
+    return colour_table(list(colours), chroma_tol=0.04, shade=(0.2, 1.6))
+
+
+class ToolEvidence:
+    def __init__(self, colours):
+        self.colours = list(colours)
+        self.table = tool_table(self.colours)
+
+    def initial(self, image: np.ndarray, hand: np.ndarray, still: np.ndarray) -> np.ndarray:
+        """Where the tool is, with no pose to go by: the regions that differ from the hand-free background,
+        are not the hand and hold pixels of the tool's colours (specks and small moving things left out).
+        Where nothing of the tool's colours changed (a tool at rest all along), its colours alone."""
+        core = lookup(self.table, image) & ~hand
+        changed = cv2.morphologyEx((moving(image, still, threshold=CHANGED_LEVELS) & ~hand).astype(np.uint8),
+                                   cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(changed)
+        tool_coloured = np.bincount(labels[core], minlength=count)
+        tool_coloured[0] = 0
+        if tool_coloured.max() < 40:
+            return cv2.morphologyEx(core.astype(np.uint8), cv2.MORPH_OPEN, np.ones((2, 2), np.uint8)) > 0
+        area = stats[:, cv2.CC_STAT_AREA]
+        keep = (tool_coloured >= 0.15 * tool_coloured.max()) & (tool_coloured >= 0.2 * area)
+        keep[0] = False
+        return keep[labels]
+
+    @staticmethod
+    def near(contrast: np.ndarray, hand: np.ndarray) -> np.ndarray:
+        """The evidence a fit near a known pose uses (within its region of interest): every pixel that
+        differs from the hand-free background and is not the hand. No colour test: video blurs a thin
+        handle's chroma into its background's, and its shaded side is no longer its albedo's colour."""
+        return (contrast > CHANGED_LEVELS) & ~hand
+
+    def not_the_tool(self, images, near, silhouettes) -> list[np.ndarray]:
+        """Per view, the changed regions that cannot be the tool whose silhouettes near its pose are
+        `silhouettes`: away from the tool's colours and larger than its whole silhouette there (a bottle
+        hanging from a hook, swinging with it). They hide the tool, as the hand does: in the evidence a fit
+        near the hook scored under the lost IoU for the whole balancing (wine: 161 of 289 frames lost;
+        episode 0: 68 of 133 -> 0)."""
+        out = []
+        for image, evidence, sil in zip(images, near, silhouettes):
+            coloured = cv2.dilate(lookup(self.table, image).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+            count, labels, stats, _ = cv2.connectedComponentsWithStats((evidence & ~coloured).astype(np.uint8))
+            big = stats[:, cv2.CC_STAT_AREA] > max(sil.sum(), 1)
+            big[0] = False
+            out.append(big[labels])
+        return out
+
+    def distinct_table(self, stills: list[np.ndarray], common: float = 0.5):
+        """The colour table of the tool's colours that are not the scene's (None if none is left): a colour
+        matching `common` or more of a view's hand-free background (a scanned hammer's greys match 71-73 % of
+        table and sky; the project's steel 22-32 %, the pans' black 10-12 %) would keep every frame of the
+        pixels it matches out of their background. Scan episode 1: the evidence's IoU with the true tool
+        mask 0.32 -> 0.63 (median over frames)."""
+        keep = [c for c in self.colours if all(lookup(tool_table([c]), s).mean() < common for s in stills)]
+        return tool_table(keep) if keep else None
+
+    def unknown_background(self, frames, hand_masks, plain, own: float = 0.05) -> list[np.ndarray]:
+        """Per view, the pixels whose background is a guess: where the hand or a colour that is the tool's own
+        (matching under `own` of the plain background: a scanned hammer's blue handle, not steel that matches a
+        grey sky) covers nine frames of ten, the tool was held still there and the median took it in; the tool
+        is neither seen nor missed there (they hide it, as the hand does). Scan episode 0: 3.4 mm / 1.74 deg
+        -> 2.5 / 1.57."""
+        table = self.distinct_table(plain, common=own)
+        if table is None:
+            return [np.zeros(m.shape[1:], bool) for m in hand_masks]
+        return [cv2.dilate(seldom_free(m | np.stack([lookup(table, im) for im in f]), 0.1).astype(np.uint8),
+                           np.ones((5, 5), np.uint8)) > 0 for f, m in zip(frames, hand_masks)]
