@@ -301,8 +301,9 @@ def test_a_big_moving_thing_of_other_colours_beside_the_tool_is_not_its_evidence
 def test_a_turn_the_outline_cannot_see_keeps_the_start_and_one_it_sees_is_fitted():
     """A hook's rod is round: with its bend behind a bottle, its roll about the rod is not in the outline, and
     an unanchored fit wanders off (measured 17.7 mm / 4.5 deg from an 8 deg roll); the tracker's pull back to
-    the start (prior_pairs, here as half an outline pair) keeps the start's pose. With the bend in sight the
-    same pull leaves 1.3 deg of the 8 (0.07 without it): the lag that keeps the tracker's default at 0."""
+    the start (prior_pairs, its default of half an outline pair, in the point-to-line steps) keeps the start's
+    pose (1.5 mm / 0.5 deg from it). With the bend in sight the same pull leaves 1.3 deg of the 8 (0.07
+    without it): the lag a fast turn pays."""
     model = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hook"))
     prior = 0.5
     X_true = pose([10.0, -20.0, 30.0], [0.02, -0.03, 0.15])
@@ -323,3 +324,60 @@ def test_a_turn_the_outline_cannot_see_keeps_the_start_and_one_it_sees_is_fitted
     assert pose_error(fits[True, 0.0], X_true)[0] > 0.01  # unseen, unanchored: it wanders
     moved = pose_error(fits[True, prior], start)
     assert moved[0] < 0.003 and moved[1] < 1.0, moved  # unseen, anchored: it stays where it started
+
+
+def test_a_thing_of_colours_the_tool_lacks_in_its_bowl_hides_it_and_its_own_shade_does_not():
+    """A meatball in a spoon's bowl changed against the background as the spoon did: counted as the spoon it
+    pulls the fit to cover it. Where the tool's colours are all its surface has (the project's SDF
+    materials), a blob of another colour is foreign: it hides the tool as the hand does. The spoon's own
+    shaded neck (too dark for its colour to mean anything) is not; a scan's texture colours say nothing."""
+    from tia_drake.perception.evidence import ToolEvidence
+
+    spoon = load_tool_model(MODELS_DIR / "tools" / "spoon")
+    assert spoon.colours_complete
+    model = MeshModel.from_trimesh(spoon.mesh)
+    X = pose([0.0, 0.0, 30.0], [0.0, 0.0, 0.1])
+    sil = render_silhouette(model, np.linalg.inv(CAMERAS[0]) @ X, K, (480, 640)).astype(bool)
+    image = np.full((480, 640, 3), 120, np.uint8)
+    image[sil] = np.round(np.array(spoon.colours[0]) * 255).astype(np.uint8)
+    ys, xs = np.nonzero(sil)
+    yy, xx = np.mgrid[:480, :640]
+    ball = np.hypot(xx - xs[np.argmax(xs)], yy - ys[np.argmax(xs)]) < 8  # on the tool's far end
+    image[ball] = (150, 80, 45)
+    shade = sil & (np.abs(xx - xs.mean()) < 6)  # a band across the tool in deep shadow
+    image[shade] = (12, 11, 10)
+    near = sil | ball
+    found = ToolEvidence(spoon.colours, complete=True).foreign(image, near)
+    assert found[ball].mean() > 0.95
+    grown = cv2.dilate(ball.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    assert not found[sil & ~grown].any()  # neither the tool's lit pixels nor its shade
+    assert not ToolEvidence(spoon.colours, complete=False).foreign(image, near).any()
+
+
+def test_the_tracked_tools_silhouettes_keep_a_resting_tool_out_of_its_background():
+    """A tool that rests in one place for most of the video is the median background there (a ghost of it,
+    then, is in every later frame's evidence). The tracked silhouettes, grown a little and left out of the
+    median, give back the scene behind it; a lost frame covers nothing."""
+    from tia_drake.perception.segmentation import background, seldom_free
+    from tia_drake.perception.tool_tracking import LOST, TRACKED, ToolTrack, ToolTracker
+
+    tool = load_tool_model(MODELS_DIR / "tools" / "hammer")
+    tracker = ToolTracker(tool, rotations=1)
+    T, rest, X_TC = 12, pose([0.0, 0.0, 30.0], [0.0, 0.0, 0.1]), CAMERAS[0]
+    poses = np.stack([rest] * 9 + [pose([0.0, 0.0, 60.0], [0.05, 0.03, 0.1])] * 3)
+    status = np.array([TRACKED] * 11 + [LOST])
+    scene = cv2.GaussianBlur(np.random.default_rng(0).integers(40, 220, (480, 640, 3)).astype(np.uint8), (0, 0), 5)
+    frames = np.repeat(scene[None], T, 0)
+    sils = [render_silhouette(tracker.model, np.linalg.inv(X_TC) @ X, K, (480, 640)).astype(bool) for X in poses]
+    for frame, sil in zip(frames, sils):
+        frame[sil] = (160, 163, 170)
+    track = ToolTrack(poses, status, np.ones(T))
+    covered = tracker.covered(track, [K], np.array([[X_TC] * T]), (480, 640))[0]
+    assert covered.shape == (T, 480, 640) and not covered[11].any()
+    assert covered[0][sils[0]].all() and covered[0].sum() > sils[0].sum()  # grown past the silhouette
+    none = np.zeros((T, 480, 640), bool)
+    ghost = np.abs(background(frames, none).astype(int) - scene).max(axis=-1) > 12
+    assert ghost[sils[0]].mean() > 0.9  # the tool at rest is the plain median there
+    cleared = np.abs(background(frames, covered, none, least=0.1).astype(int) - scene).max(axis=-1) > 12
+    free = ~seldom_free(covered, 0.1)  # where the tool lay in every frame but the lost one: unknown
+    assert free[sils[0]].mean() > 0.5 and not cleared[sils[0] & free].any()

@@ -161,13 +161,14 @@ def _grip_pairs(view: SilhouetteView, nearest: np.ndarray | None, X: np.ndarray,
 def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.ndarray, iterations: int = 30,
                  reach_px: float = 20.0, scale_px: float = 0.7, spacing: float = 0.001, refine: int = 8,
                  grip: np.ndarray | None = None, grip_weight: int = 20, nearest=None,
-                 prior_pairs: float = 0.0) -> ContourFit:
+                 prior_pairs: float = 0.0, anchor: np.ndarray | None = None) -> ContourFit:
     """The fitted pose from X_TaskTool. `grip`, a tool-frame point the hand holds (the occluder): where it
     projects outside the hand mask it is pulled to the nearest hand pixel, as `grip_weight` outline pairs.
     `nearest`: per view nearest_occluder_pixel of it, where the caller has it already (the same hand mask
     for every fit of a frame). `prior_pairs`: a pull back to X_TaskTool as strong as that many outline pairs
-    a pixel off where a turn moves a point at the model's radius (or a shift moves the tool) by a pixel: a turn
-    the outline barely sees (a round rod's roll) stays near the start, one it sees is hardly slowed."""
+    a pixel off where a turn moves a point at the model's radius (or a shift moves the tool) by a pixel, in the
+    point-to-line steps: a turn the outline barely sees (a round rod's roll) ends near the start, one it sees
+    is hardly slowed; towards `anchor` instead of the start where given."""
     outlines = [_outline(v) for v in views]
     if grip is None:
         nearest = [None] * len(views)
@@ -175,7 +176,7 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
         nearest = [nearest_occluder_pixel(v) for v in views]
     trees = [cKDTree(o[0]) if len(o[0]) else None for o in outlines]
     X = np.array(X_TaskTool, float)
-    X0 = X.copy()
+    X0 = X.copy() if anchor is None else np.array(anchor, float)
     weights = None
     if prior_pairs > 0:  # as `prior_pairs` outline pairs a pixel off where the model's radius moves a pixel
         px_per_m = np.mean([v.K[0, 0] / max(transform(np.linalg.inv(v.X_TaskCamera) @ X, model.centroid[None])[0, 2],
@@ -238,7 +239,9 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
             break
         step = np.zeros(6)
         for _ in range(3):  # Gauss-Newton steps with these pairs
-            prior = None if weights is None else (weights, _offset(X, X0, model.centroid))
+            # the pull back to the start acts in the point-to-line steps only, once the fit is in its basin: a
+            # pull from the first step on held a golf club's kick back out of it (soccer episode 0: 0.3 -> 3.4 deg)
+            prior = None if weights is None or slide else (weights, _offset(X, X0, model.centroid))
             delta, r = _gauss_newton_step(pairs, X, model.centroid, scale_px, slide, prior)
             X = _pose(delta, X, model.centroid)
             step += np.abs(delta)

@@ -4,8 +4,8 @@ The tracker (tool_tracking) fits the mesh's silhouette to the pixels that change
 background and are not the hand. This module says which changed pixels those are: where the tool's
 colours are (`table`), which of its colours the scene lacks (`distinct_table`: those keep a still tool
 out of its background), where the background itself is a guess (`unknown_background`), which changed
-regions cannot be the tool (`not_the_tool`: a bottle on a hook), and, with no pose to go by, where the
-tool is at all (`initial`).
+regions cannot be the tool (`not_the_tool`: a bottle on a hook; `foreign`: a meatball in a spoon, a shadow
+on a wooden stand), and, with no pose to go by, where the tool is at all (`initial`).
 """
 
 from __future__ import annotations
@@ -23,10 +23,17 @@ def tool_table(colours) -> np.ndarray:
     return colour_table(list(colours), chroma_tol=0.04, shade=(0.2, 1.6))
 
 
+FOREIGN_MIN_PX = 20  # a blob of colours the tool lacks this large (after a 3x3 opening) is something else
+FOREIGN_BRIGHT = 90  # sum of RGB levels under which a pixel's colour says nothing (a steel neck in shadow)
+
+
 class ToolEvidence:
-    def __init__(self, colours):
+    def __init__(self, colours, complete: bool = False):
+        """`colours`: the tool's albedos; `complete`: they are all the colours its surface has (see `foreign`)."""
         self.colours = list(colours)
         self.table = tool_table(self.colours)
+        # what the tool can look like under any light: a wider chroma and shading than `table`
+        self.loose = colour_table(self.colours, chroma_tol=0.08, shade=(0.1, 2.0)) if complete else None
 
     def initial(self, image: np.ndarray, hand: np.ndarray, still: np.ndarray) -> np.ndarray:
         """Where the tool is, with no pose to go by: the regions that differ from the hand-free background,
@@ -66,6 +73,22 @@ class ToolEvidence:
             big[0] = False
             out.append(big[labels])
         return out
+
+    def foreign(self, image: np.ndarray, near: np.ndarray) -> np.ndarray:
+        """The changed pixels of colours the tool cannot show (none unless its colours are complete): blobs of
+        `FOREIGN_MIN_PX` or more, bright enough for their colour to mean something, grown by a pixel. A carried
+        thing (a meatball in the bowl, a shadow on the stand) hides the tool as the hand does; counted as the
+        tool it pulls the fit towards covering it. At the true pose (scoop episode 0, frames 10-60) they take
+        50-70 % of the evidence that is not the tool and 0-2 % of the tool's own."""
+        if self.loose is None:
+            return np.zeros_like(near)
+        bright = image.astype(np.int32).sum(axis=-1) >= FOREIGN_BRIGHT
+        odd = (near & ~lookup(self.loose, image) & bright).astype(np.uint8)
+        odd = cv2.morphologyEx(odd, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(odd)
+        big = stats[:, cv2.CC_STAT_AREA] >= FOREIGN_MIN_PX
+        big[0] = False
+        return cv2.dilate(big[labels].astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
 
     def distinct_table(self, stills: list[np.ndarray], common: float = 0.5):
         """The colour table of the tool's colours that are not the scene's (None if none is left): a colour

@@ -56,6 +56,9 @@ class ToolModel:
     # convention (+x along the handle to the grip end, +z the working normal), so the hand comes from
     # -z beyond the handle's end; a scan in its own frame says nothing (None).
     held: tuple[np.ndarray, np.ndarray] | None = None
+    # Whether `colours` are all the colours the surface has (an SDF's materials), not a texture's dominant few:
+    # only then does a pixel of another colour say it is not the tool (food in a spoon's bowl).
+    colours_complete: bool = False
 
 
 def _sdf_colours(folder: Path) -> list[tuple[float, float, float]]:
@@ -111,4 +114,4 @@ def load_tool_model(path: str | Path, scale: float | None = None, texture: str |
     if path.is_dir() and (path / "tool.yaml").is_file():  # one of the project's tools: its frame convention
         end = mesh.vertices[mesh.vertices[:, 0] > mesh.vertices[:, 0].max() - 0.02]  # the handle's last 2 cm
         held = (end.mean(axis=0), np.array([0.0, 0.0, -1.0]))
-    return ToolModel(mesh, tuple(colours), held)
+    return ToolModel(mesh, tuple(colours), held, colours_complete=path.is_dir())

@@ -27,9 +27,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from tia_drake.perception.contour_fit import SilhouetteView, nearest_occluder_pixel, fit_contours
-from tia_drake.perception.evidence import ToolEvidence
+from tia_drake.perception.evidence import CHANGED_LEVELS, ToolEvidence
 from tia_drake.perception.poses import pose_error, smooth
-from tia_drake.perception.segmentation import background, lookup
+from tia_drake.perception.segmentation import background, lookup, seldom_free
 from tia_drake.perception.silhouette import MeshModel, project, render_silhouette, transform
 from tia_drake.perception.stereo import FeatureStereo, StereoBackend, projection_matrix, triangulate
 from tia_drake.perception.tool_model import ToolModel
@@ -54,7 +54,7 @@ class ToolTracker:
                  roi_px: int = 24, lost_iou: float = 0.55, good_iou: float = 0.7, seed: int = 0,
                  flip_tie: float = 0.03, grip_decisive_m: float = 0.04, decisive_tie: float = 0.1,
                  hop_deg: float = 45.0, hop_step_deg: float = 5.0, hop_refits: int = 3, sweep_iou: float = 0.8,
-                 prior_pairs: float = 0.0):
+                 prior_pairs: float = 0.5, rebackground_px: int = 200):
         self.model = MeshModel.from_trimesh(tool.mesh)
         self.held, self.flip_tie = tool.held, flip_tie
         self.grip_decisive_m, self.decisive_tie = grip_decisive_m, decisive_tie
@@ -69,12 +69,13 @@ class ToolTracker:
         self.flip_symmetric = any(pose_error(S, self.flip)[1] < 5.0 for S in self.model.symmetries)
         if self.flip_symmetric:
             self.held = None  # the half turn is a symmetry: both poses look and score the same
-        self.evidence = ToolEvidence(tool.colours)
+        self.evidence = ToolEvidence(tool.colours, tool.colours_complete)
         self.stereo = stereo or FeatureStereo()
         self.rotations = Rotation.random(rotations, random_state=seed).as_matrix()
         self.roi = np.ones((2 * roi_px + 1,) * 2, np.uint8)
         self.lost_iou, self.good_iou, self.sweep_iou = lost_iou, good_iou, sweep_iou
         self.prior_pairs = prior_pairs
+        self.rebackground_px = rebackground_px  # 0: one background; else redo it where it moved this many pixels
         self._nearest = None  # (hand masks, their nearest-hand-pixel maps) of the frame last fitted
 
     # -- evidence and fits ----------------------------------------------------------------
@@ -86,29 +87,29 @@ class ToolTracker:
                                          supersample).astype(bool))
         return out
 
-    def _fit(self, X0, contrasts, hands, colours, Ks, X_TaskCameras, others=None, anchored=False):
+    def _fit(self, X0, contrasts, hands, colours, Ks, X_TaskCameras, others=None, anchor=None):
         """Contour fit from X0 to the masks `colours`, looking only near X0's silhouette; `contrasts`, per
         view the image's difference from its background (or None), places the outline within its pixels;
         `others`, per view what else hides the tool (ToolEvidence.not_the_tool), an occluder as the hand is except for
-        the grip. `anchored`: a fit from a neighbour's pose is pulled back to it as `prior_pairs` outline
-        pairs (contour_fit): where the outline says little (a hook's roll, its bend behind the bottle) the pose
-        keeps the neighbour's. Off by default: at 0.5, wine 2.04 -> 1.28 deg, but the golf club's kick lagged
-        out of its basin (soccer episode 0: 0.32 -> 3.40 deg) and scoop 2.00 -> 2.37. Returns (X, mean IoU)."""
+        the grip. `anchor`, the neighbour's pose: the fit is pulled back to it as `prior_pairs` outline pairs
+        in its point-to-line steps (contour_fit): where the outline says little (a hook's roll, its bend behind
+        the bottle) the pose keeps the neighbour's. Not to a constant-velocity start: its extrapolation of
+        what the outline cannot see is noise doubled. Returns (X, mean IoU)."""
         views = []
         near = self._silhouettes(X0, Ks, X_TaskCameras, hands[0].shape)
         hidden = hands if others is None else [h | o for h, o in zip(hands, others)]
         for K, X_TC, colour, occluder, sil, contrast in zip(Ks, X_TaskCameras, colours, hidden, near, contrasts):
             roi = cv2.dilate(sil.astype(np.uint8), self.roi).astype(bool)
             views.append(SilhouetteView(K, X_TC, colour & roi, occluder, contrast))
-        prior = self.prior_pairs if anchored else 0.0
+        prior = 0.0 if anchor is None else self.prior_pairs
         if self.held is None:
-            return _as_pair(fit_contours(self.model, views, X0, prior_pairs=prior))
+            return _as_pair(fit_contours(self.model, views, X0, prior_pairs=prior, anchor=anchor))
         # the hand's nearest-pixel map, once per hand mask (a frame's fits all share it)
         if self._nearest is None or any(a is not b for a, b in zip(self._nearest[0], hands)):
             self._nearest = (list(hands), [nearest_occluder_pixel(SilhouetteView(K, X_TC, hand, hand))
                                            for K, X_TC, hand in zip(Ks, X_TaskCameras, hands)])
         return _as_pair(fit_contours(self.model, views, X0, grip=self.held[0], nearest=self._nearest[1],
-                                     prior_pairs=prior))
+                                     prior_pairs=prior, anchor=anchor))
 
     # -- global initialisation ----------------------------------------------------------------
     def _centre(self, images, evidence, Ks, X_TaskCameras) -> np.ndarray | None:
@@ -335,35 +336,68 @@ class ToolTracker:
               hand_masks: list[np.ndarray], progress=None) -> ToolTrack:
         """`frames`: per view [T, H, W, 3]; X_TaskCamera [V, T, 4, 4] (nan where the board was unseen);
         hand_masks: per view [T, H, W] bool. A forward pass, then a backward and a second forward sweep
-        that refit each poor frame from its neighbour's pose (a first frame found late, a fast swing)."""
-        T, V = len(frames[0]), len(frames)
+        that refit each poor frame from its neighbour's pose (a first frame found late, a fast swing).
+        Then the background again, without the pixels the tracked tool covered: where the tool rested
+        for most of the video (a scanned hammer held up, its greys the scene's) the median took it in, and
+        a ghost of it was in the evidence; where that background differs, the episode is tracked again."""
         # a pixel's background is its median over the frames where neither the hand nor any of the tool's
         # colours that the scene lacks covers it: a tool held still for most of the video (a pan before and
         # after the flip, a scanned hammer's blue handle) is not taken for background; where that leaves
         # under a tenth of the frames, over those without the hand; then over all
         plain = [background(f, m) for f, m in zip(frames, hand_masks)]
         table = self.evidence.distinct_table(plain)
-        stills = [background(f, m) if table is None else
-                  background(f, m | np.stack([lookup(table, im) for im in f]), m, least=0.1)
-                  for f, m in zip(frames, hand_masks)]
+        coloured = [None if table is None else np.stack([lookup(table, im) for im in f]) for f in frames]
+        stills = [background(f, m) if c is None else background(f, m | c, m, least=0.1)
+                  for f, m, c in zip(frames, hand_masks, coloured)]
         unknown = self.evidence.unknown_background(frames, hand_masks, plain)
+        track = self._track(frames, Ks, X_TaskCamera, hand_masks, stills, unknown, progress)
+        if not self.rebackground_px:
+            return track
+        covered = self.covered(track, Ks, X_TaskCamera, hand_masks[0].shape[1:])
+        again = [background(f, m | k, m, least=0.1) if c is None else background(f, m | k | c, m | k, m, least=0.1)
+                 for f, m, k, c in zip(frames, hand_masks, covered, coloured)]
+        if max((np.abs(a.astype(np.int16) - s).max(axis=-1) > CHANGED_LEVELS).sum()
+               for a, s in zip(again, stills)) < self.rebackground_px:
+            return track
+        unknown = [u | (cv2.dilate(seldom_free(m | k, 0.1).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0)
+                   for u, m, k in zip(unknown, hand_masks, covered)]
+        return self._track(frames, Ks, X_TaskCamera, hand_masks, again, unknown)
+
+    def covered(self, track: ToolTrack, Ks, X_TaskCamera, shape, grow_px: int = 4) -> list[np.ndarray]:
+        """Per view [T, H, W] bool: the tracked tool's silhouettes, grown by `grow_px` (none where lost)."""
+        out = []
+        kernel = np.ones((2 * grow_px + 1,) * 2, np.uint8)
+        for v, K in enumerate(Ks):
+            masks = np.zeros((len(track.status), *shape), bool)
+            for t in np.nonzero(track.status != LOST)[0]:
+                if not np.isnan(X_TaskCamera[v, t]).any():
+                    sil = self._silhouettes(track.X_TaskTool[t], [K], [X_TaskCamera[v, t]], shape, supersample=2)[0]
+                    masks[t] = cv2.dilate(sil.astype(np.uint8), kernel) > 0
+            out.append(masks)
+        return out
+
+    def _track(self, frames, Ks, X_TaskCamera, hand_masks, stills, unknown, progress=None) -> ToolTrack:
+        """One tracking of the episode against these backgrounds (see track)."""
+        T, V = len(frames[0]), len(frames)
         poses = np.full((T, 4, 4), np.nan)
         status = np.full(T, LOST)
         ious = np.zeros(T)
 
         def observe(t, step):
-            """Images, hands, evidence near a pose, contrasts, and what cannot be the tool by the neighbour's
-            pose (None without one), which is out of the evidence."""
+            """Images, hands, evidence near a pose, contrasts, and what hides the tool but the hand (the unknown
+            background, foreign colours and, by the neighbour's pose, what cannot be the tool), which is out of
+            the evidence."""
             images, hands = [f[t] for f in frames], [m[t] for m in hand_masks]
             contrasts = [np.abs(im.astype(np.int16) - st).max(axis=-1).astype(np.float32)
                          for im, st in zip(images, stills)]
             near = [self.evidence.near(c, hm) & ~u for c, hm, u in zip(contrasts, hands, unknown)]
-            others = unknown
+            others = [u | self.evidence.foreign(im, n) for u, im, n in zip(unknown, images, near)]
+            near = [n & ~o for n, o in zip(near, others)]
             if 0 <= t - step < T and status[t - step] != LOST:
                 sils = self._silhouettes(poses[t - step], Ks, list(X_TaskCamera[:, t]), near[0].shape)
-                others = self.evidence.not_the_tool(images, near, sils)
-                near = [n & ~o for n, o in zip(near, others)]
-                others = [o | u for o, u in zip(others, unknown)]
+                big = self.evidence.not_the_tool(images, near, sils)
+                near = [n & ~b for n, b in zip(near, big)]
+                others = [o | b for o, b in zip(others, big)]
             return images, hands, near, contrasts, others
 
         def starts(t, step):
@@ -385,7 +419,7 @@ class ToolTracker:
             cams = [X_TaskCamera[v, t] for v in range(V)]
             best, best_iou, how = None, -1.0, TRACKED
             for X0 in starts(t, 1):
-                X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchored=True)
+                X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=poses[t - 1])
                 if iou > best_iou:
                     best, best_iou = X, iou
             previous = ious[t - 1] if t > 0 and status[t - 1] != LOST else None
@@ -415,7 +449,7 @@ class ToolTracker:
                 images, hands, near, contrasts, others = observe(t, step)
                 cams = [X_TaskCamera[v, t] for v in range(V)]
                 for X0 in starts(t, step):
-                    X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchored=True)
+                    X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=poses[t - step])
                     if self.against_hand(X, hands, Ks, cams) and not self.against_hand(poses[t], hands, Ks, cams):
                         continue  # a neighbour's half-turned pose does not spread to a frame the hand holds right
                     if iou > ious[t] and iou >= self.lost_iou * 0.75:
