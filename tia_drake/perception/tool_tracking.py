@@ -409,6 +409,12 @@ class ToolTracker:
                     out.append(poses[t - step] @ np.linalg.inv(poses[t - 2 * step]) @ poses[t - step])
             return out
 
+        def trusted(t):
+            """Frame t's pose as the anchor of its neighbour's fit, where it fitted well: anchored to a poor fit
+            (a golf club's first frames at IoU 0.43-0.48) the neighbours kept its wrong turn (soccer episode 0:
+            0.3 -> 36.6 deg)."""
+            return poses[t] if ious[t] >= self.good_iou else None
+
         def accept(t, X, iou, how, step):
             neighbour = poses[t - step] if 0 <= t - step < T and status[t - step] != LOST else None
             poses[t], status[t], ious[t] = self.equivalent(X, neighbour), how, iou
@@ -419,7 +425,7 @@ class ToolTracker:
             cams = [X_TaskCamera[v, t] for v in range(V)]
             best, best_iou, how = None, -1.0, TRACKED
             for X0 in starts(t, 1):
-                X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=poses[t - 1])
+                X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=trusted(t - 1))
                 if iou > best_iou:
                     best, best_iou = X, iou
             previous = ious[t - 1] if t > 0 and status[t - 1] != LOST else None
@@ -449,7 +455,7 @@ class ToolTracker:
                 images, hands, near, contrasts, others = observe(t, step)
                 cams = [X_TaskCamera[v, t] for v in range(V)]
                 for X0 in starts(t, step):
-                    X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=poses[t - step])
+                    X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=trusted(t - step))
                     if self.against_hand(X, hands, Ks, cams) and not self.against_hand(poses[t], hands, Ks, cams):
                         continue  # a neighbour's half-turned pose does not spread to a frame the hand holds right
                     if iou > ious[t] and iou >= self.lost_iou * 0.75:
