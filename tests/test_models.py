@@ -91,7 +91,7 @@ def test_every_robot_holds_every_tool_at_its_mount(robot, tool):
 
 def test_task_scenes_are_what_the_generator_writes_and_parse():
     import importlib.util
-
+    import re
     import sys
 
     spec = importlib.util.spec_from_file_location("make_scenes", MODELS_DIR / "scenes" / "make_scenes.py")
@@ -100,9 +100,12 @@ def test_task_scenes_are_what_the_generator_writes_and_parse():
     spec.loader.exec_module(module)
     import trimesh
 
+    def signed_zeros_alike(text: str) -> str:  # -0 and 0 are one normal; installs differ in which they write
+        return re.sub(r"-(0\.0+)(?=\s)", r"\1", text)
+
     for name, make in module.MESHES.items():
         written = trimesh.exchange.obj.export_obj(make(), include_normals=True, include_texture=False)
-        assert written == (MODELS_DIR / "scenes" / name).read_text(), name
+        assert signed_zeros_alike(written) == signed_zeros_alike((MODELS_DIR / "scenes" / name).read_text()), name
     import cv2
 
     for name, make in module.FILES.items():  # the ChArUco board's texture (compared as pixels) and quad
