@@ -131,6 +131,14 @@ def test_experiments_are_distinct_conditions_and_the_pans_fit_a_flip_scenario():
     assert any(c.camera_shake_deg and c.base_shake_m for c in shake)  # both at once
     flip = load_scenario(DIAGRAMS_DIR / "flip_egg_ur5e.yaml")
     assert [c.apply(flip).tool for c in EXPERIMENTS["tools"].conditions] == list(PANS)
+    hammer = load_scenario(HAMMER)
+    frames = [c.apply(hammer).control.action_frame for c in EXPERIMENTS["action-frame"].conditions]
+    assert frames == ["task"] * 3 + ["base"] * 3 + ["camera"] * 3
+    with pytest.raises(ConfigError, match="action frame 'world': expected one of task, base, camera"):
+        Conditions(action_frame="world")
+    hammer.cameras = []
+    with pytest.raises(ConfigError, match="control.action_frame: expected a camera"):
+        Conditions(action_frame="camera").apply(hammer)
 
 
 def test_the_perturbation_experiment_writes_its_table(tmp_path):

@@ -96,3 +96,29 @@ def test_masker_mask_is_exactly_the_robot_in_the_label_image():
     np.testing.assert_array_equal(masked[~mask], rgb[~mask])
     tool_pixels = label == int(station.tool_body.index())
     assert tool_pixels.sum() > 10 and not np.any(mask[tool_pixels])  # the tool stays visible
+
+
+def _frame_tracking(frame: str, camera_yaw_deg: float = 0.0, base: Disturbance = Disturbance()):
+    camera = CameraScenario(label=False)
+    if camera_yaw_deg:
+        camera.disturbance = Disturbance(kind="sinusoid", axes={"yaw": AxisMotion(camera_yaw_deg, 1.0, 0.0)})
+    s = scenario("ur5e", duration=4.0, metrics_start=1.0, cameras=[camera])
+    s.base.disturbance = base
+    s.control.action_frame = frame
+    return run_scenario(s).summary["tracking_error_in_task_frame"]["position_rms_mm"]
+
+
+def test_action_frames_under_camera_and_base_shake():
+    """The paper's action-frame ablation in the diagram: through the measured task frame the figure-eight is
+    tracked under a shaking camera; through the camera's once-calibrated extrinsic the tool is off by the
+    camera's turn about its optical centre (predicted here from the geometry alone), and by the base's motion
+    when the base shakes; base-frame actions do not see the camera move."""
+    yaw_deg = 2.0
+    task, camera, base = (_frame_tracking(f, camera_yaw_deg=yaw_deg) for f in ("task", "camera", "base"))
+    eye, centre = np.array(CameraScenario().eye), np.array(Scenario().policy.trajectory.center)
+    lever = np.linalg.norm((centre - eye)[:2])  # the yaw turns the believed task frame about the eye's vertical
+    predicted_mm = 1000 * lever * np.radians(yaw_deg) / np.sqrt(2)  # RMS of a sinusoid
+    assert task <= 5.0 and base <= 5.0
+    assert 0.6 * predicted_mm <= camera <= 1.4 * predicted_mm, (camera, predicted_mm)
+    shaken_base = Disturbance(kind="sinusoid", axes={"x": AxisMotion(0.03, 1.0, 0.0)})
+    assert _frame_tracking("camera", base=shaken_base) >= 3.0 * max(task, _frame_tracking("task", base=shaken_base))

@@ -111,6 +111,7 @@ class TrajectoryScenario:
 
 
 POLICY_SOURCES = ("scripted", "demonstrator", "checkpoint")
+ACTION_FRAMES = ("task", "base", "camera")
 
 
 @dataclass
@@ -148,6 +149,10 @@ class TaskOptions:
 class ControlScenario:
     ik_rate: float = 200.0  # differential IK rate (Hz)
     compensate_base_motion: bool = True  # feed the measured base pose (False: the nominal one)
+    # the frame the policy's actions are taken in (the paper's action-frame ablation): task — through the
+    # task frame measured every step (the marker); base — the robot base frame, the task frame where it
+    # was calibrated once; camera — the policy camera's frame, through a once-calibrated camera extrinsic
+    action_frame: str = "task"
     gravity_feedforward: bool = True  # add gravity torques through the actuation port
     joint_velocity_scale: float = 1.0  # fraction of the model's joint velocity limits IK may use
     max_tool_speed: float = 1.5  # end-effector translational speed limit (m/s)
@@ -159,6 +164,8 @@ class ControlScenario:
                self.joint_velocity_scale)
         _check(self.max_tool_speed > 0 and self.max_tool_angular_speed > 0, f"{where}.max_tool_speed",
                "positive limits", (self.max_tool_speed, self.max_tool_angular_speed))
+        _check(self.action_frame in ACTION_FRAMES, f"{where}.action_frame", " | ".join(ACTION_FRAMES),
+               self.action_frame)
 
 
 @dataclass
@@ -216,6 +223,8 @@ class Scenario:
             camera.validate(f"cameras[{i}]")
         self.policy.validate("policy")
         self.control.validate("control")
+        _check(self.control.action_frame != "camera" or bool(self.cameras), "control.action_frame",
+               "a camera for action_frame: camera (the first camera's frame)", self.control.action_frame)
         _check(0 <= self.meshcat.port <= 65535, "meshcat.port", "0..65535", self.meshcat.port)
         _check(self.meshcat.publish_period > 0, "meshcat.publish_period", "> 0 s", self.meshcat.publish_period)
         _check(5e-4 <= self.plant.time_step <= 5e-3, "plant.time_step", "0.0005..0.005 s (discrete SAP)",

@@ -115,6 +115,7 @@ def run_scenario(scenario: Scenario, *, record: bool | None = None, progress=Non
         "wall_time_s": float(wall),
         "real_time_factor": float(simulated / wall),
         "compensate_base_motion": scenario.control.compensate_base_motion,
+        "action_frame": scenario.control.action_frame,
         "base_disturbance": scenario.base.disturbance.kind,
         "tracking_error_in_task_frame": tracking_statistics(log.sample_times(), log.data(), scenario.metrics_start),
     }

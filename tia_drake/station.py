@@ -7,6 +7,10 @@
           │    └─ masked rgb ◄─ EmbodimentMasker ◄─ CameraImage ◄─ RgbdSensor (shaking mount)   ▼
           └──── X_TaskTool (proprio) ◄─ ToolPoseInTask ◄──── body_poses ◄──── MultibodyPlant (PD actuators)
                                                                               ▲ base / camera DisturbanceSource
+
+X_BaseTask is the measured one (TaskPoseInBase) for task-frame actions; `control.action_frame` base gives the
+once-calibrated constant, camera gives TaskPoseThroughCamera (the camera's calibrated extrinsic times what it
+sees), and then the policy's proprio comes through that frame too (ToolPoseInBelievedTask).
 """
 
 from dataclasses import dataclass
@@ -67,6 +71,8 @@ from tia_drake.systems.gravity_feedforward import GravityFeedforward
 from tia_drake.systems.relative_pose import TaskPoseInBase, ToolPoseInTask
 from tia_drake.systems.scene_observer import SceneObserver
 from tia_drake.systems.task_monitor import TaskMonitor
+from tia_drake.systems.task_pose_through_camera import TaskPoseThroughCamera
+from tia_drake.systems.tool_pose_in_believed_task import ToolPoseInBelievedTask
 from tia_drake.tasks import get_task
 from tia_drake.tasks.base import Task, TaskScene
 from tia_drake.systems.tracking_error import TrackingError
@@ -311,14 +317,26 @@ def MakeStation(*, scenario: Scenario, meshcat: Meshcat | None = None, source=No
 
     proprio = builder.AddSystem(ToolPoseInTask(plant, tool_body, X_WTask))
     builder.Connect(plant.get_body_poses_output_port(), proprio.get_input_port())
-    if scenario.control.compensate_base_motion:
+    action_frame = scenario.control.action_frame
+    if action_frame == "camera":  # the task as the camera sees it, through the camera's calibrated extrinsic
+        camera, chain, X_EndCamera, X_WCamera = cameras[0]
+        task_in_base = builder.AddNamedSystem("task_pose_through_camera", TaskPoseThroughCamera(
+            plant, chain.end_body, X_EndCamera, X_WTask, X_WBase.InvertAndCompose(X_WCamera)))
+        builder.Connect(plant.get_body_poses_output_port(), task_in_base.get_input_port())
+    elif scenario.control.compensate_base_motion and action_frame == "task":
         task_in_base = builder.AddSystem(TaskPoseInBase(plant, base.end_body, X_WTask))
         builder.Connect(plant.get_body_poses_output_port(), task_in_base.get_input_port())
-    else:  # the nominal pose: what an uncompensated controller believes
+    else:  # the nominal pose: what an uncompensated controller (or base-frame actions) believes
         task_in_base = builder.AddNamedSystem("task_pose_in_base_nominal", ConstantValueSource(
             AbstractValue.Make(X_WBase.InvertAndCompose(X_WTask))))
     transformer = builder.AddNamedSystem("frame_transformer", FrameTransformer(X_ToolEef))
     builder.Connect(task_in_base.get_output_port(), transformer.GetInputPort("X_BaseTask"))
+    policy_proprio = proprio
+    if action_frame != "task":  # the policy's proprio comes through the same believed frame as its actions
+        policy_proprio = builder.AddNamedSystem("tool_pose_in_believed_task",
+                                                ToolPoseInBelievedTask(plant, base.end_body, tool_body))
+        builder.Connect(plant.get_body_poses_output_port(), policy_proprio.GetInputPort("body_poses"))
+        builder.Connect(task_in_base.get_output_port(), policy_proprio.GetInputPort("X_BaseTask"))
     builder.Connect(transformer.get_output_port(), ik.GetInputPort("X_AE_desired"))
 
     policy = scenario.policy
@@ -332,7 +350,7 @@ def MakeStation(*, scenario: Scenario, meshcat: Meshcat | None = None, source=No
             policy.checkpoint, 1.0 / policy.rate, seed=scenario.seed))
     else:
         player = builder.AddNamedSystem("action_chunk_player", ActionChunkPlayer(source, 1.0 / policy.rate))
-    builder.Connect(proprio.get_output_port(), player.GetInputPort("X_TaskTool_measured"))
+    builder.Connect(policy_proprio.GetOutputPort("X_TaskTool"), player.GetInputPort("X_TaskTool_measured"))
     monitor = None
     if task is not None:
         observer = builder.AddNamedSystem("scene_observer", SceneObserver(task_scene.bodies, X_WTask))

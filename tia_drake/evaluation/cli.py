@@ -21,6 +21,8 @@ def add_evaluate(sub) -> None:
     ev.add_argument("--base-shake", default=None, metavar="M[@HZ]", help="shake the robot's base (x/y, metres)")
     ev.add_argument("--perturb", type=float, default=None, metavar="T",
                     help="the task's human perturbation at T seconds (nail moved, meatball thrown in, egg put back)")
+    ev.add_argument("--action-frame", default=None, choices=("task", "base", "camera"),
+                    help="the frame the policy's actions go through (default: the scenario's, task)")
     ev.add_argument("--playback-seeds", default="", help="seeds whose meshcat playback is written, comma-separated")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     ev.set_defaults(func=evaluate_command)
@@ -38,7 +40,8 @@ def evaluate_command(args) -> int:
     except ValueError:
         raise EvaluationError(f"--playback-seeds {args.playback_seeds!r}: expected seeds, comma-separated") from None
     camera_shake, base_shake = parse_shake(args.camera_shake, "degrees"), parse_shake(args.base_shake, "metres")
-    conditions = Conditions(parse_offset(args.camera_offset), args.camera_yaw, *camera_shake, *base_shake, args.perturb)
+    conditions = Conditions(parse_offset(args.camera_offset), args.camera_yaw, *camera_shake, *base_shake, args.perturb,
+                            action_frame=args.action_frame)
     out = Path(args.out) if args.out else Path("runs") / "evaluate" / Path(args.scenario).stem
     bar = tqdm(total=len(seeds), unit="episode", disable=args.quiet, desc="evaluate")
     rows = evaluate(args.scenario, args.policy, seeds, [conditions], out, args.workers, args.ray, playback,

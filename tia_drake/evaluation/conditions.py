@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from tia_drake.scenario import AxisMotion, ConfigError, Disturbance, Scenario
+from tia_drake.scenario import ACTION_FRAMES, AxisMotion, ConfigError, Disturbance, Scenario
 
 
 @dataclass(frozen=True)
@@ -26,6 +26,7 @@ class Conditions:
     base_shake_hz: float = 1.0
     perturb_time: float | None = None  # the task's human perturbation at this time (s); None: the scenario's
     tool: str | None = None  # another tool of the task's (e.g. one of the five pans); None: the scenario's
+    action_frame: str | None = None  # task | base | camera (scenario control.action_frame); None: the scenario's
 
     def __post_init__(self):
         if len(self.camera_offset) != 3 or not np.all(np.isfinite(self.camera_offset)):
@@ -33,6 +34,8 @@ class Conditions:
         for name in ("camera_shake_deg", "base_shake_m"):
             if not getattr(self, name) >= 0:
                 raise ConfigError(f"{name.replace('_', ' ')}: expected an amplitude >= 0, got {getattr(self, name)!r}")
+        if self.action_frame is not None and self.action_frame not in ACTION_FRAMES:
+            raise ConfigError(f"action frame {self.action_frame!r}: expected one of {', '.join(ACTION_FRAMES)}")
         for name in ("camera_shake_hz", "base_shake_hz"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name.replace('_', ' ')}: expected a frequency > 0 Hz, got {getattr(self, name)!r}")
@@ -52,6 +55,8 @@ class Conditions:
             parts.append(f"perturb@{self.perturb_time:g}s")
         if self.tool is not None:
             parts.append(self.tool)
+        if self.action_frame is not None:
+            parts.append(f"{self.action_frame} frame")
         return " ".join(parts) or "nominal"
 
     def to_dict(self) -> dict:
@@ -82,6 +87,8 @@ class Conditions:
             s.task_options.perturb_time = float(self.perturb_time)
         if self.tool is not None:
             s.tool = self.tool
+        if self.action_frame is not None:
+            s.control.action_frame = self.action_frame
         return s.validate()
 
 

@@ -6,13 +6,20 @@ each a list of conditions evaluated with one policy, written as a table beside w
     perturbation  the task's human perturbation (nail moved, meatball thrown in, egg put back, bottle put
                   back) at a time in the episode, against none
     tools         a pan-flipping policy with each of the five pans
+    action-frame  the policy's actions through the task frame measured every step, the robot base frame
+                  (the task frame calibrated once) or the camera frame (a once-calibrated camera extrinsic),
+                  without shaking, with the camera shaking and with the base shaking. Labels in the base or
+                  camera frame differ from task-frame labels by the calibration (the demonstrations' camera
+                  stands still), so one policy serves: what changes is the frame its actions and proprio
+                  go through at deployment (scenario control.action_frame).
 
-The experiments that compare trained variants (table1, camera-robustness, segmentation, action-frame,
-smoothness) need a pipeline run per variant and are not here yet.
+The experiments that compare trained variants (table1, camera-robustness, segmentation, smoothness) need a
+pipeline run per variant and are not here yet.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +48,12 @@ def _shake() -> tuple[Conditions, ...]:
     return tuple(out)
 
 
+def _action_frame() -> tuple[Conditions, ...]:
+    shakes = (Conditions(), Conditions(camera_shake_deg=2.0, camera_shake_hz=1.0),
+              Conditions(base_shake_m=0.02, base_shake_hz=1.0))
+    return tuple(dataclasses.replace(c, action_frame=f) for f in ("task", "base", "camera") for c in shakes)
+
+
 EXPERIMENTS = {
     "shake": Experiment("shake", "camera shaking, base shaking and both; amplitude and frequency sweeps",
                         "robust to a moving camera and a moving base (task-frame actions and the marker)", _shake()),
@@ -49,6 +62,11 @@ EXPERIMENTS = {
                                (Conditions(), Conditions(perturb_time=2.0))),
     "tools": Experiment("tools", "a pan-flipping policy with each of the five pans",
                         "flips with pans of other sizes and shapes", tuple(Conditions(tool=p) for p in PANS)),
+    "action-frame": Experiment("action-frame", "actions through the task, base or camera frame, still, with the "
+                               "camera shaking (2 deg at 1 Hz) and with the base shaking (2 cm at 1 Hz)",
+                               "task-frame actions keep working under camera and base motion; camera-frame "
+                               "actions fail when the camera moves, base-frame ones when the base moves",
+                               _action_frame()),
 }
 
 
