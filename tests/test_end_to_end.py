@@ -63,3 +63,36 @@ def test_finished_stages_are_not_redone(tmp_path, monkeypatch):
     assert (tmp_path / "run" / "scenario.yaml").is_file()
     with pytest.raises(Exception, match="no scenario for task"):
         end_to_end.run_pipeline(PipelineRequest("juggling", str(tmp_path / "bad")), log=lambda line: None)
+
+
+def test_the_ablation_variants_change_what_they_name_and_nothing_else(tmp_path, monkeypatch):
+    """No masking: the robot camera renders no label image, so its masker leaves the arm in (and the pipeline
+    asks perception to leave the hand in); no random crops: the policy recipe's crop is 1.0; robot
+    demonstrations: the task scenario's camera, the demonstrator recorded until the budget's seconds."""
+    import tia_drake.evaluation.end_to_end as e2e
+    import tia_drake.policy.robot_demos as robot_demos
+    from tia_drake.evaluation.evaluate import EvaluationError
+    from tia_drake.oracle import scenario_for
+
+    plain, unmasked = (deployment_scenario(PipelineRequest("wine", "unused", masking=m)) for m in (True, False))
+    assert plain.cameras[0].label and not unmasked.cameras[0].label
+    assert plain.cameras[0].eye == unmasked.cameras[0].eye
+    assert e2e._policy_config(PipelineRequest("scoop", "unused")).crop_fraction == 0.9  # the default recipe
+    assert e2e._policy_config(PipelineRequest("scoop", "unused", crop_fraction=1.0)).crop_fraction == 1.0
+    robot = deployment_scenario(PipelineRequest("hammer", "unused", source="robot"))
+    assert robot.cameras[0].eye == scenario_for("hammer", "ur5e").cameras[0].eye
+    with pytest.raises(EvaluationError, match="--source 'sim'"):
+        PipelineRequest("hammer", "unused", source="sim")
+
+    asked = []
+
+    def fake_record(task, robot, episodes, out, seed_start, budget_s=None):
+        asked.append((task, robot, episodes, seed_start, budget_s))
+        return robot_demos.RecordStats(kept=3, discarded=1, steps=270, seeds=[1000, 1001, 1003])
+
+    monkeypatch.setattr(robot_demos, "record_robot_demos", fake_record)
+    request = PipelineRequest("hammer", str(tmp_path / "robot"), source="robot", budget_s=25.0, stages=("collect",))
+    for _ in range(2):  # the second run finds the demonstrations recorded
+        text = e2e.run_pipeline(request, log=lambda line: None).read_text()
+    assert asked == [("hammer", "ur5e", 400, 1000, 25.0)]
+    assert "3 kept to fill a budget of 25 s" in text and "27.0 s of demonstration" in text

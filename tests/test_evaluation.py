@@ -1,6 +1,7 @@
 """`tia evaluate`: seeds, conditions, intervals, bad input, and the same episodes from processes and from Ray."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -151,3 +152,28 @@ def test_the_perturbation_experiment_writes_its_table(tmp_path):
     assert table["rows"][0]["successes"] == 1 and "| perturb@2s |" in text
     moved = json.loads((tmp_path / "perturbation" / "perturb_2s" / "seed_0000" / "result.json").read_text())
     assert moved["perturbation"] is not None and moved["perturbation"]["time_s"] >= 2.0
+
+
+def test_a_variant_experiment_without_trained_runs_lists_the_pipelines_that_make_them(tmp_path):
+    """Segmentation and table1 with no runs: every row is listed as a `tia pipeline` command that the CLI
+    parses into that row's variant (no masking; robot demonstrations in the human run's seconds, once known)."""
+    import shlex
+
+    from tia_drake.cli import make_parser
+    from tia_drake.evaluation.variants import run_variant_experiment
+
+    runs = tmp_path / "runs"
+    text = run_variant_experiment("segmentation", "ur5e", [0, 1], tmp_path / "out", runs=runs)
+    table = json.loads((tmp_path / "out" / "segmentation" / "table.json").read_text())
+    assert table["rows"] == [] and len(table["not_run"]) == 4 and "wine 8/10" in text
+    parsed = [make_parser().parse_args(shlex.split(c)[1:]) for c in table["not_run"]]
+    assert [(a.task, a.no_masking, Path(a.out).name) for a in parsed] == [
+        ("wine", False, "wine_ur5e"), ("wine", True, "wine_ur5e_unmasked"),
+        ("soccer", False, "soccer_ur5e"), ("soccer", True, "soccer_ur5e_unmasked")]
+    (runs / "hammer_ur5e").mkdir(parents=True)
+    (runs / "hammer_ur5e" / "collect.json").write_text(json.dumps({"demo_seconds": 123.4}))
+    run_variant_experiment("table1", "ur5e", [0], tmp_path / "out", tasks=("hammer", "wine"), runs=runs)
+    commands = json.loads((tmp_path / "out" / "table1" / "table.json").read_text())["not_run"]
+    robot = [make_parser().parse_args(shlex.split(c)[1:]) for c in commands if "--source" in c and "SECONDS" not in c]
+    assert [(a.task, a.source, a.budget_s) for a in robot] == [("hammer", "robot", 123.4)]
+    assert "SECONDS: demo_seconds in" in commands[-1]  # wine's human run has not collected yet

@@ -275,9 +275,9 @@ def make_parser() -> argparse.ArgumentParser:
                       help="share of novel cameras between the real two; the rest go around one (default: 0.5)")
     proc.add_argument("--novel-yaw", type=float, default=30.0, help="around a real camera: yaw range +- deg (30)")
     proc.add_argument("--novel-pitch", type=float, default=15.0, help="around a real camera: pitch range +- deg (15)")
-    proc.add_argument("--hand-fill", default="background", choices=("background", "black"),
-                      help="the hand's pixels: the background behind them, or black as the robot's arm is "
-                           "(default: %(default)s)")
+    proc.add_argument("--hand-fill", default="background", choices=("background", "black", "none"),
+                      help="the hand's pixels: the background behind them, black as the robot's arm is, or "
+                           "none (left in: the no-masking ablation) (default: %(default)s)")
     proc.add_argument("--views", default="0,1", help="real views whose steps go in the buffer (default: 0,1)")
     proc.add_argument("--quiet", action="store_true", help="no progress bar")
     proc.set_defaults(func=_process)

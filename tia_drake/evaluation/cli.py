@@ -66,6 +66,14 @@ def add_pipeline(sub) -> None:
     pl.add_argument("--train-steps", type=int, default=None, help="override the task's training recipe's steps")
     pl.add_argument("--jobs", type=int, default=2, help="worker processes (default: 2)")
     pl.add_argument("--stages", default="collect,process,train,evaluate", help="stages to run (default: all)")
+    pl.add_argument("--no-masking", action="store_true",
+                    help="ablation: leave the hand in the training images and the arm in the robot's")
+    pl.add_argument("--crop-fraction", type=float, default=None,
+                    help="random-crop side as a fraction (1.0: no random crops; default: the recipe's)")
+    pl.add_argument("--source", default="human", choices=("human", "robot"),
+                    help="train on human video (default) or on the demonstrator executed by the robot")
+    pl.add_argument("--budget-s", type=float, default=None,
+                    help="with --source robot: as many demonstrations as fill this many seconds")
     pl.add_argument("--out", default=None, help="output folder (default: runs/pipeline/<task>_<robot>)")
     pl.set_defaults(func=pipeline_command)
 
@@ -83,20 +91,32 @@ def pipeline_command(args) -> int:
                                                                                                   "--camera"))
     out = args.out or str(Path("runs") / "pipeline" / f"{args.task}_{args.robot}")
     request = PipelineRequest(args.task, out, args.robot, args.episodes, tuple(parse_seeds(args.seeds)), args.demo_seed,
-                              camera, args.novel_views, args.train_steps, args.jobs, stages=stages)
+                              camera, args.novel_views, args.train_steps, args.jobs, stages=stages,
+                              masking=not args.no_masking, crop_fraction=args.crop_fraction, source=args.source,
+                              budget_s=args.budget_s)
     print(f"report: {run_pipeline(request)}")
     return 0
 
 
 def add_experiment(sub) -> None:
     from tia_drake.evaluation.experiments import EXPERIMENTS
+    from tia_drake.evaluation.variants import VARIANT_EXPERIMENTS
 
     ex = sub.add_parser("experiment", help="one of the paper's robustness experiments, written as a table")
-    ex.add_argument("name", choices=sorted(EXPERIMENTS), help="experiment")
+    ex.add_argument("name", choices=sorted([*EXPERIMENTS, *VARIANT_EXPERIMENTS, "smoothness"]), help="experiment")
+    ex.add_argument("--tasks", default=None,
+                    help="table1 / camera-robustness / segmentation: tasks, comma-separated (default: the paper's)")
+    ex.add_argument("--run-missing", action="store_true",
+                    help="table1 / camera-robustness / segmentation: run the pipelines of rows without a policy "
+                         "(hours each) instead of listing their commands")
     ex.add_argument("--task", default=None, help="the pipeline run to use (default: hammer; tools: flip_egg)")
     ex.add_argument("--robot", default="ur5e", help="robot of the pipeline run (default: %(default)s)")
     ex.add_argument("--policy", default=None,
                     help="checkpoint or 'demonstrator' (default: runs/pipeline/<task>_<robot>/train/checkpoint)")
+    ex.add_argument("--baseline", default=None,
+                    help="smoothness: the policy compared with --policy, a checkpoint or 'demonstrator' (default: "
+                         "table1's robot-demonstration run runs/pipeline/<task>_<robot>_robot where trained, else "
+                         "the demonstrator)")
     ex.add_argument("--scenario", default=None, help="scenario YAML (default: that run's scenario.yaml)")
     ex.add_argument("--seeds", default="0-9", help="A-B per condition (default: 0-9)")
     ex.add_argument("--workers", type=int, default=2, help="worker processes (default: 2)")
@@ -111,7 +131,14 @@ def experiment_command(args) -> int:
 
     from tia_drake.evaluation.evaluate import EvaluationError, parse_seeds
     from tia_drake.evaluation.experiments import EXPERIMENTS, run_experiment
+    from tia_drake.evaluation.variants import VARIANT_EXPERIMENTS, run_variant_experiment
 
+    seeds = parse_seeds(args.seeds)
+    if args.name in VARIANT_EXPERIMENTS:
+        tasks = None if args.tasks is None else tuple(t.strip() for t in args.tasks.split(",") if t.strip())
+        print(run_variant_experiment(args.name, args.robot, seeds, args.out, tasks, args.workers, args.ray,
+                                     run_missing=args.run_missing))
+        return 0
     task = args.task or ("flip_egg" if args.name == "tools" else "hammer")
     run = Path("runs") / "pipeline" / f"{task}_{args.robot}"
     policy = args.policy or str(run / "train" / "checkpoint")
@@ -120,7 +147,21 @@ def experiment_command(args) -> int:
         if not (path == "demonstrator" or Path(path).exists()):
             raise EvaluationError(f"{given} {path}: not found (run `tia pipeline --task {task} --robot {args.robot}` "
                                   f"first, or pass {given})")
-    seeds = parse_seeds(args.seeds)
+    if args.name == "smoothness":
+        from tia_drake.evaluation.smoothness import run_smoothness
+
+        robot_run = Path("runs") / "pipeline" / f"{task}_{args.robot}_robot" / "train" / "checkpoint"
+        baseline = args.baseline or (str(robot_run) if (robot_run / "normalizer.json").is_file() else "demonstrator")
+        if not (baseline == "demonstrator" or Path(baseline).exists()):
+            raise EvaluationError(f"--baseline {baseline}: not found (a checkpoint from `tia train` on "
+                                  f"`tia record-demos` data, or 'demonstrator')")
+        policies = {"human_video": policy, "baseline": baseline}
+        bar = tqdm(total=2 * len(seeds), unit="episode", disable=args.quiet, desc=args.name)
+        text = run_smoothness(scenario, policies, seeds, args.out, args.workers, args.ray,
+                              progress=lambda _: bar.update())
+        bar.close()
+        print(text)
+        return 0
     bar = tqdm(total=len(seeds) * len(EXPERIMENTS[args.name].conditions), unit="episode", disable=args.quiet,
                desc=args.name)
     text = run_experiment(args.name, scenario, policy, seeds, args.out, args.workers, args.ray,

@@ -6,7 +6,8 @@ person sets the tripod where the robot's camera will be, as the paper did, and t
 of that view (51 degrees across) is what the 128x128 robot camera sees. The hand is blacked out in the
 training images as the robot arm is at deployment (the paper masks every embodiment). Stages and what
 marks them done, under `out/`:
-    demos/            `tia collect` (done when demos/request.json matches the request)
+    demos/            `tia collect` (done when demos/request.json matches the request); for source
+                      "robot", `tia record-demos` straight into dataset.zarr (robot_demos.json) instead
     dataset.zarr      `tia process` (per-episode cache: resumes), its score against the ground truth
     train/            `tia train` (resumes from train/state; done when the last step is written)
     scenario.yaml     the deployment scenario: the task's, with the policy camera at `camera`
@@ -42,6 +43,22 @@ class PipelineRequest:
     jobs: int = 2
     views: tuple[int, ...] = (0,)  # the real views trained on (view0 stands at the robot's camera)
     stages: tuple[str, ...] = field(default=("collect", "process", "train", "evaluate"))
+    # the paper's ablations: masking False leaves the hand in the training images and the arm in the robot's
+    # (no embodiment segmentation); crop_fraction 1.0 trains without random crops (None: the recipe's);
+    # source "robot" trains on the task demonstrator executed by the robot instead of human video, as many
+    # demonstrations as fit in budget_s seconds of demonstration (None: `episodes` of them)
+    masking: bool = True
+    crop_fraction: float | None = None
+    source: str = "human"
+    budget_s: float | None = None
+
+    def __post_init__(self):
+        from tia_drake.evaluation.evaluate import EvaluationError
+
+        if self.source not in ("human", "robot"):
+            raise EvaluationError(f"--source {self.source!r}: expected human (video demonstrations) or robot")
+        if self.budget_s is not None and not self.budget_s > 0:
+            raise EvaluationError(f"--budget-s {self.budget_s}: expected seconds > 0")
 
 
 def deployment_scenario(request: PipelineRequest):
@@ -51,9 +68,12 @@ def deployment_scenario(request: PipelineRequest):
     from tia_drake.scenario import CameraScenario
 
     scenario = scenario_for(request.task, request.robot)
+    if request.source == "robot":  # evaluated where its demonstrations were recorded, by the task's camera
+        scenario.cameras[0].label = request.masking
+        return scenario.validate()
     eye, target = request.camera
     scenario.cameras = [CameraScenario(name="camera0", eye=list(eye), target=list(target), width=128, height=128,
-                                       fov_y=CROP_FOV_Y_DEG, rate=scenario.policy.rate)]
+                                       fov_y=CROP_FOV_Y_DEG, rate=scenario.policy.rate, label=request.masking)]
     scenario.task_board = True  # the board the demonstrations' task frame came from lies on the table here too
     return scenario.validate()
 
@@ -65,6 +85,8 @@ def _policy_config(request: PipelineRequest):
     config = PolicyConfig.load(recipe) if recipe.is_file() else PolicyConfig()
     if request.train_steps is not None:
         config = dataclasses.replace(config, train_steps=request.train_steps)
+    if request.crop_fraction is not None:
+        config = dataclasses.replace(config, crop_fraction=request.crop_fraction)
     return config
 
 
@@ -89,12 +111,34 @@ def _collect(request: PipelineRequest, out: Path, log) -> dict:
     return summary
 
 
+def _record_robot(request: PipelineRequest, out: Path, log) -> dict:
+    """The robot-demonstration source: the task's demonstrator executed by the robot, recorded by the task
+    scenario's camera straight into dataset.zarr (nothing to perceive)."""
+    from tia_drake.policy.robot_demos import record_robot_demos
+
+    asked = {"task": request.task, "robot": request.robot, "episodes": request.episodes, "seed": request.demo_seed,
+             "budget_s": request.budget_s}
+    marker = out / "robot_demos.json"
+    if marker.is_file() and json.loads(marker.read_text()).get("asked") == asked:
+        log(f"collect: {out / 'dataset.zarr'} already holds these robot demonstrations")
+        return json.loads(marker.read_text())
+    cap = request.episodes if request.budget_s is None else 10 * request.episodes
+    stats = record_robot_demos(request.task, request.robot, cap, out / "dataset.zarr", request.demo_seed,
+                               budget_s=request.budget_s)
+    summary = {"asked": asked, "kept": stats.kept, "discarded": stats.discarded, "seeds": stats.seeds,
+               "demo_seconds": round(stats.steps * _policy_config(request).step_dt, 2)}
+    write_atomic(marker, json.dumps(summary, indent=1) + "\n")
+    log(f"collect: {stats.kept} robot demonstrations, {summary['demo_seconds']} s ({stats.discarded} discarded)")
+    return summary
+
+
 def _process(request: PipelineRequest, out: Path, log) -> str:
     from tia_drake.perception.pipeline import process
     from tia_drake.perception.score import score
 
     summary, results = process(out / "demos", out / "dataset.zarr", quiet=True, jobs=request.jobs,
-                               novel_views=request.novel_views, hand_fill="black", views=request.views)
+                               novel_views=request.novel_views, hand_fill="black" if request.masking else "none",
+                               views=request.views)
     table = score(results, None, out / "dataset.zarr")
     log(f"process: {summary['steps']} steps in {summary['buffer_episodes']} runs, {summary['frames_lost']} frames lost")
     return table
@@ -144,13 +188,20 @@ def run_pipeline(request: PipelineRequest, log=print) -> Path:
     deployment_scenario(request)  # a bad task, robot or camera fails before any stage runs
     sections = [f"# Tool-as-Interface pipeline: {request.task} on {request.robot}\n",
                 f"Request: `{json.dumps(dataclasses.asdict(request))}`\n"]
-    if "collect" in request.stages:
+    if request.source == "robot":
+        if "collect" in request.stages:
+            c = _record_robot(request, out, log)
+            budget = "" if request.budget_s is None else f" to fill a budget of {request.budget_s:g} s"
+            sections.append(f"## Robot demonstrations (the task's demonstrator)\n\n{c['kept']} kept{budget}, "
+                            f"{c['discarded']} discarded, {c['demo_seconds']} s of demonstration; seen by the task "
+                            f"scenario's camera, where the policy is evaluated.\n")
+    elif "collect" in request.stages:
         c = _collect(request, out, log)
         sections.append(f"## Human demonstrations\n\n{c['kept']} kept, {c['discarded']} discarded (seeds "
                         f"{c['seeds'][0]}..{c['seeds'][-1]}), {c['demo_seconds']} s of two-view video, recorded in "
                         f"{c['wall_seconds']} s. view0 at eye {list(request.camera[0])} looking at "
                         f"{list(request.camera[1])}: the robot camera's pose.\n")
-    if "process" in request.stages:
+    if "process" in request.stages and request.source == "human":
         sections.append(f"## Perception (against the recordings' ground truth)\n\n{_process(request, out, log)}\n")
     if "train" in request.stages:
         t = _train(request, out, log)

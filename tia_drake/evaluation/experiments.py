@@ -13,8 +13,8 @@ each a list of conditions evaluated with one policy, written as a table beside w
                   stands still), so one policy serves: what changes is the frame its actions and proprio
                   go through at deployment (scenario control.action_frame).
 
-The experiments that compare trained variants (table1, camera-robustness, segmentation, smoothness) need a
-pipeline run per variant and are not here yet.
+The experiments that compare trained policies are in variants.py (table1, camera-robustness, segmentation:
+a pipeline run per row) and smoothness.py (two policies' paths).
 """
 
 from __future__ import annotations

@@ -153,7 +153,7 @@ def filled_frames(result: EpisodePerception, frames: list[np.ndarray]) -> list[n
     return out
 
 
-HAND_FILLS = ("background", "black")
+HAND_FILLS = ("background", "black", "none")  # none: the hand stays in the images (no masking)
 
 
 def blacked_frames(result: EpisodePerception, frames: list[np.ndarray]) -> list[np.ndarray]:
@@ -253,8 +253,8 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     """Perceives every episode under `demos` (resuming from the cache; `jobs` episodes at a time) and
     writes the replay buffer `out`, with `novel_views` synthetic cameras per run of steps beside the two
     real ones (seeded by `novel_seed`; where they go: novel_views.NovelViewOptions). The hand's pixels
-    in the real views: `hand_fill` "background" (the static background behind them) or "black" (as the
-    robot's arm at deployment); novel views are rendered from the background-filled frames. `views`: the
+    in the real views: `hand_fill` "background" (the static background behind them), "black" (as the
+    robot's arm at deployment) or "none" (left in: the no-masking ablation); novel views are rendered from the background-filled frames. `views`: the
     real views whose steps the buffer holds (both by default; (0,) where view0 stood at the robot's camera)."""
     if hand_fill not in HAND_FILLS:
         raise PerceptionError(f"--hand-fill {hand_fill!r}: expected one of {', '.join(HAND_FILLS)}")
@@ -295,7 +295,7 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
         recording = open_episode(folder)
         frames = read_frames(recording)
         filled = filled_frames(result, frames)
-        real = filled if hand_fill == "background" else blacked_frames(result, frames)
+        real = {"background": filled, "none": frames}.get(hand_fill) or blacked_frames(result, frames)
         for view, first, images, tool_pose, action in masked_steps(result, real):
             if view not in views:
                 continue
@@ -314,7 +314,7 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
         f"between or around the real ones, same task-frame actions")
     tasks = sorted({json.loads((f / "meta.json").read_text()).get("task", "unknown") for f in folders})
     task = tasks[0] if len(tasks) == 1 else "mixed: " + ", ".join(tasks)  # checkpoints trained on it say so
-    hand = "filled by the background" if hand_fill == "background" else "blacked out"
+    hand = {"background": "filled by the background", "none": "left in (not masked)"}.get(hand_fill, "blacked out")
     attrs = {"source": "human video (tia process)", "task": task, "demos": str(demos), "segmenter": str(segmenter),
              "image": f"hand {hand}, centre crop, area-resized to {IMAGE_SIDE}", "augmentation": augmentation,
              "hand_fill": hand_fill, "views": [f"view{v}" for v in views], "rate_hz": 10.0, "episodes": sources,

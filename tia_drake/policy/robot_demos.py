@@ -50,8 +50,10 @@ def record_episode(scenario) -> tuple[Episode, dict]:
 
 
 def record_robot_demos(task: str, robot: str, episodes: int, out: str | Path, seed_start: int = 1000,
-                       max_attempts: int | None = None, progress=None) -> RecordStats:
-    """Records `episodes` successful demonstrations (seeds from `seed_start`) into the zarr at `out`."""
+                       max_attempts: int | None = None, progress=None, budget_s: float | None = None) -> RecordStats:
+    """Records `episodes` successful demonstrations (seeds from `seed_start`) into the zarr at `out`; with
+    `budget_s`, as many as it takes for the kept ones to last that many seconds together (at most
+    `episodes`): the paper's robot demonstrations collected in the human demonstrations' time."""
     from tia_drake.oracle import scenario_for
 
     logging.getLogger("drake").setLevel(logging.ERROR)
@@ -60,7 +62,12 @@ def record_robot_demos(task: str, robot: str, episodes: int, out: str | Path, se
     kept, seeds, discarded = [], [], 0
     seed = seed_start
     limit = max_attempts if max_attempts is not None else 2 * episodes + 10
-    while len(kept) < episodes:
+    def enough() -> bool:
+        if budget_s is not None and sum(len(e.action) for e in kept) / base.policy.rate >= budget_s:
+            return True
+        return len(kept) >= episodes
+
+    while not enough():
         if seed - seed_start >= limit:
             raise RuntimeError(f"{task}/{robot}: only {len(kept)} of {episodes} demonstrations succeeded "
                                f"in {limit} attempts")
@@ -77,5 +84,6 @@ def record_robot_demos(task: str, robot: str, episodes: int, out: str | Path, se
     write_dataset(out, kept, {"source": "robot_demonstrator", "task": task, "robot": robot, "camera": camera.name,
                               "camera_eye": list(camera.eye), "camera_target": list(camera.target),
                               "rate_hz": base.policy.rate, "seeds": seeds, "discarded": discarded,
-                              "view": "deployment camera, embodiment masked", "augmentation": "none"})
+                              "view": "deployment camera, embodiment masked", "augmentation": "none",
+                              "budget_s": budget_s})
     return RecordStats(len(kept), discarded, sum(len(e.action) for e in kept), seeds)
