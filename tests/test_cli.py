@@ -105,3 +105,51 @@ def test_policy_commands_fail_with_one_line(tmp_path, args, needle):
     lines = proc.stderr.strip().splitlines()
     assert needle in lines[-1] and lines[-1].startswith("tia: error:")
     assert not (tmp_path / "run").exists()
+
+
+def _blank_episode(demos, frames=(3, 3)):
+    """An episode folder as `tia collect` writes it, with grey videos (no board in them)."""
+    import json
+
+    import cv2
+    import numpy as np
+
+    folder = demos / "episode_0000"
+    folder.mkdir(parents=True)
+    K = [[503.17, 0.0, 319.5], [0.0, 503.17, 239.5], [0.0, 0.0, 1.0]]
+    (folder / "cameras.json").write_text(json.dumps({"views": [
+        {"name": f"view{v}", "width": 640, "height": 480, "K": K, "distortion": [0.0] * 5} for v in (0, 1)]}))
+    (folder / "meta.json").write_text(json.dumps({"task": "hammer", "tool": "hammer"}))
+    for v, n in enumerate(frames):
+        video = cv2.VideoWriter(str(folder / f"view{v}.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 10, (640, 480))
+        for _ in range(n):
+            video.write(np.full((480, 640, 3), 128, np.uint8))
+        video.release()
+    return folder
+
+
+@pytest.mark.parametrize("case, needle", [  # (videos of different lengths or sizes: test_perception_episode)
+    ("no board", "board (8x6 DICT_4X4_50) is not seen in any of its 3 frames"),
+    ("lengths", "videos differ in length"),
+    ("millimetres", "in millimetres"),
+])
+def test_process_fails_in_one_line_and_leaves_the_earlier_dataset_alone(tmp_path, case, needle):
+    """Bad recordings and a millimetre mesh: `tia process` exits 2 with one line naming the file and what
+    was expected, and the dataset an earlier run wrote at --out is as it was."""
+    import trimesh
+
+    demos = tmp_path / "demos"
+    _blank_episode(demos, frames=(3, 5) if case == "lengths" else (3, 3))
+    out = tmp_path / "hammer.zarr"
+    out.mkdir()
+    (out / "earlier").write_text("an earlier run's dataset")
+    extra = []
+    if case == "millimetres":
+        trimesh.creation.box((120.0, 30.0, 20.0)).export(tmp_path / "hammer_mm.obj")
+        extra = ["--tool-model", str(tmp_path / "hammer_mm.obj")]
+    proc = tia("process", str(demos), "--out", str(out), "--quiet", "--segmenter", "colour", *extra)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], proc.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["earlier"]
+    assert (out / "earlier").read_text() == "an earlier run's dataset"

@@ -270,6 +270,8 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     out = Path(out)
     cache = out.with_name(out.name + ".cache")
     plans = _plans(folders, cache, tool_model, segmenter)
+    for model in dict.fromkeys(p[1][0] for p in plans):  # a mesh in millimetres fails now, not an episode in
+        load_tool_mesh(model)
     todo = [p for p in plans if load(p[2], p[0], p[3]) is None]
     bar = tqdm(total=len(folders), initial=len(folders) - len(todo), desc=f"process {Path(demos).name}",
                disable=quiet, unit="episode")
