@@ -36,3 +36,47 @@ def test_a_broken_checkpoint_is_named(tmp_path):
     (tmp_path / "net" / "config.json").write_text("{")
     with pytest.raises(PerceptionError, match="malformed segmenter config"):
         load_hand_net(tmp_path / "net")
+
+
+def _blob_recordings(root, episodes: int = 3, frames: int = 6, size=(96, 128)):
+    """Recordings of a skin-and-sleeve bar moving across a grey table: videos, meta.json, ground-truth masks."""
+    import cv2
+
+    h, w = size
+    for e in range(episodes):
+        folder = root / f"episode_{e:04d}"
+        folder.mkdir(parents=True)
+        masks = np.zeros((2, frames, h, w), bool)
+        for v in range(2):
+            out = cv2.VideoWriter(str(folder / f"view{v}.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 10, (w, h))
+            for t in range(frames):
+                image = np.full((h, w, 3), 120, np.uint8)
+                x = 10 + 12 * t + 5 * e + 3 * v
+                image[30:60, x:x + 20] = (200, 160, 130)  # skin, RGB
+                image[38:52, :x] = (40, 90, 60)  # the sleeve runs out of the image
+                masks[v, t] = np.any(image != 120, axis=-1)
+                out.write(image[..., ::-1].copy())
+            out.release()
+        (folder / "meta.json").write_text(json.dumps({"hand": {"skin_rgb": [0.78, 0.63, 0.51],
+                                                               "sleeve_rgb": [0.16, 0.35, 0.24]}}))
+        np.savez(folder / "ground_truth.npz", hand_mask=masks)
+    return root
+
+
+def test_a_fine_tune_starts_from_the_given_weights_and_says_so(tmp_path):
+    from tia_drake.perception.hand_net import HandNet
+    from tia_drake.perception.train_hand_net import train
+
+    demos = _blob_recordings(tmp_path / "demos")
+    first = train([demos], tmp_path / "first", steps=3, batch=2, crop=64, quiet=True)
+    assert first["init"] is None
+    # a fine-tune with a learning rate too small to move anything keeps the weights it started from ...
+    tuned = train([demos], tmp_path / "tuned", steps=2, batch=2, crop=64, quiet=True, lr=1e-12, init=tmp_path / "first")
+    a, b = load_hand_net(tmp_path / "first").state_dict(), load_hand_net(tmp_path / "tuned").state_dict()
+    assert max(float((a[k] - b[k]).abs().max()) for k in a) < 1e-6
+    # ... which a fresh start does not have
+    fresh = HandNet(HandNetConfig()).state_dict()
+    assert max(float((a[k] - fresh[k]).abs().max()) for k in a if a[k].dtype.is_floating_point) > 1e-3
+    saved = json.loads((tmp_path / "tuned" / "config.json").read_text())
+    assert saved["init"]["folder"] == str(tmp_path / "first") and len(saved["init"]["sha256"]) == 16
+    assert saved["init"]["steps"] == 3 and tuned["init"] == saved["init"]

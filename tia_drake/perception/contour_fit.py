@@ -88,28 +88,35 @@ def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: flo
     it (0: point to line, a point may slide along the outline; 1: point to point). Returns the step and
     the offsets across the outline [n] in pixels."""
     c = transform(X, centre_T[None])[0]
-    H, g, residuals = np.zeros((6, 6)), np.zeros(6), []
+    rows, errors, soft, residuals = [], [], [], []
     for view, P, target, normal in pairs:
         X_CameraTask = np.linalg.inv(view.X_TaskCamera)
-        p_T = transform(X, P)
-        p_C = transform(X_CameraTask, p_T)
+        p_T = P @ X[:3, :3].T + X[:3, 3]
+        p_C = p_T @ X_CameraTask[:3, :3].T + X_CameraTask[:3, 3]
         fx, fy = view.K[0, 0], view.K[1, 1]
         x, y, z = p_C[:, 0], p_C[:, 1], np.maximum(p_C[:, 2], 1e-6)
-        offset = np.stack([fx * x / z + view.K[0, 2], fy * y / z + view.K[1, 2]], 1) - target
         nx, ny = normal[:, 0], normal[:, 1]
-        across = nx * offset[:, 0] + ny * offset[:, 1]
-        along = slide * (nx * offset[:, 1] - ny * offset[:, 0])
-        zero = np.zeros_like(z)  # d pixel / d p_Task, per pixel axis
-        du = np.stack([fx / z, zero, -fx * x / z**2], 1) @ X_CameraTask[:3, :3]
-        dv = np.stack([zero, fy / z, -fy * y / z**2], 1) @ X_CameraTask[:3, :3]
+        du_, dv_ = fx * x / z + view.K[0, 2] - target[:, 0], fy * y / z + view.K[1, 2] - target[:, 1]
+        across = nx * du_ + ny * dv_
+        along = slide * (nx * dv_ - ny * du_)
+        # d pixel / d p_Task per pixel axis: [fx / z, 0, -fx x / z^2] and [0, fy / z, -fy y / z^2], rotated
+        du = (fx / z)[:, None] * X_CameraTask[0, :3] - (fx * x / z**2)[:, None] * X_CameraTask[2, :3]
+        dv = (fy / z)[:, None] * X_CameraTask[1, :3] - (fy * y / z**2)[:, None] * X_CameraTask[2, :3]
         d = p_T - c  # d p_Task / d rotation = -[d]x, / d translation = I: a row a becomes [d x a, a]
         w = 1.0 / np.sqrt(1.0 + (across**2 + along**2) / scale_px**2)  # soft-L1
-        for a, r in ((nx[:, None] * du + ny[:, None] * dv, across),
-                     (slide * (nx[:, None] * dv - ny[:, None] * du), along)):
-            J = np.concatenate([np.cross(d, a), a], axis=1)  # [n, 6]
-            H += (J * w[:, None]).T @ J
-            g += (J * w[:, None]).T @ r
+        parts = [(nx[:, None] * du + ny[:, None] * dv, across)]
+        if slide:
+            parts.append((slide * (nx[:, None] * dv - ny[:, None] * du), along))
+        for a, r in parts:
+            cross = np.stack([d[:, 1] * a[:, 2] - d[:, 2] * a[:, 1], d[:, 2] * a[:, 0] - d[:, 0] * a[:, 2],
+                              d[:, 0] * a[:, 1] - d[:, 1] * a[:, 0]], 1)
+            rows.append(np.concatenate([cross, a], axis=1))  # [n, 6]
+            errors.append(r)
+            soft.append(w)
         residuals.append(across)
+    J, r, w = np.concatenate(rows), np.concatenate(errors), np.concatenate(soft)
+    Jw = J * w[:, None]
+    H, g = Jw.T @ J, Jw.T @ r
     if prior is not None:  # (weights [6], the pose's offset from the start [6]): a pull back to the start
         weights, offset = prior
         H += np.diag(weights)

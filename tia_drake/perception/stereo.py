@@ -57,6 +57,9 @@ class StereoBackend(Protocol):
         """3-D points of the scene (within `masks` where given) seen in both views."""
 
 
+SIFT_MARGIN_PX = 32  # around a mask's box: the scale-space filters' reach at the scales that matter
+
+
 @functools.cache
 def _sift() -> cv2.SIFT:
     return cv2.SIFT_create(nfeatures=1500, contrastThreshold=0.02)
@@ -69,11 +72,20 @@ class FeatureStereo:
         self.ratio, self.epipolar_px, self.max_reprojection_px = ratio, epipolar_px, max_reprojection_px
 
     def points(self, images, K, X_TaskCamera, masks=None) -> StereoPoints:
-        found = []
+        found, corners = [], []
         for i, image in enumerate(images):
             grey = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY)
-            mask = None if masks is None else cv2.dilate(masks[i].astype(np.uint8) * 255, np.ones((5, 5), np.uint8))
-            found.append(_sift().detectAndCompute(grey, mask))
+            mask, corner = None, np.zeros(2)
+            if masks is not None:  # only the masks' box (and a margin for the filters) is searched: 4x faster
+                mask = cv2.dilate(masks[i].astype(np.uint8) * 255, np.ones((5, 5), np.uint8))
+                ys, xs = np.nonzero(mask)
+                if len(xs):
+                    x0, y0 = max(xs.min() - SIFT_MARGIN_PX, 0), max(ys.min() - SIFT_MARGIN_PX, 0)
+                    x1, y1 = xs.max() + SIFT_MARGIN_PX + 1, ys.max() + SIFT_MARGIN_PX + 1
+                    grey, mask, corner = grey[y0:y1, x0:x1], mask[y0:y1, x0:x1], np.array([x0, y0], float)
+            found.append(_sift().detectAndCompute(np.ascontiguousarray(grey), np.ascontiguousarray(mask)
+                                                  if mask is not None else None))
+            corners.append(corner)
         empty = StereoPoints(np.zeros((0, 3)), (np.zeros((0, 2)), np.zeros((0, 2))), np.zeros(0))
         (k0, d0), (k1, d1) = found
         if d0 is None or d1 is None or len(k0) < 2 or len(k1) < 2:
@@ -82,8 +94,8 @@ class FeatureStereo:
         good = [m for m, n in (p for p in pairs if len(p) == 2) if m.distance < self.ratio * n.distance]
         if not good:
             return empty
-        uv0 = np.array([k0[m.queryIdx].pt for m in good])
-        uv1 = np.array([k1[m.trainIdx].pt for m in good])
+        uv0 = np.array([k0[m.queryIdx].pt for m in good]) + corners[0]
+        uv1 = np.array([k1[m.trainIdx].pt for m in good]) + corners[1]
         F = fundamental_matrix(K[0], X_TaskCamera[0], K[1], X_TaskCamera[1])
         line = np.c_[uv0, np.ones(len(uv0))] @ F.T  # epipolar lines in view 1
         distance = np.abs(np.sum(line * np.c_[uv1, np.ones(len(uv1))], axis=1)) / np.linalg.norm(line[:, :2], axis=1)

@@ -4,7 +4,8 @@ Every `every`-th frame of both views of each episode: the network input (hand_ne
 video, cameras and meta.json's colour prompt) and the ground-truth hand mask. Random crops, half of
 them centred on the hand, horizontal flips; binary cross-entropy plus Dice; AdamW. A seed fixes
 the crops, the split and the initial weights. The last episodes (`val_fraction`) are held out and
-the full-frame IoU on them printed at the end and saved in config.json.
+the full-frame IoU on them printed at the end and saved in config.json. `init`, a trained segmenter's
+folder, starts from its weights (a fine-tune on more looks) instead of a seeded initialisation.
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tia_drake.perception.hand_net import HandNet, HandNetConfig, cues, prompt_vector, save_hand_net, to_tensor
+from tia_drake.perception.hand_net import (HandNet, HandNetConfig, cues, load_hand_net, prompt_vector, save_hand_net,
+                                          to_tensor)
 from tia_drake.perception.pipeline import episode_folders
 from tia_drake.perception.segmentation import Appearance
 from tia_drake.perception.task_frame import PerceptionError, read_video
@@ -76,7 +78,8 @@ def iou(model: HandNet, examples) -> float:
 
 
 def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: int = 8, crop: int = 192,
-          every: int = 2, val_fraction: float = 0.15, seed: int = 0, lr: float = 2e-3, quiet: bool = False) -> dict:
+          every: int = 2, val_fraction: float = 0.15, seed: int = 0, lr: float = 2e-3, quiet: bool = False,
+          init: str | Path | None = None) -> dict:
     from tqdm import tqdm
 
     torch.manual_seed(seed)
@@ -88,7 +91,7 @@ def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: in
     train_folders = [folders[i] for i in order[n_val:]]
     examples = [e for f in tqdm(train_folders, desc="load", disable=quiet) for e in load_examples(f, every)]
     held_out = [e for f in val_folders for e in load_examples(f, every)]
-    model = HandNet(HandNetConfig())
+    model = HandNet(HandNetConfig()) if init is None else load_hand_net(init).train()
     optimiser = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=lr, total_steps=steps, pct_start=0.1)
     start = time.time()
@@ -106,7 +109,21 @@ def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: in
         bar.set_postfix(loss=f"{loss.item():.3f}")
     model.eval()
     summary = {"train_episodes": [str(f) for f in train_folders], "val_episodes": [str(f) for f in val_folders],
-               "steps": steps, "seed": seed, "train_seconds": round(time.time() - start, 1),
+               "steps": steps, "seed": seed, "init": None if init is None else _describe(init),
+               "train_seconds": round(time.time() - start, 1),
                "val_iou": iou(model, held_out) if held_out else None}
     save_hand_net(out, model, summary)
     return summary
+
+
+def _describe(folder: str | Path) -> dict:
+    """What a fine-tune started from: the folder, its weights' hash and its own training record."""
+    import hashlib
+    import json
+
+    folder = Path(folder)
+    config = json.loads((folder / "config.json").read_text())
+    weights = hashlib.sha256((folder / "model.safetensors").read_bytes()).hexdigest()[:16]
+    return {"folder": str(folder), "sha256": weights,
+            **{k: config.get(k) for k in ("steps", "seed", "val_iou", "init")},
+            "train_episodes": len(config.get("train_episodes", []))}
