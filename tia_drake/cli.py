@@ -296,6 +296,8 @@ def make_parser() -> argparse.ArgumentParser:
     seg.add_argument("--steps", type=int, default=1500, help="optimiser steps (default: %(default)s)")
     seg.add_argument("--seed", type=int, default=0, help="seed for the split, crops and weights (default: 0)")
     seg.add_argument("--init", default=None, help="a trained segmenter folder to start from (a fine-tune)")
+    seg.add_argument("--every", type=int, default=2,
+                     help="train on every N-th frame (default: %(default)s; a frame of cues is 2 MB at 640x480)")
     seg.add_argument("--quiet", action="store_true", help="no progress bar")
     seg.set_defaults(func=_train_segmenter)
     tr = sub.add_parser("train", help="train the diffusion policy on a zarr dataset")
@@ -380,7 +382,8 @@ def _train_segmenter(args) -> int:
     from tia_drake.perception.train_hand_net import train
 
     try:
-        summary = train(args.demos, args.out, steps=args.steps, seed=args.seed, quiet=args.quiet, init=args.init)
+        summary = train(args.demos, args.out, steps=args.steps, seed=args.seed, quiet=args.quiet, init=args.init,
+                        every=args.every)
     except PerceptionError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -7,7 +7,8 @@ missed green and brown sleeves whole and took white ones for the sky and the boa
 with the scanned hammer from seed 3500 when the scan is there. Then train on all of them:
 
     python models/perception/record_training_set.py --out demos/segmenter_train
-    tia train-segmenter demos/segmenter_train/* --out models/perception/hand_net --steps 6000
+    tia train-segmenter demos/segmenter_train/* --out models/perception/hand_net --steps 2000 --every 4 \
+        --init models/perception/hand_net  # a fine-tune of the first model (6000 steps on 55 of them)
 
 Run from the repository root.
 """

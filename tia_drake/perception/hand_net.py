@@ -100,20 +100,23 @@ def _change(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.minimum(CHANGE_GAIN * d, 255).astype(np.uint8)
 
 
-def cues(frames: np.ndarray, appearance: Appearance) -> np.ndarray:
-    """[T, H, W, 7] uint8 network input of one view (CHANNELS)."""
+def cues(frames: np.ndarray, appearance: Appearance, every: int = 1) -> np.ndarray:
+    """[T, H, W, 7] uint8 network input of one view (CHANNELS); of every `every`-th frame only where told
+    (the background is still the whole video's)."""
     colour = ColourSegmenter(appearance)
     prompt = np.stack([lookup(colour.table, f) for f in frames])
     still = background(frames, prompt)
-    out = np.empty((*frames.shape[:3], CHANNELS), np.uint8)
-    out[..., :3] = frames
+    chosen = range(0, len(frames), every)
+    out = np.empty((len(chosen), *frames.shape[1:3], CHANNELS), np.uint8)
+    out[..., :3] = frames[::every]
     last = len(frames) - 1
-    for t, f in enumerate(frames):
-        out[t, ..., 3] = likeness(f, appearance.skin)
-        out[t, ..., 4] = likeness(f, appearance.sleeve)
-        out[t, ..., 5] = _change(f, still)
+    for i, t in enumerate(chosen):
+        f = frames[t]
+        out[i, ..., 3] = likeness(f, appearance.skin)
+        out[i, ..., 4] = likeness(f, appearance.sleeve)
+        out[i, ..., 5] = _change(f, still)
         before, after = frames[max(t - TIME_STEP, 0)], frames[min(t + TIME_STEP, last)]
-        out[t, ..., 6] = np.maximum(_change(f, before), _change(f, after))
+        out[i, ..., 6] = np.maximum(_change(f, before), _change(f, after))
     return out
 
 

@@ -34,7 +34,7 @@ def load_examples(folder: Path, every: int) -> list[tuple[np.ndarray, np.ndarray
     out = []
     for v in range(masks.shape[0]):
         frames = np.stack(list(read_video(folder / f"view{v}.mp4")))
-        out.append((cues(frames, appearance)[::every], masks[v, ::every], prompt_vector(appearance)))
+        out.append((cues(frames, appearance, every), masks[v, ::every], prompt_vector(appearance)))
     return out
 
 
@@ -109,7 +109,7 @@ def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: in
         bar.set_postfix(loss=f"{loss.item():.3f}")
     model.eval()
     summary = {"train_episodes": [str(f) for f in train_folders], "val_episodes": [str(f) for f in val_folders],
-               "steps": steps, "seed": seed, "init": None if init is None else _describe(init),
+               "steps": steps, "every": every, "seed": seed, "init": None if init is None else _describe(init),
                "train_seconds": round(time.time() - start, 1),
                "val_iou": iou(model, held_out) if held_out else None}
     save_hand_net(out, model, summary)
