@@ -381,3 +381,42 @@ def test_the_tracked_tools_silhouettes_keep_a_resting_tool_out_of_its_background
     cleared = np.abs(background(frames, covered, none, least=0.1).astype(int) - scene).max(axis=-1) > 12
     free = ~seldom_free(covered, 0.1)  # where the tool lay in every frame but the lost one: unknown
     assert free[sils[0]].mean() > 0.5 and not cleared[sils[0] & free].any()
+
+
+def test_a_second_tracking_started_from_the_first_needs_no_global_search_where_the_first_fits():
+    """Tracked again (against a background without the tool's ghost), every frame's fit also starts from the
+    first tracking's pose: a strike too fast for the neighbour's pose is searched for globally once, not twice,
+    and the frames come out where they are."""
+    from tia_drake.perception.tool_tracking import LOST, TRACKED, ToolTrack, ToolTracker
+
+    tool = load_tool_model(MODELS_DIR / "tools" / "hammer")
+    tracker = ToolTracker(tool, rotations=1)
+    truth = np.stack([pose([0.0, 0.0, 30.0], [0.0, 0.0, 0.1])] * 2 +
+                     [pose([50.0, -20.0, 100.0], [0.06, 0.04, 0.14])] * 2)
+    T = len(truth)
+    scene = cv2.GaussianBlur(np.random.default_rng(1).integers(60, 200, (480, 640, 3)).astype(np.uint8), (0, 0), 5)
+    colour = np.round(255 * np.array(tool.colours[0])).astype(np.uint8)
+    frames = []
+    for X_TC in CAMERAS:
+        view = np.repeat(scene[None], T, 0)
+        for t in range(T):
+            sil = render_silhouette(tracker.model, np.linalg.inv(X_TC) @ truth[t], K, (480, 640)).astype(bool)
+            view[t][sil] = colour
+        frames.append(view)
+    X_TaskCamera = np.stack([np.stack([X_TC] * T) for X_TC in CAMERAS])
+    hands = [np.zeros((T, 480, 640), bool)] * 2
+    stills, unknown = [scene, scene], [np.zeros((480, 640), bool)] * 2
+    searches = []
+    search = tracker.initialise
+    tracker.initialise = lambda *a, **k: searches.append(1) or search(*a, **k)
+    first = tracker._track(frames, [K, K], X_TaskCamera, hands, stills, unknown)
+    assert len(searches) >= 1  # the jump at frame 2 is out of the neighbour's reach
+    searches.clear()
+    hints = ToolTrack(truth, np.array([TRACKED] * T), np.ones(T))
+    again = tracker._track(frames, [K, K], X_TaskCamera, hands, stills, unknown, hints=hints)
+    assert not searches
+    for track in (first, again):
+        assert not (track.status == LOST).any()
+        for t in range(T):
+            mm, deg = pose_error(track.X_TaskTool[t], truth[t], tracker.model.symmetries)
+            assert mm < 0.003 and deg < 2.0, (t, mm, deg)

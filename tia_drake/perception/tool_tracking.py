@@ -341,7 +341,8 @@ class ToolTracker:
         that refit each poor frame from its neighbour's pose (a first frame found late, a fast swing).
         Then the background again, without the pixels the tracked tool covered: where the tool rested
         for most of the video (a scanned hammer held up, its greys the scene's) the median took it in, and
-        a ghost of it was in the evidence; where that background differs, the episode is tracked again."""
+        a ghost of it was in the evidence; where that background differs, the episode is tracked again,
+        each frame from its first tracking's pose too."""
         # a pixel's background is its median over the frames where neither the hand nor any of the tool's
         # colours that the scene lacks covers it: a tool held still for most of the video (a pan before and
         # after the flip, a scanned hammer's blue handle) is not taken for background; where that leaves
@@ -383,7 +384,8 @@ class ToolTracker:
         """One tracking of the episode against these backgrounds (see track). `hints`, an earlier tracking's
         poses: each frame's fit starts from its hint too, so a global search is made only where none of the
         starts fits well: tracked again against the new background, hammer episode 0 made 9 global searches, not
-        18, in 126 s, not 179 (0.509 -> 0.463 deg median; episode 12 1.389 -> 1.121, wine 0 1.715 -> 1.355)."""
+        18, in 126 s, not 179 (0.509 -> 0.463 deg median; episode 12 1.389 -> 1.121, wine 0 1.715 -> 1.355),
+        measured while a hint's fit was still anchored to the neighbour's pose as the others are."""
         T, V = len(frames[0]), len(frames)
         poses = np.full((T, 4, 4), np.nan)
         status = np.full(T, LOST)
@@ -430,9 +432,11 @@ class ToolTracker:
             images, hands, near, contrasts, others = observe(t, 1)
             cams = [X_TaskCamera[v, t] for v in range(V)]
             best, best_iou, how = None, -1.0, TRACKED
-            hint = [] if hints is None or hints.status[t] == LOST else [hints.X_TaskTool[t]]
-            for X0 in starts(t, 1) + hint:
-                X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=trusted(t - 1))
+            tries = [(X0, trusted(t - 1)) for X0 in starts(t, 1)]
+            if hints is not None and hints.status[t] != LOST:  # anchored to itself: a neighbour a strike away
+                tries.append((hints.X_TaskTool[t], hints.X_TaskTool[t] if hints.iou[t] >= self.good_iou else None))
+            for X0, anchor in tries:  # would drag it back (a hammer 70 degrees on: IoU 0.99 -> 0.70)
+                X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=anchor)
                 if iou > best_iou:
                     best, best_iou = X, iou
             previous = ious[t - 1] if t > 0 and status[t - 1] != LOST else None
