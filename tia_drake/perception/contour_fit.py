@@ -91,8 +91,8 @@ def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: flo
     rows, errors, soft, residuals = [], [], [], []
     for view, P, target, normal in pairs:
         X_CameraTask = np.linalg.inv(view.X_TaskCamera)
-        p_T = P @ X[:3, :3].T + X[:3, 3]
-        p_C = p_T @ X_CameraTask[:3, :3].T + X_CameraTask[:3, 3]
+        p_T = transform(X, P)
+        p_C = transform(X_CameraTask, p_T)
         fx, fy = view.K[0, 0], view.K[1, 1]
         x, y, z = p_C[:, 0], p_C[:, 1], np.maximum(p_C[:, 2], 1e-6)
         nx, ny = normal[:, 0], normal[:, 1]
