@@ -385,7 +385,9 @@ class ToolTracker:
         poses: each frame's fit starts from its hint too, so a global search is made only where none of the
         starts fits well: tracked again against the new background, hammer episode 0 made 9 global searches, not
         18, in 126 s, not 179 (0.509 -> 0.463 deg median; episode 12 1.389 -> 1.121, wine 0 1.715 -> 1.355),
-        measured while a hint's fit was still anchored to the neighbour's pose as the others are."""
+        measured while a hint's fit was still anchored to the neighbour's pose as the others are. Only hints that
+        fitted well (iou >= good_iou) are taken: a poor hint (a golf club turned the wrong way in the first
+        tracking) won over the neighbour's start too, soccer episode 0 0.275 -> 0.82 deg median."""
         T, V = len(frames[0]), len(frames)
         poses = np.full((T, 4, 4), np.nan)
         status = np.full(T, LOST)
@@ -433,9 +435,9 @@ class ToolTracker:
             cams = [X_TaskCamera[v, t] for v in range(V)]
             best, best_iou, how = None, -1.0, TRACKED
             tries = [(X0, trusted(t - 1)) for X0 in starts(t, 1)]
-            if hints is not None and hints.status[t] != LOST:  # anchored to itself: a neighbour a strike away
-                tries.append((hints.X_TaskTool[t], hints.X_TaskTool[t] if hints.iou[t] >= self.good_iou else None))
-            for X0, anchor in tries:  # would drag it back (a hammer 70 degrees on: IoU 0.99 -> 0.70)
+            if hints is not None and hints.status[t] != LOST and hints.iou[t] >= self.good_iou:
+                tries.append((hints.X_TaskTool[t], hints.X_TaskTool[t]))  # anchored to itself: a neighbour a strike
+            for X0, anchor in tries:  # away would drag it back (a hammer 70 degrees on: IoU 0.99 -> 0.70)
                 X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=anchor)
                 if iou > best_iou:
                     best, best_iou = X, iou
