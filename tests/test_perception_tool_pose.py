@@ -415,6 +415,11 @@ def test_a_second_tracking_started_from_the_first_needs_no_global_search_where_t
     hints = ToolTrack(truth, np.array([TRACKED] * T), np.ones(T))
     again = tracker._track(frames, [K, K], X_TaskCamera, hands, stills, unknown, hints=hints)
     assert not searches
+    # a hint that fitted poorly in the first tracking is not taken (a golf club turned the wrong way won over
+    # the neighbour's start): the jump is searched for again
+    poor = ToolTrack(truth, np.array([TRACKED] * T), np.full(T, tracker.good_iou - 0.1))
+    tracker._track(frames, [K, K], X_TaskCamera, hands, stills, unknown, hints=poor)
+    assert len(searches) >= 1
     for track in (first, again):
         assert not (track.status == LOST).any()
         for t in range(T):
