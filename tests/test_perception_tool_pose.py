@@ -330,7 +330,8 @@ def test_a_thing_of_colours_the_tool_lacks_in_its_bowl_hides_it_and_its_own_shad
     """A meatball in a spoon's bowl changed against the background as the spoon did: counted as the spoon it
     pulls the fit to cover it. Where the tool's colours are all its surface has (the project's SDF
     materials), a blob of another colour is foreign: it hides the tool as the hand does. The spoon's own
-    shaded neck (too dark for its colour to mean anything) is not; a scan's texture colours say nothing."""
+    shaded neck (too dark for its colour to mean anything) is not; a blob darker than any shade of the tool (a dark
+    hand's shadowed underside) is; a scan's texture colours say nothing."""
     from tia_drake.perception.evidence import ToolEvidence
 
     spoon = load_tool_model(MODELS_DIR / "tools" / "spoon")
@@ -346,10 +347,14 @@ def test_a_thing_of_colours_the_tool_lacks_in_its_bowl_hides_it_and_its_own_shad
     image[ball] = (150, 80, 45)
     shade = sil & (np.abs(xx - xs.mean()) < 6)  # a band across the tool in deep shadow
     image[shade] = (12, 11, 10)
-    near = sil | ball
+    # beside the other end, a dark hand's shadowed underside: darker than any shade of steel
+    fist = (np.hypot(xx - xs[np.argmin(xs)] + 10, yy - ys[np.argmin(xs)]) < 8) & ~sil
+    image[fist] = (9, 6, 2)
+    near = sil | ball | fist
     found = ToolEvidence(spoon.colours, complete=True).foreign(image, near)
-    assert found[ball].mean() > 0.95
+    assert found[ball].mean() > 0.95 and found[fist].mean() > 0.95
     grown = cv2.dilate(ball.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    grown |= cv2.dilate(fist.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
     assert not found[sil & ~grown].any()  # neither the tool's lit pixels nor its shade
     assert not ToolEvidence(spoon.colours, complete=False).foreign(image, near).any()
 

@@ -25,6 +25,11 @@ def tool_table(colours) -> np.ndarray:
 
 FOREIGN_MIN_PX = 20  # a blob of colours the tool lacks this large (after a 3x3 opening) is something else
 FOREIGN_BRIGHT = 90  # sum of RGB levels under which a pixel's colour says nothing (a steel neck in shadow)
+# a pixel darker than this fraction of the tool's darkest albedo is not the tool: the spoon's steel at 1/20 of its
+# light sums to 25 RGB levels, the shadowed underside of a dark hand over the black pot to 17 (scoop episode 1,
+# view 0: the segmenter missed it, and as the spoon's evidence it turned the bowl over for 11 frames). At 1/10
+# (50 levels) the spoon's shaded side in the pot went too: episode 0 2.64 -> 2.92 deg
+DARKEST_SHADE = 0.05
 
 
 class ToolEvidence:
@@ -34,6 +39,8 @@ class ToolEvidence:
         self.table = tool_table(self.colours)
         # what the tool can look like under any light: a wider chroma and shading than `table`
         self.loose = colour_table(self.colours, chroma_tol=0.08, shade=(0.1, 2.0)) if complete else None
+        # the RGB sum (levels) under which no shade of the tool's colours falls (see `foreign`)
+        self.darkest = DARKEST_SHADE * 255 * min(sum(c) for c in self.colours) if complete else None
 
     def initial(self, image: np.ndarray, hand: np.ndarray, still: np.ndarray) -> np.ndarray:
         """Where the tool is, with no pose to go by: the regions that differ from the hand-free background,
@@ -76,14 +83,16 @@ class ToolEvidence:
 
     def foreign(self, image: np.ndarray, near: np.ndarray) -> np.ndarray:
         """The changed pixels of colours the tool cannot show (none unless its colours are complete): blobs of
-        `FOREIGN_MIN_PX` or more, bright enough for their colour to mean something, grown by a pixel. A carried
+        `FOREIGN_MIN_PX` or more, bright enough for their colour to mean something or darker than any shade of
+        the tool's colours (`DARKEST_SHADE`), grown by a pixel. A carried
         thing (a meatball in the bowl, a shadow on the stand) hides the tool as the hand does; counted as the
         tool it pulls the fit towards covering it. At the true pose (scoop episode 0, frames 10-60) they take
         50-70 % of the evidence that is not the tool and 0-2 % of the tool's own."""
         if self.loose is None:
             return np.zeros_like(near)
-        bright = image.astype(np.int32).sum(axis=-1) >= FOREIGN_BRIGHT
-        odd = (near & ~lookup(self.loose, image) & bright).astype(np.uint8)
+        level = image.astype(np.int32).sum(axis=-1)
+        odd = (near & ((~lookup(self.loose, image) & (level >= FOREIGN_BRIGHT)) | (level < self.darkest)))
+        odd = odd.astype(np.uint8)
         odd = cv2.morphologyEx(odd, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         count, labels, stats, _ = cv2.connectedComponentsWithStats(odd)
         big = stats[:, cv2.CC_STAT_AREA] >= FOREIGN_MIN_PX
