@@ -84,16 +84,15 @@ class ToolEvidence:
     def foreign(self, image: np.ndarray, near: np.ndarray) -> np.ndarray:
         """The changed pixels of colours the tool cannot show (none unless its colours are complete): blobs of
         `FOREIGN_MIN_PX` or more, bright enough for their colour to mean something or darker than any shade of
-        the tool's colours (`DARKEST_SHADE`), grown by a pixel. A carried
-        thing (a meatball in the bowl, a shadow on the stand) hides the tool as the hand does; counted as the
-        tool it pulls the fit towards covering it. At the true pose (scoop episode 0, frames 10-60) they take
+        the tool's colours (`DARKEST_SHADE`), grown by a pixel. A carried thing (a meatball in the bowl, a
+        shadow on the stand) hides the tool as the hand does; counted as the tool it pulls the fit towards
+        covering it. At the true pose (scoop episode 0, frames 10-60) they take
         50-70 % of the evidence that is not the tool and 0-2 % of the tool's own."""
         if self.loose is None:
             return np.zeros_like(near)
         level = image.astype(np.int32).sum(axis=-1)
-        odd = (near & ((~lookup(self.loose, image) & (level >= FOREIGN_BRIGHT)) | (level < self.darkest)))
-        odd = odd.astype(np.uint8)
-        odd = cv2.morphologyEx(odd, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        odd = near & ((~lookup(self.loose, image) & (level >= FOREIGN_BRIGHT)) | (level < self.darkest))
+        odd = cv2.morphologyEx(odd.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         count, labels, stats, _ = cv2.connectedComponentsWithStats(odd)
         big = stats[:, cv2.CC_STAT_AREA] >= FOREIGN_MIN_PX
         big[0] = False

@@ -386,8 +386,8 @@ class ToolTracker:
         starts fits well: tracked again against the new background, hammer episode 0 made 9 global searches, not
         18, in 126 s, not 179 (0.509 -> 0.463 deg median; episode 12 1.389 -> 1.121, wine 0 1.715 -> 1.355),
         measured while a hint's fit was still anchored to the neighbour's pose as the others are. Only hints that
-        fitted well (iou >= good_iou) are taken: a poor hint (a golf club turned the wrong way in the first
-        tracking) won over the neighbour's start too, soccer episode 0 0.275 -> 0.82 deg median."""
+        fitted well (iou >= good_iou) are taken: a poor one (a golf club turned the wrong way in the first
+        tracking) can win over the neighbour's start (soccer episode 0, `tia process`: 0.82 -> 0.79 deg median)."""
         T, V = len(frames[0]), len(frames)
         poses = np.full((T, 4, 4), np.nan)
         status = np.full(T, LOST)
