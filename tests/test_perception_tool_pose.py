@@ -236,6 +236,34 @@ def test_tool_colours_that_are_the_scenes_do_not_mark_the_tool_out_of_its_backgr
     assert evidence.distinct_table([still, still]) is None
 
 
+def test_the_tools_own_colour_shows_it_where_its_background_is_a_guess():
+    """A handle held in one place for most of the video is its own background there (unknown): nothing changed
+    marks it. A colour of its own (one the scene lacks) still shows it, at full contrast; the scene's colours there
+    stay hidden, and the hand stays the hand. Without the tool's own colours, all of it is hidden."""
+    from tia_drake.perception.evidence import ToolEvidence
+
+    blue, grey = (0.11, 0.23, 0.39), (0.54, 0.53, 0.49)
+    evidence = ToolEvidence([blue, grey])
+    still = np.zeros((40, 40, 3), np.uint8)
+    still[:] = np.round(np.array(grey) * 255)  # a grey table
+    own = evidence.own_table([still])
+    image = still.copy()
+    image[10:20, 5:35] = np.round(np.array(blue) * 255)  # the handle ...
+    hand = np.zeros((40, 40), bool)
+    hand[10:20, 30:35] = True  # ... with the fist over its end
+    handle = np.zeros((40, 40), bool)
+    handle[10:20, 5:30] = True
+    unknown = np.zeros((40, 40), bool)
+    unknown[5:25] = True
+    still_there = np.zeros((40, 40), np.float32)  # the median took the handle in: no contrast anywhere
+    near, placed, others = evidence.observed([image], [hand], [still_there], [unknown], own)
+    assert near[0][handle].all() and not near[0][~handle].any()
+    assert (placed[0][handle] == 255).all() and not placed[0][~handle].any()
+    assert not others[0][handle].any() and others[0][unknown & ~handle].all()
+    near, _, others = evidence.observed([image], [hand], [still_there], [unknown], None)
+    assert not near[0].any() and others[0][unknown].all()
+
+
 def test_a_tool_with_no_grip_to_go_by_takes_the_half_turn_that_fits_better():
     """A scan in its own frame says nothing of how it is held: of two fits a half turn apart about its long
     axis, the better IoU wins; within the tie, the one nearer the previous frame's pose (continuity)."""

@@ -30,6 +30,7 @@ FOREIGN_BRIGHT = 90  # sum of RGB levels under which a pixel's colour says nothi
 # view 0: the segmenter missed it, and as the spoon's evidence it turned the bowl over for 11 frames). At 1/10
 # (50 levels) the spoon's shaded side in the pot went too: episode 0 2.64 -> 2.92 deg
 DARKEST_SHADE = 0.05
+OWN_COLOUR = 0.05  # a tool colour matching under this fraction of a view's plain background is the tool's own
 
 
 class ToolEvidence:
@@ -107,13 +108,38 @@ class ToolEvidence:
         keep = [c for c in self.colours if all(lookup(tool_table([c]), s).mean() < common for s in stills)]
         return tool_table(keep) if keep else None
 
-    def unknown_background(self, frames, hand_masks, plain, own: float = 0.05) -> list[np.ndarray]:
+    def own_table(self, plain: list[np.ndarray], own: float = OWN_COLOUR):
+        """The colour table of the tool's own colours (matching under `own` of each plain background: a scanned
+        hammer's blue handle, not steel that matches a grey sky), or None."""
+        return self.distinct_table(plain, common=own)
+
+    def observed(self, images, hands, contrasts, unknown, own=None):
+        """Per view: the evidence near a pose (`near`: changed against the background, not the hand), the contrasts
+        that place its edges, and what hides the tool but the hand (`others`: the unknown background, foreign
+        colours). Where the background is a guess, a pixel of one of the tool's own colours (`own`, own_table) still
+        shows the tool: evidence at full contrast, not hidden. Scan episode 0, its blue handle held in one place in
+        view 1 (unknown there): 2.90 mm / 1.33 deg -> 2.69 / 1.08; the three scan episodes pooled 3.05 / 1.30 -> 2.82 /
+        1.20 (tracker alone on the cached masks); hammer episodes 0 and 12 alike (0.29, 0.58 deg)."""
+        near, placed, others = [], [], []
+        for image, hand, contrast, u in zip(images, hands, contrasts, unknown):
+            if own is not None:
+                shown = u & lookup(own, image) & ~hand
+                contrast = np.where(shown, np.maximum(contrast, 255.0), contrast).astype(np.float32)
+                u = u & ~shown
+            changed = self.near(contrast, hand) & ~u
+            hidden = u | self.foreign(image, changed)
+            near.append(changed & ~hidden)
+            placed.append(contrast)
+            others.append(hidden)
+        return near, placed, others
+
+    def unknown_background(self, frames, hand_masks, plain, own: float = OWN_COLOUR) -> list[np.ndarray]:
         """Per view, the pixels whose background is a guess: where the hand or a colour that is the tool's own
         (matching under `own` of the plain background: a scanned hammer's blue handle, not steel that matches a
         grey sky) covers nine frames of ten, the tool was held still there and the median took it in; the tool
         is neither seen nor missed there (they hide it, as the hand does). Scan episode 0: 3.4 mm / 1.74 deg
         -> 2.5 / 1.57."""
-        table = self.distinct_table(plain, common=own)
+        table = self.own_table(plain, own)
         if table is None:
             return [np.zeros(m.shape[1:], bool) for m in hand_masks]
         return [cv2.dilate(seldom_free(m | np.stack([lookup(table, im) for im in f]), 0.1).astype(np.uint8),

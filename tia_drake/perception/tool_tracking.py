@@ -353,7 +353,8 @@ class ToolTracker:
         stills = [background(f, m) if c is None else background(f, m | c, m, least=0.1)
                   for f, m, c in zip(frames, hand_masks, coloured)]
         unknown = self.evidence.unknown_background(frames, hand_masks, plain)
-        track = self._track(frames, Ks, X_TaskCamera, hand_masks, stills, unknown, progress)
+        own = self.evidence.own_table(plain)
+        track = self._track(frames, Ks, X_TaskCamera, hand_masks, stills, unknown, progress, own=own)
         if not self.rebackground_px:
             return track
         covered = self.covered(track, Ks, X_TaskCamera, hand_masks[0].shape[1:])
@@ -364,7 +365,7 @@ class ToolTracker:
             return track
         unknown = [u | (cv2.dilate(seldom_free(m | k, 0.1).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0)
                    for u, m, k in zip(unknown, hand_masks, covered)]
-        return self._track(frames, Ks, X_TaskCamera, hand_masks, again, unknown, hints=track)
+        return self._track(frames, Ks, X_TaskCamera, hand_masks, again, unknown, hints=track, own=own)
 
     def covered(self, track: ToolTrack, Ks, X_TaskCamera, shape, grow_px: int = 4) -> list[np.ndarray]:
         """Per view [T, H, W] bool: the tracked tool's silhouettes, grown by `grow_px` (none where lost)."""
@@ -380,7 +381,7 @@ class ToolTracker:
         return out
 
     def _track(self, frames, Ks, X_TaskCamera, hand_masks, stills, unknown, progress=None,
-                hints: ToolTrack | None = None) -> ToolTrack:
+               hints: ToolTrack | None = None, own=None) -> ToolTrack:
         """One tracking of the episode against these backgrounds (see track). `hints`, an earlier tracking's
         poses: each frame's fit starts from its hint too, so a global search is made only where none of the
         starts fits well: tracked again against the new background, hammer episode 0 made 9 global searches, not
@@ -400,9 +401,7 @@ class ToolTracker:
             images, hands = [f[t] for f in frames], [m[t] for m in hand_masks]
             contrasts = [np.abs(im.astype(np.int16) - st).max(axis=-1).astype(np.float32)
                          for im, st in zip(images, stills)]
-            near = [self.evidence.near(c, hm) & ~u for c, hm, u in zip(contrasts, hands, unknown)]
-            others = [u | self.evidence.foreign(im, n) for u, im, n in zip(unknown, images, near)]
-            near = [n & ~o for n, o in zip(near, others)]
+            near, contrasts, others = self.evidence.observed(images, hands, contrasts, unknown, own)
             if 0 <= t - step < T and status[t - step] != LOST:
                 sils = self._silhouettes(poses[t - step], Ks, list(X_TaskCamera[:, t]), near[0].shape)
                 big = self.evidence.not_the_tool(images, near, sils)
