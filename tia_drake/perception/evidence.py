@@ -119,7 +119,8 @@ class ToolEvidence:
         colours). Where the background is a guess, a pixel of one of the tool's own colours (`own`, own_table) still
         shows the tool: evidence at full contrast, not hidden. Scan episode 0, its blue handle held in one place in
         view 1 (unknown there): 2.90 mm / 1.33 deg -> 2.69 / 1.08; the three scan episodes pooled 3.05 / 1.30 -> 2.82 /
-        1.20 (tracker alone on the cached masks); hammer episodes 0 and 12 alike (0.29, 0.58 deg)."""
+        1.20 (tracker alone on the cached masks; `tia process`: 2.8 / 1.20); the hammer's 40 episodes 0.8 mm / 0.59 deg
+        as before."""
         near, placed, others = [], [], []
         for image, hand, contrast, u in zip(images, hands, contrasts, unknown):
             if own is not None:
@@ -137,8 +138,8 @@ class ToolEvidence:
         """Per view, the pixels whose background is a guess: where the hand or a colour that is the tool's own
         (matching under `own` of the plain background: a scanned hammer's blue handle, not steel that matches a
         grey sky) covers nine frames of ten, the tool was held still there and the median took it in; the tool
-        is neither seen nor missed there (they hide it, as the hand does). Scan episode 0: 3.4 mm / 1.74 deg
-        -> 2.5 / 1.57."""
+        is neither seen nor missed there (they hide it, as the hand does, but where its own colours show it:
+        observed). Scan episode 0: 3.4 mm / 1.74 deg -> 2.5 / 1.57."""
         table = self.own_table(plain, own)
         if table is None:
             return [np.zeros(m.shape[1:], bool) for m in hand_masks]

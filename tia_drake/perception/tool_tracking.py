@@ -3,7 +3,8 @@
 The tool's evidence in a view is what changed against the view's background (the median of the frames where
 neither the hand nor the tool's colours the scene lacks cover a pixel) and is not the hand; what changed but
 cannot be the tool (a bottle on a hook), and where the tool's own colours cover a pixel nine frames in ten
-(its background unknown), hide it as the hand does. A frame with no pose to go by is
+(its background unknown), hide it as the hand does, except for the pixels there that show one of the tool's
+own colours (evidence.observed). A frame with no pose to go by is
 initialised globally, with no hint: the tool's 3-D position from the two views (triangulated SIFT matches on
 the tool, else the centres of the changed regions that hold tool colours), rotations about the triangulated
 long axis and about the direction to the hand (then a seeded random set; where the last frame has a pose, its
