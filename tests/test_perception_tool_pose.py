@@ -385,6 +385,10 @@ def test_a_thing_of_colours_the_tool_lacks_in_its_bowl_hides_it_and_its_own_shad
     grown |= cv2.dilate(fist.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
     assert not found[sil & ~grown].any()  # neither the tool's lit pixels nor its shade
     assert not ToolEvidence(spoon.colours, complete=False).foreign(image, near).any()
+    # a tool with a near-black colour (a golf club's shaft): any dark pixel may be its own shade, none is foreign
+    image[fist] = (1, 1, 1)  # as black as its shade in shadow gets
+    club = ToolEvidence([*spoon.colours, (0.12, 0.12, 0.13)], complete=True).foreign(image, near)
+    assert club[ball].mean() > 0.95 and not club[fist].any()
 
 
 def test_the_tracked_tools_silhouettes_keep_a_resting_tool_out_of_its_background():

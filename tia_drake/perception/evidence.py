@@ -30,6 +30,10 @@ FOREIGN_BRIGHT = 90  # sum of RGB levels under which a pixel's colour says nothi
 # view 0: the segmenter missed it, and as the spoon's evidence it turned the bowl over for 11 frames). At 1/10
 # (50 levels) the spoon's shaded side in the pot went too: episode 0 2.64 -> 2.92 deg
 DARKEST_SHADE = 0.05
+# ... unless the tool has a near-black colour itself (an albedo summing under this, colour_table's dark surface):
+# then any dark pixel may be its shade (a golf club's black shaft in shadow, RGB sum < 5, went foreign: soccer
+# episode 0 0.79 -> 35.9 deg; without the rule 0.79)
+DARK_ALBEDO = 0.6
 OWN_COLOUR = 0.05  # a tool colour matching under this fraction of a view's plain background is the tool's own
 
 
@@ -41,7 +45,8 @@ class ToolEvidence:
         # what the tool can look like under any light: a wider chroma and shading than `table`
         self.loose = colour_table(self.colours, chroma_tol=0.08, shade=(0.1, 2.0)) if complete else None
         # the RGB sum (levels) under which no shade of the tool's colours falls (see `foreign`)
-        self.darkest = DARKEST_SHADE * 255 * min(sum(c) for c in self.colours) if complete else None
+        darkest = min(sum(c) for c in self.colours)
+        self.darkest = DARKEST_SHADE * 255 * darkest if complete and darkest >= DARK_ALBEDO else None
 
     def initial(self, image: np.ndarray, hand: np.ndarray, still: np.ndarray) -> np.ndarray:
         """Where the tool is, with no pose to go by: the regions that differ from the hand-free background,
@@ -92,7 +97,9 @@ class ToolEvidence:
         if self.loose is None:
             return np.zeros_like(near)
         level = image.astype(np.int32).sum(axis=-1)
-        odd = near & ((~lookup(self.loose, image) & (level >= FOREIGN_BRIGHT)) | (level < self.darkest))
+        odd = near & ~lookup(self.loose, image) & (level >= FOREIGN_BRIGHT)
+        if self.darkest is not None:
+            odd |= near & (level < self.darkest)
         odd = cv2.morphologyEx(odd.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         count, labels, stats, _ = cv2.connectedComponentsWithStats(odd)
         big = stats[:, cv2.CC_STAT_AREA] >= FOREIGN_MIN_PX
