@@ -16,6 +16,7 @@ from tia_drake.human.record import CollectError, collect
 from tia_drake.human.station import MakeHumanStation, sees_board, tripod_cameras
 from tia_drake.perception.tool_model import load_tool_mesh
 from tia_drake.scenario import MODELS_DIR
+from tia_drake.tasks import get_task
 
 logging.getLogger("drake").setLevel(logging.ERROR)
 
@@ -162,8 +163,12 @@ def test_a_failed_demonstration_is_discarded_and_leaves_nothing(tmp_path, monkey
 
     real = record.record_episode
 
-    def clumsy(task, seed, folder, tempo, *rest):  # seed 0 swings far too slowly to finish
-        return real(task, seed, folder, tempo * (0.05 if seed == 0 else 1.0), *rest)
+    def clumsy(task, seed, folder, tempo, *rest):  # seed 0 swings far too slowly to finish in its time
+        if seed != 0:
+            return real(task, seed, folder, tempo, *rest)
+        with monkeypatch.context() as patch:  # ... and has 1.5 s, not 8, to fail in (the test's run time)
+            patch.setattr(type(get_task(task)), "duration", 1.5)
+            return real(task, seed, folder, tempo * 0.05, *rest)
 
     monkeypatch.setattr(record, "record_episode", clumsy)
     stats = collect("hammer", 1, tmp_path / "demos", seed=0, playback=False)
