@@ -58,3 +58,23 @@ def test_inconsistent_recordings_fail_in_one_line(recorded, tmp_path):
     (folder / "view1.mp4").unlink()
     with pytest.raises(PerceptionError, match="view1.mp4: video not found"):
         open_episode(folder)
+
+
+def test_a_recording_replaced_in_the_same_folder_is_perceived_again(recorded, tmp_path):
+    """The per-episode cache holds for the recording it was made from, not for whatever later lies in the
+    folder: demos recorded again (other cameras, other seeds) must not reuse stale tool poses."""
+    from tia_drake.perception.pipeline import EpisodePerception, _plans, load, save
+
+    demos = tmp_path / "demos"
+    folder = demos / "episode_0000"
+    shutil.copytree(recorded, folder)
+    (_, _, path, settings), = _plans([folder], tmp_path / "cache", None, "colour")
+    T = json.loads((folder / "meta.json").read_text())["frames"]
+    result = EpisodePerception(folder, np.zeros((2, T, 4, 4)), np.zeros((2, T)), np.zeros((2, T, 4, 6), bool),
+                               np.zeros((T, 4, 4)), np.zeros(T, int), np.ones(T))
+    save(result, path, settings)
+    assert load(path, folder, _plans([folder], tmp_path / "cache", None, "colour")[0][3]) is not None
+    with open(folder / "view1.mp4", "ab") as video:  # the same folder, another recording
+        video.write(b"\0")
+    again = _plans([folder], tmp_path / "cache", None, "colour")[0][3]
+    assert again != settings and load(path, folder, again) is None

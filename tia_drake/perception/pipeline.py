@@ -214,6 +214,18 @@ def _fingerprint(segmenter: str | Path) -> str:
     return f"{segmenter}#{hashlib.sha256(weights.read_bytes()).hexdigest()[:16]}"
 
 
+def _recording_fingerprint(folder: Path) -> str:
+    """A hash of what perception reads of an episode (cameras.json and the videos it names): demonstrations
+    recorded again into the same folder, from other cameras or seeds, are perceived again."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for path in sorted(folder.glob("*.mp4")) + [folder / "cameras.json"]:
+        if path.is_file():  # a missing file fails in perceive() with its own message
+            digest.update(path.name.encode() + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def _perceive_and_cache(folder: Path, tool: tuple[Path, Path | None], segmenter: str, path: Path,
                         settings: str) -> None:
     import torch
@@ -228,7 +240,8 @@ def _plans(folders: list[Path], cache: Path, tool_model, segmenter) -> list[tupl
     for folder in folders:
         model = tool_source(folder, tool_model)
         plans.append((folder, model, cache / f"{folder.name}.npz",
-                      json.dumps({"tool_model": [str(m) for m in model], "segmenter": _fingerprint(segmenter)})))
+                      json.dumps({"tool_model": [str(m) for m in model], "segmenter": _fingerprint(segmenter),
+                                 "recording": _recording_fingerprint(folder)})))
     return plans
 
 
