@@ -107,6 +107,23 @@ def test_policy_commands_fail_with_one_line(tmp_path, args, needle):
     assert not (tmp_path / "run").exists()
 
 
+HAMMER_YAML = str(DIAGRAMS_DIR / "hammer_ur5e.yaml")
+
+
+@pytest.mark.parametrize("args, needle", [  # (seeds out of order, a checkpoint of another task: test_evaluation)
+    (["evaluate", HAMMER_YAML, "--policy", "demonstrator", "--seeds", "0-1", "--workers", "0"], "--workers 0: expected 1"),
+    (["experiment", "shake", "--policy", "demonstrator", "--scenario", HAMMER_YAML, "--ray", "127.0.0.1:1"],
+     "--ray 127.0.0.1:1: no Ray cluster reachable there"),
+])
+def test_evaluation_commands_fail_with_one_line_and_nothing_else(tmp_path, args, needle):
+    """The whole of stderr is the one line (no progress bar started before the check), and nothing is written."""
+    proc = tia(*args, "--out", str(tmp_path / "run"))
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip().startswith("tia: error:") and needle in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert not (tmp_path / "run").exists()
+
+
 def _blank_episode(demos, frames=(3, 3)):
     """An episode folder as `tia collect` writes it, with grey videos (no board in them)."""
     import json

@@ -32,9 +32,10 @@ def evaluate_command(args) -> int:
     from tqdm import tqdm
 
     from tia_drake.evaluation.conditions import Conditions, parse_offset, parse_shake
-    from tia_drake.evaluation.evaluate import EvaluationError, evaluate, parse_seeds, summary_table
+    from tia_drake.evaluation.evaluate import EvaluationError, check_runner, evaluate, parse_seeds, summary_table
 
     seeds = parse_seeds(args.seeds)
+    check_runner(args.workers, args.ray)  # before the progress bar: a bad runner is one line
     try:
         playback = tuple(int(s) for s in args.playback_seeds.split(",") if s.strip())
     except ValueError:
@@ -129,11 +130,12 @@ def add_experiment(sub) -> None:
 def experiment_command(args) -> int:
     from tqdm import tqdm
 
-    from tia_drake.evaluation.evaluate import EvaluationError, parse_seeds
+    from tia_drake.evaluation.evaluate import EvaluationError, check_runner, parse_seeds
     from tia_drake.evaluation.experiments import EXPERIMENTS, run_experiment
     from tia_drake.evaluation.variants import VARIANT_EXPERIMENTS, run_variant_experiment
 
     seeds = parse_seeds(args.seeds)
+    check_runner(args.workers, args.ray)
     if args.name in VARIANT_EXPERIMENTS:
         tasks = None if args.tasks is None else tuple(t.strip() for t in args.tasks.split(",") if t.strip())
         print(run_variant_experiment(args.name, args.robot, seeds, args.out, tasks, args.workers, args.ray,

@@ -158,10 +158,17 @@ def _map_ray(rollouts: list[Rollout], address: str, progress=None) -> list[dict]
             ray.shutdown()
 
 
-def run_all(rollouts: list[Rollout], workers: int = 2, ray_address: str | None = None, progress=None) -> list[dict]:
-    """Results in the order of `rollouts` (each is deterministic, so the order they finish in does not matter)."""
+def check_runner(workers: int, ray_address: str | None = None) -> None:
+    """One line for a worker count below one or a Ray address where nothing listens, before anything runs."""
     if not isinstance(workers, int) or workers < 1:
         raise EvaluationError(f"--workers {workers}: expected 1 or more worker processes")
+    if ray_address and ray_address != "local":
+        _reachable(ray_address)
+
+
+def run_all(rollouts: list[Rollout], workers: int = 2, ray_address: str | None = None, progress=None) -> list[dict]:
+    """Results in the order of `rollouts` (each is deterministic, so the order they finish in does not matter)."""
+    check_runner(workers, ray_address)
     if ray_address:
         return _map_ray(rollouts, ray_address, progress)
     results = []
