@@ -215,8 +215,9 @@ def _fingerprint(segmenter: str | Path) -> str:
 
 
 def _recording_fingerprint(folder: Path) -> str:
-    """A hash of what perception reads of an episode (cameras.json and the videos it names): demonstrations
-    recorded again into the same folder, from other cameras or seeds, are perceived again."""
+    """A hash of the recording (cameras.json and the videos): demonstrations recorded again into the same
+    folder, from other cameras or seeds, are perceived again. meta.json's hand colours are not in it (they are
+    in the videos; an edit of meta.json alone keeps the cache: delete <out>.cache to redo)."""
     import hashlib
 
     digest = hashlib.sha256()
