@@ -111,7 +111,8 @@ HAMMER_YAML = str(DIAGRAMS_DIR / "hammer_ur5e.yaml")
 
 
 @pytest.mark.parametrize("args, needle", [  # (seeds out of order, a checkpoint of another task: test_evaluation)
-    (["evaluate", HAMMER_YAML, "--policy", "demonstrator", "--seeds", "0-1", "--workers", "0"], "--workers 0: expected 1"),
+    (["evaluate", HAMMER_YAML, "--policy", "demonstrator", "--seeds", "0-1", "--workers", "0"],
+     "--workers 0: expected 1"),
     (["experiment", "shake", "--policy", "demonstrator", "--scenario", HAMMER_YAML, "--ray", "127.0.0.1:1"],
      "--ray 127.0.0.1:1: no Ray cluster reachable there"),
 ])

@@ -13,6 +13,7 @@ and first frame.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 from dataclasses import dataclass
@@ -206,8 +207,6 @@ def novel_steps(result: EpisodePerception, filled: list[np.ndarray], Ks: list[np
 
 def _fingerprint(segmenter: str | Path) -> str:
     """The segmenter's name and, for a trained one, a hash of its weights (a retrained model redoes)."""
-    import hashlib
-
     weights = Path(segmenter) / "model.safetensors"
     if str(segmenter) == "colour" or not weights.is_file():
         return str(segmenter)
@@ -218,8 +217,6 @@ def _recording_fingerprint(folder: Path) -> str:
     """A hash of the recording (cameras.json and the videos): demonstrations recorded again into the same
     folder, from other cameras or seeds, are perceived again. meta.json's hand colours are not in it (they are
     in the videos; an edit of meta.json alone keeps the cache: delete <out>.cache to redo)."""
-    import hashlib
-
     digest = hashlib.sha256()
     for path in sorted(folder.glob("*.mp4")) + [folder / "cameras.json"]:
         if path.is_file():  # a missing file fails in perceive() with its own message
