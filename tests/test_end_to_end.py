@@ -29,7 +29,7 @@ def test_the_robot_camera_sees_what_the_dataset_holds_of_the_first_demo_camera()
 
 
 def test_finished_stages_are_not_redone(tmp_path, monkeypatch):
-    """A rerun finds the demos (their request.json) and the evaluation (its seeds) done and skips them."""
+    """A rerun finds the demos (their request.json) and the evaluation (its seeds and checkpoint) done."""
     import tia_drake.evaluation.evaluate as evaluate_module
     import tia_drake.human.record as record
 
@@ -55,14 +55,47 @@ def test_finished_stages_are_not_redone(tmp_path, monkeypatch):
     monkeypatch.setattr(record, "collect", fake_collect)
     monkeypatch.setattr(evaluate_module, "evaluate", fake_evaluate)
     request = PipelineRequest("hammer", str(tmp_path / "run"), seeds=(0, 1), stages=("collect", "evaluate"))
+    weights = tmp_path / "run" / "train" / "checkpoint" / "model.safetensors"
+    weights.parent.mkdir(parents=True)
+    weights.write_bytes(b"first policy")
     for _ in range(2):
         report = end_to_end.run_pipeline(request, log=lambda line: None)
     assert calls == ["collect", "evaluate"]
+    weights.write_bytes(b"retrained policy")  # same seeds, another checkpoint: evaluated again
+    end_to_end.run_pipeline(request, log=lambda line: None)
+    assert calls == ["collect", "evaluate", "evaluate"]
     text = report.read_text()
     assert "2 kept" in text and "| nominal | 1/2 (50 %)" in text
     assert (tmp_path / "run" / "scenario.yaml").is_file()
     with pytest.raises(Exception, match="no scenario for task"):
         end_to_end.run_pipeline(PipelineRequest("juggling", str(tmp_path / "bad")), log=lambda line: None)
+
+
+def test_training_resumes_a_longer_run_and_starts_again_when_the_recipe_changes(tmp_path, monkeypatch):
+    import tia_drake.policy.train as train_module
+
+    calls = []
+
+    def fake_train(dataset, run, config, resume, progress):
+        calls.append((config.train_steps, config.crop_fraction, resume))
+        (run / "checkpoint").mkdir(parents=True, exist_ok=True)
+        (run / "state").mkdir(exist_ok=True)
+        (run / "checkpoint" / "config.json").write_text(config.to_json())
+        (run / "metrics.csv").write_text(f"step,train_loss\n{config.train_steps},0.1\n")
+
+        class Result:
+            steps, train_loss, val_loss, samples_per_s = config.train_steps, 0.1, None, 1.0
+        return Result()
+
+    monkeypatch.setattr(train_module, "train", fake_train)
+    run = str(tmp_path / "run")
+    for request in [PipelineRequest("hammer", run, train_steps=10, stages=("train",)),
+                    PipelineRequest("hammer", run, train_steps=10, stages=("train",)),  # done: not redone
+                    PipelineRequest("hammer", run, train_steps=20, stages=("train",)),  # longer: resumed
+                    PipelineRequest("hammer", run, train_steps=20, crop_fraction=0.8, stages=("train",))]:
+        end_to_end.run_pipeline(request, log=lambda line: None)
+    recipe = end_to_end._policy_config(PipelineRequest("hammer", run)).crop_fraction
+    assert calls == [(10, recipe, False), (20, recipe, True), (20, 0.8, False)]  # another recipe: from scratch
 
 
 def test_the_ablation_variants_change_what_they_name_and_nothing_else(tmp_path, monkeypatch):

@@ -141,7 +141,8 @@ def test_save_load_gives_bit_identical_actions(tmp_path):
 
 
 def test_resumed_training_matches_an_uninterrupted_run(dataset, tmp_path):
-    config = PolicyConfig(**{**TINY, "train_steps": 40, "checkpoint_every": 20})
+    # with the arm silhouettes pasted in: they too are drawn from (seed, step)
+    config = PolicyConfig(**{**TINY, "train_steps": 40, "checkpoint_every": 20, "arm_mask_probability": 0.5})
     train(dataset, tmp_path / "straight", config, progress=False)
     train(dataset, tmp_path / "killed", config, progress=False, stop_after=20)  # "killed" after a checkpoint
     with pytest.raises(CheckpointError, match="--resume"):

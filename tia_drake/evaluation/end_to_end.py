@@ -9,16 +9,19 @@ marks them done, under `out/`:
     demos/            `tia collect` (done when demos/request.json matches the request); for source
                       "robot", `tia record-demos` straight into dataset.zarr (robot_demos.json) instead
     dataset.zarr      `tia process` (per-episode cache: resumes), its score against the ground truth
-    train/            `tia train` (resumes from train/state; done when the last step is written)
+    train/            `tia train` (resumes from train/state; done when the last step is written; trained
+                      again from scratch when the recipe changed in more than train_steps)
     scenario.yaml     the deployment scenario: the task's, with the policy camera at `camera`
-    eval/             `tia evaluate` (done when eval/summary.json has these seeds)
+    eval/             `tia evaluate` (done when eval/pipeline.json names these seeds and this checkpoint)
     report.md         tables of every stage and the plots
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -145,11 +148,16 @@ def _process(request: PipelineRequest, out: Path, log) -> str:
 
 
 def _train(request: PipelineRequest, out: Path, log) -> str:
+    from tia_drake.policy.configuration import PolicyConfig
     from tia_drake.policy.train import train
 
     config = _policy_config(request)
     run = out / "train"
     metrics = run / "metrics.csv"
+    earlier = run / "checkpoint" / "config.json"
+    if earlier.is_file() and _differs_beyond_length(PolicyConfig.load(earlier), config):
+        log(f"train: {run} was trained with another recipe; training again")  # e.g. the recipe file changed
+        shutil.rmtree(run)
     if metrics.is_file() and (run / "checkpoint").is_dir():
         last = metrics.read_text().strip().splitlines()[-1].split(",")
         if last[0].isdigit() and int(last[0]) >= config.train_steps:
@@ -162,19 +170,33 @@ def _train(request: PipelineRequest, out: Path, log) -> str:
             f"{result.samples_per_s:.0f} samples/s")
 
 
+def _differs_beyond_length(a, b) -> bool:
+    """Two policy configs that differ in more than train_steps (a longer run resumes the shorter one)."""
+    a, b = dataclasses.asdict(a), dataclasses.asdict(b)
+    a.pop("train_steps"), b.pop("train_steps")
+    return a != b
+
+
+def _checkpoint_digest(checkpoint: Path) -> str | None:
+    weights = checkpoint / "model.safetensors"  # missing: evaluate() says so in one line
+    return hashlib.sha256(weights.read_bytes()).hexdigest() if weights.is_file() else None
+
+
 def _evaluate(request: PipelineRequest, out: Path, log) -> list[dict]:
     from pydrake.common.yaml import yaml_dump_typed
 
     from tia_drake.evaluation.conditions import Conditions
     from tia_drake.evaluation.evaluate import evaluate
 
-    summary = out / "eval" / "summary.json"
-    if summary.is_file() and json.loads(summary.read_text()).get("seeds") == list(request.seeds):
-        log(f"evaluate: {summary} already has seeds {request.seeds[0]}-{request.seeds[-1]}")
+    summary, marker = out / "eval" / "summary.json", out / "eval" / "pipeline.json"
+    asked = {"seeds": list(request.seeds), "checkpoint_sha256": _checkpoint_digest(out / "train" / "checkpoint")}
+    if summary.is_file() and marker.is_file() and json.loads(marker.read_text()) == asked:
+        log(f"evaluate: {summary} already has seeds {request.seeds[0]}-{request.seeds[-1]} of this checkpoint")
         return json.loads(summary.read_text())["conditions"]
     write_atomic(out / "scenario.yaml", yaml_dump_typed(deployment_scenario(request)))
     rows = evaluate(out / "scenario.yaml", str(out / "train" / "checkpoint"), list(request.seeds), [Conditions()],
                     out / "eval", workers=request.jobs, playback_seeds=(request.seeds[0],))
+    write_atomic(marker, json.dumps(asked) + "\n")  # last: the stage is done for this checkpoint
     log(f"evaluate: {rows[0]['successes']}/{rows[0]['episodes']} on seeds {request.seeds[0]}-{request.seeds[-1]}")
     return rows
 

@@ -24,6 +24,10 @@ class PolicyConfig:
     # observation / action
     image_size: int = 128  # dataset images are image_size x image_size RGB
     crop_fraction: float = 0.9  # random crop (training) / centre crop (inference) side, as a fraction
+    # embodiment-mask augmentation (policy/augmentation.py): the share of training samples that get 1..arm_mask_max
+    # arm-like black silhouettes pasted in, so a robot arm's black mask at deployment reads like the human's
+    arm_mask_probability: float = 0.0
+    arm_mask_max: int = 2
     proprio_dim: int = 9  # X_TaskTool as [xyz, rotation_6d]
     action_dim: int = 9  # X_TaskTool actions, same layout
     horizon: int = 16  # action steps predicted per inference
@@ -66,6 +70,8 @@ class PolicyConfig:
 
         check(self.image_size >= 16, "image_size", ">= 16 pixels")
         check(0.5 <= self.crop_fraction <= 1.0, "crop_fraction", "in [0.5, 1]")
+        check(0.0 <= self.arm_mask_probability <= 1.0, "arm_mask_probability", "in [0, 1]")
+        check(self.arm_mask_max >= 1, "arm_mask_max", ">= 1 silhouette")
         check(self.proprio_dim == 9 and self.action_dim == 9, "action_dim", "9 (xyz + rotation_6d), like proprio_dim")
         check(self.n_obs_steps >= 1, "n_obs_steps", ">= 1")
         check(self.horizon >= self.n_obs_steps + self.n_action_steps - 1, "horizon",

@@ -1,6 +1,6 @@
 """Training: seeded, resumable, checkpointed atomically, with a metrics CSV and a loss plot.
 
-Every random choice of step k (the batch, the crops, the noise) is drawn from generators seeded
+Every random choice of step k (the batch, the pasted arm silhouettes, the crops, the noise) is drawn from generators seeded
 by (seed, k), so a run resumed from its last checkpoint continues exactly as if never stopped;
 a killed run loses at most one checkpoint interval. Output folder::
 
@@ -28,6 +28,7 @@ import torch
 from safetensors.torch import save_file
 
 from tia_drake.files import replace_folder, temporary_folder, write_atomic
+from tia_drake.policy.augmentation import paste_arm_silhouettes
 from tia_drake.policy.checkpoint import CheckpointError, load_weights, save_checkpoint
 from tia_drake.policy.configuration import PolicyConfig
 from tia_drake.policy.dataset import ReplayBuffer, SequenceSampler
@@ -61,8 +62,13 @@ def split_episodes(num_episodes: int, config: PolicyConfig) -> tuple[list[int], 
     return sorted(order[n_val:].tolist()), sorted(order[:n_val].tolist())
 
 
-def _batch(sampler: SequenceSampler, ks) -> dict[str, torch.Tensor]:
-    return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in sampler.sample(ks).items()}
+def _batch(sampler: SequenceSampler, ks, config: PolicyConfig | None = None, step: int = 0) -> dict[str, torch.Tensor]:
+    """The windows `ks` as tensors; given the config, training step `step`'s arm silhouettes pasted in."""
+    batch = sampler.sample(ks)
+    if config is not None and config.arm_mask_probability > 0:
+        rng = np.random.default_rng([config.seed, step, 5])
+        batch["image"] = paste_arm_silhouettes(batch["image"], rng, config.arm_mask_probability, config.arm_mask_max)
+    return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in batch.items()}
 
 
 def _save_state(folder: Path, step: int, model, ema, optimizer) -> None:
@@ -193,7 +199,7 @@ def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bo
         lr = learning_rate(config, step)
         for group in optimizer.param_groups:
             group["lr"] = lr
-        loss = model.compute_loss(_batch(sampler, ks), g)
+        loss = model.compute_loss(_batch(sampler, ks, config, step), g)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
