@@ -115,6 +115,8 @@ HAMMER_YAML = str(DIAGRAMS_DIR / "hammer_ur5e.yaml")
      "--workers 0: expected 1"),
     (["experiment", "shake", "--policy", "demonstrator", "--scenario", HAMMER_YAML, "--ray", "127.0.0.1:1"],
      "--ray 127.0.0.1:1: no Ray cluster reachable there"),
+    (["pipeline", "--task", "hammer", "--policy-view", "0,0:30"], "--policy-view '0,0:30': expected TX,TY,TZ:FOV"),
+    (["pipeline", "--task", "hammer", "--policy-view", "0,0,0.1:300"], "expected 5 to 120 degrees"),
 ])
 def test_evaluation_commands_fail_with_one_line_and_nothing_else(tmp_path, args, needle):
     """The whole of stderr is the one line (no progress bar started before the check), and nothing is written."""

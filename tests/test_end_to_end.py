@@ -11,13 +11,14 @@ from tia_drake.evaluation.end_to_end import DEFAULT_CAMERA, PipelineRequest, dep
 
 def test_the_robot_camera_sees_what_the_dataset_holds_of_the_first_demo_camera():
     """Same pose, and the 128x128 robot camera's intrinsics equal those of the dataset's centre crop of the
-    640x480 tripod view (area-resized to 128), so a pixel of the training images is a pixel at deployment."""
+    640x480 tripod view (area-resized to 128), so a pixel of the training images is a pixel at deployment.
+    (A task's policy view instead: test_perception_policy_view.)"""
     from pydrake.systems.sensors import CameraInfo
 
     from tia_drake.human.station import tripod_cameras
     from tia_drake.perception.novel_views import crop_intrinsics
 
-    scenario = deployment_scenario(PipelineRequest("hammer", "unused"))
+    scenario = deployment_scenario(PipelineRequest("hammer", "unused", policy_view="centre"))
     (camera,) = scenario.cameras
     assert camera.eye == list(DEFAULT_CAMERA[0]) and camera.target == list(DEFAULT_CAMERA[1])
     assert camera.mask_fill == [0, 0, 0]  # the robot arm is black, as the hand is in the training images
@@ -71,7 +72,7 @@ def test_finished_stages_are_not_redone(tmp_path, monkeypatch):
         end_to_end.run_pipeline(PipelineRequest("juggling", str(tmp_path / "bad")), log=lambda line: None)
 
 
-def test_training_resumes_a_longer_run_and_starts_again_when_the_recipe_changes(tmp_path, monkeypatch):
+def test_training_resumes_a_longer_run_and_starts_again_when_the_recipe_or_dataset_changes(tmp_path, monkeypatch):
     import tia_drake.policy.train as train_module
 
     calls = []
@@ -87,8 +88,15 @@ def test_training_resumes_a_longer_run_and_starts_again_when_the_recipe_changes(
             steps, train_loss, val_loss, samples_per_s = config.train_steps, 0.1, None, 1.0
         return Result()
 
+    def write_dataset_with(value):
+        from tia_drake.policy.dataset import Episode, write_dataset
+
+        pose = np.full((4, 9), value, np.float32)
+        write_dataset(tmp_path / "run" / "dataset.zarr", [Episode(np.zeros((4, 8, 8, 3), np.uint8), pose, pose)], {})
+
     monkeypatch.setattr(train_module, "train", fake_train)
     run = str(tmp_path / "run")
+    write_dataset_with(0.0)
     for request in [PipelineRequest("hammer", run, train_steps=10, stages=("train",)),
                     PipelineRequest("hammer", run, train_steps=10, stages=("train",)),  # done: not redone
                     PipelineRequest("hammer", run, train_steps=20, stages=("train",)),  # longer: resumed
@@ -96,6 +104,10 @@ def test_training_resumes_a_longer_run_and_starts_again_when_the_recipe_changes(
         end_to_end.run_pipeline(request, log=lambda line: None)
     recipe = end_to_end._policy_config(PipelineRequest("hammer", run)).crop_fraction
     assert calls == [(10, recipe, False), (20, recipe, True), (20, 0.8, False)]  # another recipe: from scratch
+    write_dataset_with(1.0)  # processed again into other data (e.g. another policy view): from scratch
+    end_to_end.run_pipeline(PipelineRequest("hammer", run, train_steps=20, crop_fraction=0.8, stages=("train",)),
+                            log=lambda line: None)
+    assert calls[3:] == [(20, 0.8, False)]
 
 
 def test_the_ablation_variants_change_what_they_name_and_nothing_else(tmp_path, monkeypatch):

@@ -75,8 +75,27 @@ def add_pipeline(sub) -> None:
                     help="train on human video (default) or on the demonstrator executed by the robot")
     pl.add_argument("--budget-s", type=float, default=None,
                     help="with --source robot: as many demonstrations as fill this many seconds")
+    pl.add_argument("--policy-view", default=None, metavar="TX,TY,TZ:FOV|centre",
+                    help="the policy camera: at the first demo camera's place looking at this task-frame point "
+                         "with this field of view (deg), or 'centre' for that camera's centre crop "
+                         "(default: the task's, see TASK_POLICY_VIEWS)")
     pl.add_argument("--out", default=None, help="output folder (default: runs/pipeline/<task>_<robot>)")
     pl.set_defaults(func=pipeline_command)
+
+
+def _policy_view(text: str | None):
+    from tia_drake.evaluation.evaluate import EvaluationError
+
+    if text is None or text.strip() == "centre":
+        return None if text is None else "centre"
+    try:
+        target, fov = text.split(":")
+        xyz = tuple(float(v) for v in target.split(","))
+        if len(xyz) != 3:
+            raise ValueError
+        return xyz, float(fov)
+    except ValueError:
+        raise EvaluationError(f"--policy-view {text!r}: expected TX,TY,TZ:FOV (task frame m, degrees) or centre") from None
 
 
 def pipeline_command(args) -> int:
@@ -94,7 +113,7 @@ def pipeline_command(args) -> int:
     request = PipelineRequest(args.task, out, args.robot, args.episodes, tuple(parse_seeds(args.seeds)), args.demo_seed,
                               camera, args.novel_views, args.train_steps, args.jobs, stages=stages,
                               masking=not args.no_masking, crop_fraction=args.crop_fraction, source=args.source,
-                              budget_s=args.budget_s)
+                              budget_s=args.budget_s, policy_view=_policy_view(args.policy_view))
     print(f"report: {run_pipeline(request)}")
     return 0
 

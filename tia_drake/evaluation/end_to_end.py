@@ -10,7 +10,8 @@ marks them done, under `out/`:
                       "robot", `tia record-demos` straight into dataset.zarr (robot_demos.json) instead
     dataset.zarr      `tia process` (per-episode cache: resumes), its score against the ground truth
     train/            `tia train` (resumes from train/state; done when the last step is written; trained
-                      again from scratch when the recipe changed in more than train_steps)
+                      again from scratch when the dataset changed (train/pipeline.json holds its hash) or
+                      the recipe changed in more than train_steps)
     scenario.yaml     the deployment scenario: the task's, with the policy camera at `camera`
     eval/             `tia evaluate` (done when eval/pipeline.json names these seeds and this checkpoint)
     report.md         tables of every stage and the plots
@@ -25,11 +26,18 @@ import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from tia_drake import DIAGRAMS_DIR
 from tia_drake.files import write_atomic
 
 DEFAULT_CAMERA = ((0.35, -0.45, 0.5), (-0.05, 0.0, 0.05))  # eye, target (task frame): sees the work and the board
 CROP_FOV_Y_DEG = 51.0  # the dataset's centre square of a 640x480 tripod view (fx 503.17) is 51 degrees across
+# A task whose work is small in that crop names its policy view (perception/policy_view.py): the camera at the
+# tripod's position looking at a point of the task frame, field of view across. The hammer's nail is a 1-2 px
+# sliver of the 51-degree crop (nails within 6 cm of the board centre span ~29x19 of its 128 px); 27 degrees
+# about the board's centre, 10 cm up, doubles that and still holds the hammer's start pose and swings.
+TASK_POLICY_VIEWS = {"hammer": ((0.0, 0.0, 0.10), 27.0)}
 
 
 @dataclass(frozen=True)
@@ -54,6 +62,9 @@ class PipelineRequest:
     crop_fraction: float | None = None
     source: str = "human"
     budget_s: float | None = None
+    # the policy camera: None the task's TASK_POLICY_VIEWS entry (else the centre crop), "centre" the centre
+    # crop of the first demo camera, or ((tx, ty, tz), fov_deg) a policy view looking at that task-frame point
+    policy_view: tuple | str | None = None
 
     def __post_init__(self):
         from tia_drake.evaluation.evaluate import EvaluationError
@@ -62,6 +73,22 @@ class PipelineRequest:
             raise EvaluationError(f"--source {self.source!r}: expected human (video demonstrations) or robot")
         if self.budget_s is not None and not self.budget_s > 0:
             raise EvaluationError(f"--budget-s {self.budget_s}: expected seconds > 0")
+        try:
+            self.view()
+        except (TypeError, ValueError) as e:
+            raise EvaluationError(f"--policy-view {self.policy_view!r}: {e}") from None
+
+    def view(self):
+        """The PolicyView the dataset is cut to and the robot camera has, or None for the centre crop."""
+        from tia_drake.perception.policy_view import PolicyView
+
+        chosen = TASK_POLICY_VIEWS.get(self.task) if self.policy_view is None else self.policy_view
+        if chosen is None or chosen == "centre":
+            return None
+        if isinstance(chosen, str):
+            raise ValueError("expected 'centre' or TX,TY,TZ:FOV")
+        target, fov = chosen
+        return PolicyView(tuple(float(v) for v in target), float(fov))
 
 
 def deployment_scenario(request: PipelineRequest):
@@ -75,8 +102,11 @@ def deployment_scenario(request: PipelineRequest):
         scenario.cameras[0].label = request.masking
         return scenario.validate()
     eye, target = request.camera
+    view, fov = request.view(), CROP_FOV_Y_DEG
+    if view is not None:
+        target, fov = view.target, view.fov_deg
     scenario.cameras = [CameraScenario(name="camera0", eye=list(eye), target=list(target), width=128, height=128,
-                                       fov_y=CROP_FOV_Y_DEG, rate=scenario.policy.rate, label=request.masking)]
+                                       fov_y=fov, rate=scenario.policy.rate, label=request.masking)]
     scenario.task_board = True  # the board the demonstrations' task frame came from lies on the table here too
     return scenario.validate()
 
@@ -141,7 +171,7 @@ def _process(request: PipelineRequest, out: Path, log) -> str:
 
     summary, results = process(out / "demos", out / "dataset.zarr", quiet=True, jobs=request.jobs,
                                novel_views=request.novel_views, hand_fill="black" if request.masking else "none",
-                               views=request.views)
+                               views=request.views, policy_view=request.view())
     table = score(results, None, out / "dataset.zarr")
     log(f"process: {summary['steps']} steps in {summary['buffer_episodes']} runs, {summary['frames_lost']} frames lost")
     return table
@@ -154,10 +184,18 @@ def _train(request: PipelineRequest, out: Path, log) -> str:
     config = _policy_config(request)
     run = out / "train"
     metrics = run / "metrics.csv"
-    earlier = run / "checkpoint" / "config.json"
-    if earlier.is_file() and _differs_beyond_length(PolicyConfig.load(earlier), config):
-        log(f"train: {run} was trained with another recipe; training again")  # e.g. the recipe file changed
-        shutil.rmtree(run)
+    marker = run / "pipeline.json"
+    asked = {"dataset_sha256": _dataset_digest(out / "dataset.zarr")}
+    if run.exists():
+        earlier = run / "checkpoint" / "config.json"
+        if not marker.is_file() or json.loads(marker.read_text()) != asked:
+            log(f"train: {run} was trained on another dataset; training again")  # e.g. another policy view
+            shutil.rmtree(run)
+        elif earlier.is_file() and _differs_beyond_length(PolicyConfig.load(earlier), config):
+            log(f"train: {run} was trained with another recipe; training again")  # e.g. the recipe file changed
+            shutil.rmtree(run)
+    run.mkdir(parents=True, exist_ok=True)
+    write_atomic(marker, json.dumps(asked) + "\n")
     if metrics.is_file() and (run / "checkpoint").is_dir():
         last = metrics.read_text().strip().splitlines()[-1].split(",")
         if last[0].isdigit() and int(last[0]) >= config.train_steps:
@@ -175,6 +213,20 @@ def _differs_beyond_length(a, b) -> bool:
     a, b = dataclasses.asdict(a), dataclasses.asdict(b)
     a.pop("train_steps"), b.pop("train_steps")
     return a != b
+
+
+def _dataset_digest(dataset: Path) -> str | None:
+    """sha256 of the replay buffer's arrays (None where there is none: train() then says so)."""
+    from tia_drake.policy.dataset import DatasetError, ReplayBuffer
+
+    try:
+        buffer = ReplayBuffer(dataset)
+    except DatasetError:
+        return None
+    digest = hashlib.sha256()
+    for array in (buffer.image, buffer.tool_pose, buffer.action, buffer.episode_ends):
+        digest.update(np.ascontiguousarray(array).tobytes())
+    return digest.hexdigest()
 
 
 def _checkpoint_digest(checkpoint: Path) -> str | None:

@@ -365,11 +365,14 @@ def crop_intrinsics(K: np.ndarray, shape: tuple[int, int], side: int) -> np.ndar
 
 
 def render_view(scene: PointScene, K: np.ndarray, X_TaskCamera: np.ndarray, shape: tuple[int, int], side: int = 128,
-                supersample: int = 2) -> np.ndarray:
+                supersample: int = 2, policy_view=None) -> np.ndarray:
     """[side, side, 3] uint8: what the dataset holds of a camera (intrinsics K, images of `shape`) at
-    X_TaskCamera — the centred square crop, area-resized — rendered `supersample` times finer, then
-    area-averaged as the real views are."""
+    X_TaskCamera — the centred square crop, area-resized, or the `policy_view` camera (policy_view.py) at
+    its position — rendered `supersample` times finer, then area-averaged as the real views are."""
     fine = side * supersample
+    if policy_view is not None:
+        image, _ = render(scene, policy_view.intrinsics(fine), policy_view.camera_at(X_TaskCamera), (fine, fine))
+        return cv2.resize(image, (side, side), interpolation=cv2.INTER_AREA)
     image, _ = render(scene, crop_intrinsics(K, shape, fine), X_TaskCamera, (fine, fine))
     return cv2.resize(image, (side, side), interpolation=cv2.INTER_AREA)
 

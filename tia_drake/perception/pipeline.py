@@ -6,7 +6,7 @@ Per episode: the task frame in every frame of both views (task_frame), the hand 
 `--score` reads them again. The dataset then holds, for every view and every step with a pose now
 and next: the view's frame with the hand's pixels filled by the static background behind them,
 cropped square about the image centre and area-resized to 128x128 (crop then resize, as the
-paper), ``tool_pose`` = X_TaskTool at t and ``action`` = X_TaskTool at t+1 (xyz + rotation_6d).
+paper; or a task's policy view of it, policy_view.py), ``tool_pose`` = X_TaskTool at t and ``action`` = X_TaskTool at t+1 (xyz + rotation_6d).
 A lost frame ends a run of steps; the attributes name each buffer episode's source episode, view
 and first frame.
 """
@@ -25,6 +25,7 @@ import numpy as np
 from tia_drake import MODELS_DIR
 from tia_drake.files import write_atomic
 from tia_drake.perception.episode import RecordedEpisode, open_episode
+from tia_drake.perception.policy_view import PolicyView, policy_view_image
 from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background
 from tia_drake.perception.task_frame import PerceptionError, read_video, track_frames
 from tia_drake.perception.tool_model import load_tool_mesh, load_tool_model
@@ -172,21 +173,37 @@ def _pose9(result: EpisodePerception) -> np.ndarray:
                      for X, ok in zip(result.X_TaskTool, result.status != LOST)])
 
 
-def masked_steps(result: EpisodePerception, filled: list[np.ndarray]):
-    """Yields (view, first frame, images [L,128,128,3], tool_pose [L,9], action [L,9]) per run of steps."""
+def _camera_pose(result: EpisodePerception, v: int, t: int) -> np.ndarray:
+    """X_TaskCamera of view v at frame t, or at the nearest frame where the board was seen."""
+    seen = np.flatnonzero(np.all(np.isfinite(result.X_TaskCamera[v]), axis=(1, 2)))
+    if len(seen) == 0:
+        raise PerceptionError(f"{result.folder}: view{v} never saw the board; no policy view can be cut from it")
+    return result.X_TaskCamera[v, seen[np.argmin(np.abs(seen - t))]]
+
+
+def masked_steps(result: EpisodePerception, filled: list[np.ndarray], Ks: list[np.ndarray] | None = None,
+                 policy_view: PolicyView | None = None):
+    """Yields (view, first frame, images [L,128,128,3], tool_pose [L,9], action [L,9]) per run of steps: the
+    centred crops, or with `policy_view` (and the views' intrinsics Ks) that camera's view of each frame."""
     pose9 = _pose9(result)
     for v, view_frames in enumerate(filled):
         for a, b in _runs(result):
-            yield v, a, np.stack([crop_resize(view_frames[t]) for t in range(a, b)]), pose9[a:b], pose9[a + 1:b + 1]
+            if policy_view is None:
+                images = [crop_resize(view_frames[t]) for t in range(a, b)]
+            else:
+                images = [policy_view_image(view_frames[t], Ks[v], _camera_pose(result, v, t), policy_view, IMAGE_SIDE)
+                          for t in range(a, b)]
+            yield v, a, np.stack(images), pose9[a:b], pose9[a + 1:b + 1]
 
 
 def novel_steps(result: EpisodePerception, filled: list[np.ndarray], Ks: list[np.ndarray], count: int,
-                rng: np.random.Generator, options=None, tool=None):
+                rng: np.random.Generator, options=None, tool=None, policy_view: PolicyView | None = None):
     """Yields (k, kind, X_TaskCamera, first frame, images, tool_pose, action) for `count` seeded novel cameras
     per run of steps (each fixed in the task frame for its run, placed from the real cameras at the run's
     first frame): every frame of the run reconstructed from its two hand-filled views (and the `tool` mesh
-    at the tracked pose: novel_views.ToolPrior) and rendered there. The actions are the real steps': they
-    live in the task frame, whatever the viewpoint."""
+    at the tracked pose: novel_views.ToolPrior) and rendered there (its centred crop, or with `policy_view`
+    that camera at the novel camera's position). The actions are the real steps': they live in the task
+    frame, whatever the viewpoint."""
     from tia_drake.perception.novel_views import NovelViewOptions, ToolPrior, reconstruct, render_view, sample_pose
 
     options = options or NovelViewOptions()
@@ -200,7 +217,7 @@ def novel_steps(result: EpisodePerception, filled: list[np.ndarray], Ks: list[np
                                                         result.X_TaskTool[t], tuple(result.hand_masks[:, t]))
             scene = reconstruct([f[t] for f in filled], Ks, [result.X_TaskCamera[v, t] for v in range(2)], tool=prior)
             for out, (_, X) in zip(images, cameras):
-                out.append(render_view(scene, Ks[0], X, shape, IMAGE_SIDE))
+                out.append(render_view(scene, Ks[0], X, shape, IMAGE_SIDE, policy_view=policy_view))
         for k, ((kind, X), views) in enumerate(zip(cameras, images)):
             yield k, kind, X, a, np.stack(views), pose9[a:b], pose9[a + 1:b + 1]
 
@@ -260,13 +277,15 @@ def cached_results(folders: list[Path], out: str | Path, tool_model: str | Path 
 def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = None,
             segmenter: str | Path = SEGMENTER, quiet: bool = False, jobs: int = 1, novel_views: int = 0,
             novel_seed: int = 0, novel_options=None, hand_fill: str = "background",
-            views: tuple[int, ...] = (0, 1)) -> tuple[dict, list[EpisodePerception]]:
+            views: tuple[int, ...] = (0, 1), policy_view: PolicyView | None = None
+            ) -> tuple[dict, list[EpisodePerception]]:
     """Perceives every episode under `demos` (resuming from the cache; `jobs` episodes at a time) and
     writes the replay buffer `out`, with `novel_views` synthetic cameras per run of steps beside the two
     real ones (seeded by `novel_seed`; where they go: novel_views.NovelViewOptions). The hand's pixels
     in the real views: `hand_fill` "background" (the static background behind them), "black" (as the
     robot's arm at deployment) or "none" (left in: the no-masking ablation); novel views are rendered from the background-filled frames. `views`: the
-    real views whose steps the buffer holds (both by default; (0,) where view0 stood at the robot's camera)."""
+    real views whose steps the buffer holds (both by default; (0,) where view0 stood at the robot's camera).
+    `policy_view`: the images are that camera's view (policy_view.py) instead of the centred crops."""
     if hand_fill not in HAND_FILLS:
         raise PerceptionError(f"--hand-fill {hand_fill!r}: expected one of {', '.join(HAND_FILLS)}")
     if not views or any(v not in (0, 1) for v in views):
@@ -309,16 +328,16 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
         frames = read_frames(recording)
         filled = filled_frames(result, frames)
         real = {"background": filled, "none": frames}.get(hand_fill) or blacked_frames(result, frames)
-        for view, first, images, tool_pose, action in masked_steps(result, real):
+        Ks = [v.K for v in recording.views]
+        for view, first, images, tool_pose, action in masked_steps(result, real, Ks, policy_view):
             if view not in views:
                 continue
             episodes.append(Episode(images, tool_pose, action))
             sources.append({"episode": folder.name, "view": f"view{view}", "first_frame": first, "synthetic": False})
         if novel_views:
-            Ks = [v.K for v in recording.views]
             mesh = load_tool_mesh(model[0])
             for k, kind, X, first, images, tool_pose, action in novel_steps(result, filled, Ks, novel_views, rng,
-                                                                             novel_options, mesh):
+                                                                             novel_options, mesh, policy_view):
                 episodes.append(Episode(images, tool_pose, action))
                 sources.append({"episode": folder.name, "view": f"novel{k}", "first_frame": first, "synthetic": True,
                                 "camera": kind, "X_TaskCamera": np.round(X, 6).tolist()})
@@ -329,7 +348,8 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     task = tasks[0] if len(tasks) == 1 else "mixed: " + ", ".join(tasks)  # checkpoints trained on it say so
     hand = {"background": "filled by the background", "none": "left in (not masked)"}.get(hand_fill, "blacked out")
     attrs = {"source": "human video (tia process)", "task": task, "demos": str(demos), "segmenter": str(segmenter),
-             "image": f"hand {hand}, centre crop, area-resized to {IMAGE_SIDE}", "augmentation": augmentation,
+             "image": f"hand {hand}, {'centre crop' if policy_view is None else policy_view.label()}, "
+                      f"area-resized to {IMAGE_SIDE}", "augmentation": augmentation,
              "hand_fill": hand_fill, "views": [f"view{v}" for v in views], "rate_hz": 10.0, "episodes": sources,
              "frames_lost": lost}
     write_dataset(out, episodes, attrs)
