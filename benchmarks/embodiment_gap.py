@@ -6,6 +6,7 @@ arm blacked out by the masker), pastes those black pixels into the first frame o
 episodes, and compares the policy's plan (end of the predicted chunk, task-frame xy) with and without
 the paste against the demonstrated actions. A policy that ignores the black arm keeps both the error
 and the spread of its targets (they follow the nail); one that does not collapses onto one spot.
+Then whether it looks at all: how far another episode's images (same proprio) move its plan.
 
     python benchmarks/embodiment_gap.py runs/pipeline/hammer_ur5e [--checkpoint DIR] [--episodes 24]
 """
@@ -64,6 +65,25 @@ def main() -> None:
     print(f"  demonstrated spread {1000 * float(np.linalg.norm(demo[:, :2].std(axis=0))):6.1f} mm")
     print(f"  ratio pasted / clean: error {rows['arm pasted'][0] / rows['clean'][0]:.2f}, "
           f"spread {rows['arm pasted'][1] / rows['clean'][1]:.2f}  (1.0: the arm is ignored)")
+    image_reliance(policy, buffer, episodes)
+
+
+def image_reliance(policy, buffer: ReplayBuffer, episodes: list[slice]) -> None:
+    """Does the policy look? Its plan (end xy) from each episode's frame t with that frame's own images and with
+    another episode's images at the same t, same proprio. 0 mm: the images are ignored (a proprio copycat)."""
+    last, to = policy.config.horizon - 1, policy.config.n_obs_steps
+    others = np.roll(np.arange(len(episodes)), 7)
+    for t in (0, 4, 8):
+        now = [min(e.start + t, e.stop - 1) for e in episodes]
+        steps = np.array([[max(e.start, n - (to - 1 - k)) for k in range(to)] for e, n in zip(episodes, now)])
+        poses = torch.from_numpy(buffer.tool_pose[steps])
+        plans = []
+        for images in (buffer.image[steps], buffer.image[steps][others]):
+            with torch.no_grad():
+                plans.append(policy.predict_action(torch.from_numpy(images), poses,
+                                                   torch.Generator().manual_seed(0)).numpy()[:, last, :2])
+        moved = 1000 * np.linalg.norm(plans[0] - plans[1], axis=1)
+        print(f"  frame {t}: another episode's images move the plan by {np.median(moved):5.1f} mm (median)")
 
 
 if __name__ == "__main__":

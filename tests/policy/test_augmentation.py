@@ -1,4 +1,5 @@
-"""Embodiment-mask augmentation: seeded, black only, the same in every observation step, above the work."""
+"""Training augmentation: arm silhouettes (seeded, black only, the same in every observation step, above the work)
+and proprio noise (positions only, seeded, never on the labels or in validation)."""
 
 import numpy as np
 import pytest
@@ -50,3 +51,25 @@ def test_config_checks_the_augmentation_fields():
         PolicyConfig(arm_mask_probability=1.5)
     with pytest.raises(PolicyConfigError, match="arm_mask_max"):
         PolicyConfig(arm_mask_max=0)
+    with pytest.raises(PolicyConfigError, match="proprio_noise_m"):
+        PolicyConfig(proprio_noise_m=-0.01)
+    with pytest.raises(PolicyConfigError, match="start_weight"):
+        PolicyConfig(start_weight=0.0)
+
+
+def test_proprio_noise_moves_positions_only_and_is_seeded(tmp_path):
+    from tia_drake.policy.dataset import Episode, ReplayBuffer, SequenceSampler, write_dataset
+    from tia_drake.policy.train import _batch
+
+    pose = np.tile(np.array([0.1, -0.2, 0.3, 1, 0, 0, 0, 1, 0], np.float32), (20, 1))
+    write_dataset(tmp_path / "d.zarr", [Episode(np.zeros((20, 16, 16, 3), np.uint8), pose, pose)], {})
+    sampler = SequenceSampler(ReplayBuffer(tmp_path / "d.zarr"), [0], horizon=8, n_obs_steps=2, n_action_steps=4)
+    config = PolicyConfig(image_size=16, horizon=8, n_action_steps=4, proprio_noise_m=0.03)
+    a, b = _batch(sampler, np.arange(10), config, step=3), _batch(sampler, np.arange(10), config, step=3)
+    assert all(np.array_equal(a[k], b[k]) for k in a)  # the same step, the same noise
+    noise = a["tool_pose"][..., :3].numpy() - pose[0, :3]
+    assert 0.02 < noise.std() < 0.04  # the std asked for (60 draws)
+    assert np.array_equal(a["tool_pose"][..., 3:].numpy(), np.broadcast_to(pose[0, 3:], (10, 2, 6)))  # rotation kept
+    assert np.array_equal(a["action"].numpy(), np.broadcast_to(pose[0], (10, 8, 9)))  # the labels are never noised
+    clean = _batch(sampler, np.arange(10))  # validation batches: no config, no noise
+    assert np.array_equal(clean["tool_pose"].numpy(), np.broadcast_to(pose[0], (10, 2, 9)))

@@ -98,6 +98,11 @@ def test_sampler_pads_episode_edges_by_repeating_first_and_last_steps(dataset):
     assert len(sampler) == 24 - 8 + 1 + 4  # every step is "now" once, including the first and the last three
     batch = sampler.sample([0, 1])
     assert batch["image"].shape == (2, 2, 32, 32, 3) and batch["action"].shape == (2, 8, 9)
+    p = sampler.start_weights(3.0, first_steps=4)  # windows 0-3 have "now" = steps 0-3 of the episode
+    assert [sampler.indices(k)[1] - start for k in range(5)] == [0, 1, 2, 3, 4]
+    np.testing.assert_allclose(p[:4], 3.0 / (3.0 * 4 + len(sampler) - 4))
+    np.testing.assert_allclose(p[4:], 1.0 / (3.0 * 4 + len(sampler) - 4))
+    np.testing.assert_allclose(sampler.start_weights(1.0, 4), 1.0 / len(sampler))
 
 
 def test_model_overfits_two_episodes(tmp_path):
@@ -141,8 +146,9 @@ def test_save_load_gives_bit_identical_actions(tmp_path):
 
 
 def test_resumed_training_matches_an_uninterrupted_run(dataset, tmp_path):
-    # with the arm silhouettes pasted in: they too are drawn from (seed, step)
-    config = PolicyConfig(**{**TINY, "train_steps": 40, "checkpoint_every": 20, "arm_mask_probability": 0.5})
+    # with arm silhouettes, proprio noise and weighted windows: they too are drawn from (seed, step)
+    config = PolicyConfig(**{**TINY, "train_steps": 40, "checkpoint_every": 20, "arm_mask_probability": 0.5,
+                             "proprio_noise_m": 0.01, "start_weight": 2.0})
     train(dataset, tmp_path / "straight", config, progress=False)
     train(dataset, tmp_path / "killed", config, progress=False, stop_after=20)  # "killed" after a checkpoint
     with pytest.raises(CheckpointError, match="--resume"):

@@ -28,6 +28,14 @@ class PolicyConfig:
     # arm-like black silhouettes pasted in, so a robot arm's black mask at deployment reads like the human's
     arm_mask_probability: float = 0.0
     arm_mask_max: int = 2
+    # proprio noise (training only): Gaussian noise of this std (m) on every observed tool position. Without it a
+    # policy can read where the demonstrator is heading from the proprio alone and never learn to look: the
+    # hammer policy's strike point did not move when its images were swapped with another episode's
+    proprio_noise_m: float = 0.0
+    # sampling weight of the windows whose "now" is one of an episode's first n_action_steps steps (1: uniform).
+    # Demonstrations that all start from one pose differ there only in what the image shows (where the nail
+    # is); later the motion so far already says where it goes, so those first decisions are rare in a batch
+    start_weight: float = 1.0
     proprio_dim: int = 9  # X_TaskTool as [xyz, rotation_6d]
     action_dim: int = 9  # X_TaskTool actions, same layout
     horizon: int = 16  # action steps predicted per inference
@@ -72,6 +80,8 @@ class PolicyConfig:
         check(0.5 <= self.crop_fraction <= 1.0, "crop_fraction", "in [0.5, 1]")
         check(0.0 <= self.arm_mask_probability <= 1.0, "arm_mask_probability", "in [0, 1]")
         check(self.arm_mask_max >= 1, "arm_mask_max", ">= 1 silhouette")
+        check(0.0 <= self.proprio_noise_m <= 0.2, "proprio_noise_m", "in [0, 0.2] m")
+        check(self.start_weight > 0, "start_weight", "> 0 (1: uniform sampling)")
         check(self.proprio_dim == 9 and self.action_dim == 9, "action_dim", "9 (xyz + rotation_6d), like proprio_dim")
         check(self.n_obs_steps >= 1, "n_obs_steps", ">= 1")
         check(self.horizon >= self.n_obs_steps + self.n_action_steps - 1, "horizon",

@@ -133,6 +133,13 @@ class SequenceSampler:
     def __len__(self) -> int:
         return len(self.windows)
 
+    def start_weights(self, weight: float, first_steps: int) -> np.ndarray:
+        """Sampling probabilities: `weight` for windows whose "now" is among their episode's first `first_steps`
+        steps, 1 for the others, normalised."""
+        now = self.windows[:, 0] + self.n_obs_steps - 1
+        w = np.where(now - self.windows[:, 1] < first_steps, weight, 1.0)
+        return w / w.sum()
+
     def indices(self, k: int) -> np.ndarray:
         start, s, stop = self.windows[k]
         return np.clip(np.arange(start, start + self.horizon), s, stop - 1)

@@ -1,7 +1,8 @@
 """Training: seeded, resumable, checkpointed atomically, with a metrics CSV and a loss plot.
 
-Every random choice of step k (the batch, the pasted arm silhouettes, the crops, the noise) is drawn from generators seeded
-by (seed, k), so a run resumed from its last checkpoint continues exactly as if never stopped;
+Every random choice of step k (the batch, the pasted arm silhouettes, the proprio noise, the crops, the
+diffusion noise) is drawn from generators seeded by (seed, k), so a run resumed from its last checkpoint
+continues exactly as if never stopped;
 a killed run loses at most one checkpoint interval. Output folder::
 
     OUT/checkpoint/   model.safetensors (EMA weights + normaliser), config.json, normalizer.json
@@ -63,11 +64,17 @@ def split_episodes(num_episodes: int, config: PolicyConfig) -> tuple[list[int], 
 
 
 def _batch(sampler: SequenceSampler, ks, config: PolicyConfig | None = None, step: int = 0) -> dict[str, torch.Tensor]:
-    """The windows `ks` as tensors; given the config, training step `step`'s arm silhouettes pasted in."""
+    """The windows `ks` as tensors; given the config, training step `step`'s arm silhouettes pasted in and
+    noise on the observed tool positions (both seeded by (seed, step))."""
     batch = sampler.sample(ks)
     if config is not None and config.arm_mask_probability > 0:
         rng = np.random.default_rng([config.seed, step, 5])
         batch["image"] = paste_arm_silhouettes(batch["image"], rng, config.arm_mask_probability, config.arm_mask_max)
+    if config is not None and config.proprio_noise_m > 0:
+        rng = np.random.default_rng([config.seed, step, 6])
+        pose = batch["tool_pose"].copy()
+        pose[..., :3] += rng.normal(0.0, config.proprio_noise_m, pose[..., :3].shape).astype(pose.dtype)
+        batch["tool_pose"] = pose
     return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in batch.items()}
 
 
@@ -192,9 +199,12 @@ def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bo
     bar = tqdm(total=config.train_steps, initial=step, unit="step", disable=not progress, mininterval=1.0)
     wall_start, samples, loss_sum, loss_count = time.perf_counter(), 0, 0.0, 0
     last = stop_after if stop_after is not None else config.train_steps
+    weights = None if config.start_weight == 1.0 else sampler.start_weights(config.start_weight, config.n_action_steps)
     model.train()
     while step < min(last, config.train_steps):
-        ks = np.random.default_rng([config.seed, step]).integers(len(sampler), size=config.batch_size)
+        rng = np.random.default_rng([config.seed, step])
+        ks = (rng.integers(len(sampler), size=config.batch_size) if weights is None
+              else rng.choice(len(sampler), size=config.batch_size, p=weights))
         g = torch.Generator().manual_seed(config.seed * 1_000_003 + step)
         lr = learning_rate(config, step)
         for group in optimizer.param_groups:
