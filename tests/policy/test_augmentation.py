@@ -42,7 +42,7 @@ def test_an_arm_enters_from_an_edge_and_stays_above_the_work():
         assert rows.size > 0
         assert rows.min() == 0 or cols.min() == 0 or cols.max() == 127  # it comes in from outside the view
         # the lowest link ends at row 0.6 * 128 = 77; its round end and the line's width add half a width
-        assert rows.max() <= 77 + 0.2 * 128 / 2 + 1
+        assert rows.max() <= 77 + 0.3 * 128 / 2 + 1
 
 
 def test_config_checks_the_augmentation_fields():

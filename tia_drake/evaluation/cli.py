@@ -58,7 +58,7 @@ def add_pipeline(sub) -> None:
                                          "with a markdown report")
     pl.add_argument("--task", required=True, help="task (hammer, soccer, scoop, flip_egg, flip_bun, flip_patty, wine)")
     pl.add_argument("--robot", default="ur5e", help="robot evaluated (default: %(default)s)")
-    pl.add_argument("--episodes", type=int, default=40, help="human demonstrations (default: 40)")
+    pl.add_argument("--episodes", type=int, default=60, help="human demonstrations (default: 60)")
     pl.add_argument("--demo-seed", type=int, default=1000, help="first demonstration seed (default: 1000)")
     pl.add_argument("--seeds", default="0-19", help="evaluation seeds A-B (default: 0-19, unseen)")
     pl.add_argument("--camera", default=None, metavar="EX,EY,EZ:TX,TY,TZ",

@@ -45,7 +45,7 @@ class PipelineRequest:
     task: str
     out: str
     robot: str = "ur5e"
-    episodes: int = 40
+    episodes: int = 60  # the robot-demo hammer policy needed ~100 episodes for 19/20 (36: 15/20); 60 fit a session
     seeds: tuple[int, ...] = tuple(range(20))  # evaluation seeds (demos use seeds from 1000 up: unseen)
     demo_seed: int = 1000
     camera: tuple = DEFAULT_CAMERA

@@ -36,7 +36,7 @@ def arm_silhouette(rng: np.random.Generator, size: int, max_links: int = 3, reac
         point = np.array([0.0 if edge == 1 else size - 1.0, rng.uniform(0, 0.6 * size)])
         heading = rng.uniform(-0.1, 0.35) * np.pi
         heading = heading if edge == 1 else np.pi - heading
-    width = rng.uniform(0.06, 0.2) * size
+    width = rng.uniform(0.06, 0.3) * size  # up to a UR5e's forearm and wrist close to the camera
     for _ in range(int(rng.integers(1, max_links + 1))):
         length = rng.uniform(0.15, 0.45) * size
         direction = np.array([np.cos(heading), np.sin(heading)])
