@@ -189,7 +189,7 @@ def _train(request: PipelineRequest, out: Path, log) -> str:
     if run.exists():
         earlier = run / "checkpoint" / "config.json"
         if not marker.is_file() or json.loads(marker.read_text()) != asked:
-            log(f"train: {run} was trained on another dataset; training again")  # e.g. another policy view
+            log(f"train: {run} was trained on another dataset (or one not recorded); training again")
             shutil.rmtree(run)
         elif earlier.is_file() and _differs_beyond_length(PolicyConfig.load(earlier), config):
             log(f"train: {run} was trained with another recipe; training again")  # e.g. the recipe file changed
