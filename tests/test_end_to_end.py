@@ -139,5 +139,5 @@ def test_the_ablation_variants_change_what_they_name_and_nothing_else(tmp_path, 
     request = PipelineRequest("hammer", str(tmp_path / "robot"), source="robot", budget_s=25.0, stages=("collect",))
     for _ in range(2):  # the second run finds the demonstrations recorded
         text = e2e.run_pipeline(request, log=lambda line: None).read_text()
-    assert asked == [("hammer", "ur5e", 400, 1000, 25.0)]
+    assert asked == [("hammer", "ur5e", 10 * request.episodes, 1000, 25.0)]  # a cap: the budget ends it
     assert "3 kept to fill a budget of 25 s" in text and "27.0 s of demonstration" in text
