@@ -53,7 +53,10 @@ def test_the_pipelines_robot_camera_is_the_policy_view():
 
     (camera,) = deployment_scenario(PipelineRequest("hammer", "unused")).cameras
     assert camera.target == [0.0, 0.0, 0.1] and camera.fov_y == 27.0  # the hammer's policy view
-    np.testing.assert_allclose(VIEW.intrinsics(camera.width), VIEW.intrinsics(128))
+    from pydrake.systems.sensors import CameraInfo
+
+    robot = CameraInfo(width=camera.width, height=camera.height, fov_y=np.radians(camera.fov_y)).intrinsic_matrix()
+    np.testing.assert_allclose(VIEW.intrinsics(camera.width), robot, atol=1e-9)  # a dataset pixel is a robot pixel
     (crop,) = deployment_scenario(PipelineRequest("hammer", "unused", policy_view="centre")).cameras
     assert crop.fov_y == 51.0 and crop.target == [-0.05, 0.0, 0.05]
 

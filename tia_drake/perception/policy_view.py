@@ -34,10 +34,12 @@ class PolicyView:
             raise ValueError(f"policy view field of view {self.fov_deg!r} deg: expected 5 to 120 degrees")
 
     def intrinsics(self, side: int) -> np.ndarray:
-        """K of a side x side image with this field of view, as Drake's CameraInfo(side, side, fov) has it."""
-        from pydrake.systems.sensors import CameraInfo
-
-        return CameraInfo(width=side, height=side, fov_y=np.radians(self.fov_deg)).intrinsic_matrix()
+        """K of a side x side image with this field of view, as the robot's camera (Drake's CameraInfo(side,
+        side, fov)) has it: focal length side / 2 / tan(fov / 2), principal point at the centre of the
+        pixel grid. Computed here: perception reads files and never loads the simulator's systems."""
+        f = side / 2.0 / np.tan(np.radians(self.fov_deg) / 2.0)
+        c = side / 2.0 - 0.5
+        return np.array([[f, 0.0, c], [0.0, f, c], [0.0, 0.0, 1.0]])
 
     def camera_at(self, X_TaskCamera: np.ndarray) -> np.ndarray:
         """X_TaskVirtual [4, 4]: the policy camera at the position of the camera X_TaskCamera."""
