@@ -6,7 +6,8 @@ Per episode: the task frame in every frame of both views (task_frame), the hand 
 `--score` reads them again. The dataset then holds, for every view and every step with a pose now
 and next: the view's frame with the hand's pixels filled by the static background behind them,
 cropped square about the image centre and area-resized to 128x128 (crop then resize, as the
-paper; or a task's policy view of it, policy_view.py), ``tool_pose`` = X_TaskTool at t and ``action`` = X_TaskTool at t+1 (xyz + rotation_6d).
+paper; or a task's policy view of it, policy_view.py), ``tool_pose`` = X_TaskTool at t and
+``action`` = X_TaskTool at t+1 (xyz + rotation_6d).
 A lost frame ends a run of steps; the attributes name each buffer episode's source episode, view
 and first frame.
 """
@@ -182,11 +183,14 @@ def _camera_pose(result: EpisodePerception, v: int, t: int) -> np.ndarray:
 
 
 def masked_steps(result: EpisodePerception, filled: list[np.ndarray], Ks: list[np.ndarray] | None = None,
-                 policy_view: PolicyView | None = None):
-    """Yields (view, first frame, images [L,128,128,3], tool_pose [L,9], action [L,9]) per run of steps: the
-    centred crops, or with `policy_view` (and the views' intrinsics Ks) that camera's view of each frame."""
+                 policy_view: PolicyView | None = None, views: tuple[int, ...] | None = None):
+    """Yields (view, first frame, images [L,128,128,3], tool_pose [L,9], action [L,9]) per run of steps of
+    `views` (all by default): the centred crops, or with `policy_view` (and the views' intrinsics Ks) that
+    camera's view of each frame."""
     pose9 = _pose9(result)
     for v, view_frames in enumerate(filled):
+        if views is not None and v not in views:
+            continue  # not cut at all: the warp is the dataset build's work per frame
         for a, b in _runs(result):
             if policy_view is None:
                 images = [crop_resize(view_frames[t]) for t in range(a, b)]
@@ -329,9 +333,7 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
         filled = filled_frames(result, frames)
         real = {"background": filled, "none": frames}.get(hand_fill) or blacked_frames(result, frames)
         Ks = [v.K for v in recording.views]
-        for view, first, images, tool_pose, action in masked_steps(result, real, Ks, policy_view):
-            if view not in views:
-                continue
+        for view, first, images, tool_pose, action in masked_steps(result, real, Ks, policy_view, views):
             episodes.append(Episode(images, tool_pose, action))
             sources.append({"episode": folder.name, "view": f"view{view}", "first_frame": first, "synthetic": False})
         if novel_views:
