@@ -39,7 +39,7 @@ def test_finished_stages_are_not_redone(tmp_path, monkeypatch):
     class Stats:
         kept, discarded, seeds, demo_seconds, wall_seconds = 2, 0, [1000, 1001], 6.0, 20.0
 
-    def fake_collect(task, episodes, out, seed, overwrite, playback, view0):
+    def fake_collect(task, episodes, out, seed, overwrite, playback, view0, extend):
         calls.append("collect")
         out.mkdir(parents=True, exist_ok=True)
         return Stats()
@@ -70,6 +70,28 @@ def test_finished_stages_are_not_redone(tmp_path, monkeypatch):
     assert (tmp_path / "run" / "scenario.yaml").is_file()
     with pytest.raises(Exception, match="no scenario for task"):
         end_to_end.run_pipeline(PipelineRequest("juggling", str(tmp_path / "bad")), log=lambda line: None)
+
+
+def test_more_demonstrations_extend_the_recorded_ones_and_another_request_records_anew(tmp_path, monkeypatch):
+    import tia_drake.human.record as record
+
+    calls = []
+
+    def fake_collect(task, episodes, out, seed, overwrite, playback, view0, extend):
+        calls.append((episodes, seed, extend, (out / "request.json").is_file()))
+        out.mkdir(parents=True, exist_ok=True)
+        return record.CollectStats(kept=episodes, seeds=list(range(seed, seed + episodes)), wall_seconds=10.0)
+
+    monkeypatch.setattr(record, "collect", fake_collect)
+    run = str(tmp_path / "run")
+    for episodes, seed in [(2, 1000), (5, 1000), (5, 1000), (3, 1000), (4, 7)]:
+        end_to_end.run_pipeline(PipelineRequest("hammer", run, episodes=episodes, demo_seed=seed, stages=("collect",)),
+                                log=lambda line: None)
+    # 2 -> 5 extends (the marker of the 2 kept); 5 again is done; fewer, or another seed, record anew (marker gone)
+    assert calls == [(2, 1000, False, False), (5, 1000, True, True), (3, 1000, False, False), (4, 7, False, False)]
+    summary = json.loads((tmp_path / "run" / "collect.json").read_text())
+    assert summary["kept"] == 4 and summary["wall_seconds"] == 10.0
+    assert json.loads((tmp_path / "run" / "demos" / "request.json").read_text())["seed"] == 7
 
 
 def test_training_resumes_a_longer_run_and_starts_again_when_the_recipe_or_dataset_changes(tmp_path, monkeypatch):

@@ -174,3 +174,32 @@ def test_a_failed_demonstration_is_discarded_and_leaves_nothing(tmp_path, monkey
     stats = collect("hammer", 1, tmp_path / "demos", seed=0, playback=False)
     assert stats.discarded >= 1 and stats.kept == 1 and stats.seeds[0] >= 1
     assert sorted(p.name for p in (tmp_path / "demos").iterdir()) == ["episode_0000"]
+
+
+def test_extending_a_collection_keeps_its_episodes_and_matches_recording_all_at_once(tmp_path, monkeypatch):
+    """`extend` goes on from the seed after the last kept episode (recordings are deterministic per seed), with
+    the discarded ones counted as a single run would; a folder of another request is refused, untouched."""
+    import tia_drake.human.record as record
+
+    def quick(task, seed, folder, tempo, *rest):  # the bookkeeping only: every third seed fails its task
+        folder.mkdir(parents=True, exist_ok=True)
+        meta = {"written_by": record.WRITER, "task": task, "seed": seed, "frames": 30, "success": seed % 3 != 1}
+        (folder / "meta.json").write_text(json.dumps(meta))
+        return meta
+
+    monkeypatch.setattr(record, "record_episode", quick)
+    whole = collect("hammer", 5, tmp_path / "whole", seed=10, playback=False)
+    collect("hammer", 2, tmp_path / "grown", seed=10, playback=False)
+    first = (tmp_path / "grown" / "episode_0001" / "meta.json").stat().st_mtime_ns
+    grown = collect("hammer", 5, tmp_path / "grown", seed=10, playback=False, extend=True)
+    assert (grown.kept, grown.discarded, grown.seeds) == (whole.kept, whole.discarded, whole.seeds) == (
+        5, 3, [11, 12, 14, 15, 17])
+    assert grown.demo_seconds == whole.demo_seconds == 15.0
+    assert (tmp_path / "grown" / "episode_0001" / "meta.json").stat().st_mtime_ns == first  # kept, not redone
+    assert sorted(p.name for p in (tmp_path / "grown").iterdir()) == [f"episode_{j:04d}" for j in range(5)]
+    with pytest.raises(CollectError, match="not episode 0 of a `tia collect --task soccer --seed 10` run"):
+        collect("soccer", 6, tmp_path / "grown", seed=10, playback=False, extend=True)
+    (tmp_path / "grown" / "episode_0002").rename(tmp_path / "grown" / "episode_0009")  # a gap
+    with pytest.raises(CollectError, match="episode_0003: not episode 2"):
+        collect("hammer", 6, tmp_path / "grown", seed=10, playback=False, extend=True)
+    assert len(list((tmp_path / "grown").iterdir())) == 5

@@ -131,13 +131,23 @@ def _collect(request: PipelineRequest, out: Path, log) -> dict:
              "view0": [list(request.camera[0]), list(request.camera[1])],
              "view1": "30-90 deg round from view0"}  # demos recorded before that rule are recorded again
     marker = demos / "request.json"
-    if marker.is_file() and json.loads(marker.read_text()) == asked:
+    held = json.loads(marker.read_text()) if marker.is_file() else None
+    if held == asked:
         log(f"collect: {demos} already holds these {request.episodes} demonstrations")
         return json.loads((out / "collect.json").read_text())
+    # The first of these demonstrations already recorded (a smaller --episodes): keep them, record the rest.
+    # (An interrupted extension leaves the marker as it was: the folder still holds only this request's episodes.)
+    extend = (held is not None and {**held, "episodes": request.episodes} == asked
+              and held["episodes"] < request.episodes)
+    before = json.loads((out / "collect.json").read_text()).get("wall_seconds", 0.0) if extend else 0.0
+    if extend:
+        log(f"collect: keeping the {held['episodes']} demonstrations in {demos}, recording the rest")
+    else:
+        marker.unlink(missing_ok=True)  # the folder is about to hold another request's episodes
     stats = collect(request.task, request.episodes, demos, request.demo_seed, overwrite=True, playback=False,
-                    view0=request.camera)
+                    view0=request.camera, extend=extend)
     summary = {"kept": stats.kept, "discarded": stats.discarded, "seeds": stats.seeds,
-               "demo_seconds": round(stats.demo_seconds, 2), "wall_seconds": round(stats.wall_seconds, 1)}
+               "demo_seconds": round(stats.demo_seconds, 2), "wall_seconds": round(before + stats.wall_seconds, 1)}
     write_atomic(out / "collect.json", json.dumps(summary, indent=1) + "\n")
     write_atomic(marker, json.dumps(asked) + "\n")  # last: the stage is done
     log(f"collect: {stats.kept} demonstrations in {stats.wall_seconds:.0f} s ({stats.discarded} discarded)")

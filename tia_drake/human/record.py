@@ -193,20 +193,48 @@ def check_request(task: str, episodes: int, wobble_deg: float = 0.0, view0: tupl
             raise CollectError(f"--view0: {e}") from None
 
 
+def recorded_so_far(task: str, out: Path, seed: int) -> tuple[CollectStats, int]:
+    """The episodes already in `out` as `collect(task, n, out, seed)` wrote them, and the next seed to try.
+    Recording is deterministic per seed (same videos, byte for byte), so continuing from there gives what
+    recording all of them at once gives."""
+    stats = CollectStats()
+    last = seed - 1
+    for j, folder in enumerate(_episode_folders(out)):
+        try:
+            meta = json.loads((folder / "meta.json").read_text())
+        except (OSError, ValueError):
+            raise CollectError(f"{folder}: no readable meta.json; cannot extend {out}") from None
+        if (folder.name != f"episode_{j:04d}" or meta.get("written_by") != WRITER or meta.get("task") != task
+                or not isinstance(meta.get("seed"), int) or meta["seed"] <= last):
+            raise CollectError(f"{folder}: not episode {j} of a `{WRITER} --task {task} --seed {seed}` run; "
+                               f"cannot extend {out}")
+        last = meta["seed"]
+        stats.kept += 1
+        stats.seeds.append(last)
+        stats.demo_seconds += meta["frames"] / RATE
+    stats.discarded = last - seed + 1 - stats.kept
+    return stats, last + 1
+
+
 def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool = False, playback: bool = True,
-            progress=None, wobble_deg: float = 0.0, tool_visual=None, view0: tuple | None = None) -> CollectStats:
+            progress=None, wobble_deg: float = 0.0, tool_visual=None, view0: tuple | None = None,
+            extend: bool = False) -> CollectStats:
     """Records `episodes` successful demonstrations of `task` into `out`, seeds from `seed` on (`view0`:
-    (eye, target) of the first camera in the task frame, e.g. the robot camera's; else drawn by seed)."""
+    (eye, target) of the first camera in the task frame, e.g. the robot camera's; else drawn by seed).
+    `extend`: `out` holds the first episodes of this same request (same task, seed and cameras): keep them and
+    record only the rest (the caller checks the cameras; see `recorded_so_far`)."""
     check_request(task, episodes, wobble_deg, view0)  # before anything is written
     out = Path(out)
-    prepare_out(out, overwrite)
+    if extend:
+        stats, s = recorded_so_far(task, out, seed)
+    else:
+        prepare_out(out, overwrite)
+        stats, s = CollectStats(), seed
     meshcat = None
     if playback:
         from tia_drake.simulate import MakeMeshcat
 
         meshcat = MakeMeshcat(0)
-    stats = CollectStats()
-    s = seed
     while stats.kept < episodes:
         rng = np.random.default_rng([s, 1618])
         mean, spread = HUMAN_TEMPO.get(task, (1.0, 0.15))
