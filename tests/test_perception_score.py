@@ -78,3 +78,21 @@ def test_a_turn_about_the_mesh_centre_moves_the_origin_but_not_the_centre(tmp_pa
     assert row["tool_deg_median"] == pytest.approx(2.0, abs=1e-6)
     assert row["tool_mm_median"] == pytest.approx(1000 * 2 * np.sin(np.radians(1.0)) * np.linalg.norm(c[:2]), rel=1e-6)
     assert row["tool_centre_mm_median"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_an_episode_lost_in_every_frame_scores_nan_without_warnings():
+    import warnings
+
+    from tia_drake.perception.score import _summary
+
+    cam = np.array([[0.001, 0.02, 0.0003], [0.002, 0.03, np.nan]])
+    mixed = np.array([[0.004, 1.0, 0.005], [np.nan, np.nan, np.nan], [0.002, 3.0, 0.001]])
+    lost = np.full((3, 3), np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        row = _summary(cam, mixed, np.array([0.01, np.inf, 0.02]), np.array([0.9, 0.8]))
+        gone = _summary(cam, lost, np.full(3, np.inf), np.array([0.0, 0.0]))
+    assert row["tool_mm_median"] == pytest.approx(np.nanmedian(mixed[:, 0]) * 1000)
+    assert row["tool_deg_p95"] == pytest.approx(np.nanpercentile(mixed[:, 1], 95))
+    assert row["task_frame_mm"] == pytest.approx(0.3)
+    assert np.isnan(gone["tool_mm_median"]) and np.isnan(gone["tool_deg_p95"]) and gone["add_s_auc"] == 0.0

@@ -71,15 +71,20 @@ def score_episode(result: EpisodePerception, model: MeshModel) -> dict:
             "_errors": (cam, tool, adds, np.array(ious))}
 
 
+def _q(values: np.ndarray, q: float = 50.0) -> float:
+    """The q-th percentile of the values that are not NaN; NaN (no warning) for an episode with none, e.g.
+    one whose tool was lost in every frame."""
+    finite = values[~np.isnan(values)]
+    return float(np.percentile(finite, q)) if finite.size else float("nan")
+
+
 def _summary(cam: np.ndarray, tool: np.ndarray, adds: np.ndarray, ious: np.ndarray) -> dict:
     """The table's numbers from per-frame errors: cam [n, 3] (camera position m, task frame deg, task
     origin m), tool [n, 3] (m, deg, the mesh centre's m), adds [frames] (inf where lost), ious [frame-views]."""
-    return {"task_frame_mm": float(np.nanmedian(cam[:, 2]) * 1000), "task_frame_deg": float(np.nanmedian(cam[:, 1])),
-            "camera_mm": float(np.nanmedian(cam[:, 0]) * 1000),
-            "tool_mm_median": float(np.nanmedian(tool[:, 0]) * 1000),
-            "tool_mm_p95": float(np.nanpercentile(tool[:, 0], 95) * 1000),
-            "tool_deg_median": float(np.nanmedian(tool[:, 1])), "tool_deg_p95": float(np.nanpercentile(tool[:, 1], 95)),
-            "tool_centre_mm_median": float(np.nanmedian(tool[:, 2]) * 1000),
+    return {"task_frame_mm": _q(cam[:, 2]) * 1000, "task_frame_deg": _q(cam[:, 1]), "camera_mm": _q(cam[:, 0]) * 1000,
+            "tool_mm_median": _q(tool[:, 0]) * 1000, "tool_mm_p95": _q(tool[:, 0], 95) * 1000,
+            "tool_deg_median": _q(tool[:, 1]), "tool_deg_p95": _q(tool[:, 1], 95),
+            "tool_centre_mm_median": _q(tool[:, 2]) * 1000,
             "add_s_auc": auc(adds), "hand_iou_median": float(np.median(ious))}
 
 
