@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from tia_drake.perception.pipeline import crop_resize, episode_folders
-from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background, moving_parts, seldom_free
+from tia_drake.perception.segmentation import (Appearance, ColourSegmenter, background, moving_parts, seldom_free,
+                                               without_still_regions)
 from tia_drake.perception.task_frame import PerceptionError
 
 SKIN, SLEEVE, TABLE = (0.80, 0.60, 0.45), (0.15, 0.25, 0.55), (0.47, 0.44, 0.38)
@@ -34,6 +35,25 @@ def test_a_moving_arm_is_found_and_a_still_patch_of_its_colour_is_not():
     for found, true in zip(masks, truth):
         assert (found & true).sum() / (found | true).sum() > 0.95
     assert not masks[:, :12, 125:].any()
+
+
+def test_a_region_of_the_hand_mask_that_shows_the_background_is_dropped_and_the_hand_kept():
+    h, w, frames = 60, 80, 12
+    rng = np.random.default_rng(0)
+    scene = rng.integers(40, 200, (h, w, 3)).astype(np.uint8)  # a textured, static scene
+    video = np.repeat(scene[None], frames, axis=0)
+    masks = np.zeros((frames, h, w), bool)
+    for t in range(frames):  # a hand sweeping across, every pixel of it unlike the scene
+        video[t, 10:30, 4 + 5 * t:16 + 5 * t] = 255 - scene[10:30, 4 + 5 * t:16 + 5 * t]
+        masks[t, 10:30, 4 + 5 * t:16 + 5 * t] = True
+    video[:, 10:14, 4:8] = scene[10:14, 4:8]  # ... but for a 16-px speck of the hand that matches the scene
+    masks[6, 40:56, 10:40] = True  # the segmenter took a static block for the hand (480 px) in one frame
+    masks[:, 40:50, 60:75] = True  # a region it marks in every frame: its background is unknown, kept
+    out = without_still_regions(video, masks)
+    assert not out[6, 40:56, 10:40].any()
+    assert (out[:, 10:30] == masks[:, 10:30]).all() and out[:, 40:50, 60:75].all()
+    assert (out[[t for t in range(frames) if t != 6]] == masks[[t for t in range(frames) if t != 6]]).all()
+    assert without_still_regions(video, masks, min_px=500)[6, 40:56, 10:40].all()  # under the region size: kept
 
 
 def test_a_mask_keeps_the_regions_that_moved_and_drops_a_static_one():

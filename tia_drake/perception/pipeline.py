@@ -27,12 +27,12 @@ from tia_drake import MODELS_DIR
 from tia_drake.files import write_atomic
 from tia_drake.perception.episode import RecordedEpisode, open_episode
 from tia_drake.perception.policy_view import PolicyView, policy_view_image
-from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background
+from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background, without_still_regions
 from tia_drake.perception.task_frame import PerceptionError, read_video, track_frames
 from tia_drake.perception.tool_model import load_tool_mesh, load_tool_model
 from tia_drake.perception.tool_tracking import LOST, ToolTracker
 
-CACHE_VERSION = 17
+CACHE_VERSION = 18  # 18: hand masks less the regions that show the background (without_still_regions)
 IMAGE_SIDE = 128
 TOOLS = MODELS_DIR / "tools"
 SEGMENTER = MODELS_DIR / "perception" / "hand_net"  # trained by `tia train-segmenter`; "colour" for the colour model
@@ -94,7 +94,7 @@ def perceive(folder: Path, tool: tuple[Path, Path | None], segmenter: str | Path
     tracks = [track_frames(f, view.K, view.distortion, str(view.video)) for f, view in zip(frames, episode.views)]
     X_TaskCamera = np.stack([t.X_TaskCamera for t in tracks])
     segmenter = make_segmenter(segmenter, Appearance.from_meta(folder / "meta.json"))
-    hands = [segmenter.hand_masks(f) for f in frames]
+    hands = [without_still_regions(f, segmenter.hand_masks(f)) for f in frames]
     tracker = ToolTracker(load_tool_model(tool[0], texture=tool[1]))
     tool = tracker.track(frames, [v.K for v in episode.views], X_TaskCamera, hands, progress)
     return EpisodePerception(folder, X_TaskCamera, np.stack([t.reprojection_rms_px for t in tracks]), np.stack(hands),

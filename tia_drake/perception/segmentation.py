@@ -146,6 +146,36 @@ def attached_to_arm(mask: np.ndarray, reach_px: int = 40) -> np.ndarray:
     return keep[labels]
 
 
+STILL_LEVELS = 12  # a pixel within this many grey levels of its hand-free background shows that background
+STILL_REGION_PX = 200  # a region of the hand's mask this large that shows its background is not the hand
+
+
+def without_still_regions(frames: np.ndarray, masks: np.ndarray, least: float = 0.1,
+                          min_px: int = STILL_REGION_PX) -> np.ndarray:
+    """[T, H, W] bool: the hand masks of one view's [T, H, W, 3] frames less the regions that show the
+    scene's background where the hand is said to be. The background is the median over the frames the
+    masks leave a pixel free (where that is under `least` of them it is a guess, and the mask stays); a
+    masked pixel within STILL_LEVELS of it in every channel shows the background, and a connected region
+    of `min_px` such pixels or more is the scene, not the hand. The network marked the whole wooden nail
+    block as the hand when the hammer struck it (hammer episode 6, view 1: 8595 pixels, 87 % of them
+    showing the block as it always looks): the tracker then saw the hammer's head alone and turned the
+    handle 46 degrees into the block, 65 mm off at the strike. A true hand pixel shows its background
+    where a colour happens to match (scattered specks, 0-3 % of the mask), never a region that size."""
+    still = background(frames, masks)
+    guessed = seldom_free(masks, least)
+    out = masks.copy()
+    for t, (image, mask) in enumerate(zip(frames, masks)):
+        shows = mask & ~guessed & ~moving(image, still, STILL_LEVELS)
+        if shows.sum() < min_px:
+            continue
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(shows.astype(np.uint8), connectivity=8)
+        big = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] >= min_px)
+        big = big[big > 0]
+        if len(big):
+            out[t] &= ~np.isin(labels, big)
+    return out
+
+
 MOVING_LEVELS = 20  # a pixel differs from its background by more than this many grey levels in some channel
 
 
