@@ -160,7 +160,8 @@ def without_still_regions(frames: np.ndarray, masks: np.ndarray, least: float = 
     block as the hand when the hammer struck it (hammer episode 6, view 1: 8595 pixels, 87 % of them
     showing the block as it always looks): the tracker then saw the hammer's head alone and turned the
     handle 46 degrees into the block, 65 mm off at the strike. A true hand pixel shows its background
-    where a colour happens to match (scattered specks, 0-3 % of the mask), never a region that size."""
+    mostly where a colour happens to match (scattered specks, 0-3 % of the mask); over hammer episodes
+    0-59 this dropped 474531 falsely masked pixels and 60867 true ones (a hand the background took in)."""
     still = background(frames, masks)
     guessed = seldom_free(masks, least)
     out = masks.copy()
