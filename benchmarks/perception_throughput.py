@@ -14,8 +14,9 @@ import time
 import numpy as np
 
 from tia_drake.perception.episode import open_episode
-from tia_drake.perception.pipeline import SEGMENTER, episode_folders, make_segmenter, read_frames, tool_source
-from tia_drake.perception.segmentation import Appearance, without_still_regions
+from tia_drake.perception.pipeline import (SEGMENTER, episode_folders, hand_masks, make_segmenter, read_frames,
+                                          tool_source)
+from tia_drake.perception.segmentation import Appearance
 from tia_drake.perception.task_frame import track_frames
 from tia_drake.perception.tool_model import load_tool_model
 from tia_drake.perception.tool_tracking import ToolTracker
@@ -39,7 +40,7 @@ def main() -> None:
         tracks = [track_frames(f, v.K, v.distortion) for f, v in zip(frames, episode.views)]
         marks.append(time.perf_counter())
         segmenter = make_segmenter(args.segmenter, Appearance.from_meta(folder / "meta.json"))
-        hands = [without_still_regions(f, segmenter.hand_masks(f)) for f in frames]
+        hands = [hand_masks(segmenter, f) for f in frames]
         marks.append(time.perf_counter())
         model, texture = tool_source(folder, None)
         tracker = ToolTracker(load_tool_model(model, texture=texture))

@@ -86,6 +86,12 @@ def make_segmenter(segmenter: str | Path, appearance: Appearance):
     return LearnedSegmenter(segmenter, appearance)
 
 
+def hand_masks(segmenter, frames: np.ndarray) -> np.ndarray:
+    """[T, H, W] bool: one view's hand masks as perception uses them: the segmenter's, less the regions
+    that show the view's background (segmentation.without_still_regions)."""
+    return without_still_regions(frames, segmenter.hand_masks(frames))
+
+
 def perceive(folder: Path, tool: tuple[Path, Path | None], segmenter: str | Path = SEGMENTER,
              progress=None) -> EpisodePerception:
     """Runs every stage on one recording."""
@@ -94,7 +100,7 @@ def perceive(folder: Path, tool: tuple[Path, Path | None], segmenter: str | Path
     tracks = [track_frames(f, view.K, view.distortion, str(view.video)) for f, view in zip(frames, episode.views)]
     X_TaskCamera = np.stack([t.X_TaskCamera for t in tracks])
     segmenter = make_segmenter(segmenter, Appearance.from_meta(folder / "meta.json"))
-    hands = [without_still_regions(f, segmenter.hand_masks(f)) for f in frames]
+    hands = [hand_masks(segmenter, f) for f in frames]
     tracker = ToolTracker(load_tool_model(tool[0], texture=tool[1]))
     tool = tracker.track(frames, [v.K for v in episode.views], X_TaskCamera, hands, progress)
     return EpisodePerception(folder, X_TaskCamera, np.stack([t.reprojection_rms_px for t in tracks]), np.stack(hands),

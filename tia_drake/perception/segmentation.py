@@ -169,11 +169,9 @@ def without_still_regions(frames: np.ndarray, masks: np.ndarray, least: float = 
         shows = mask & ~guessed & ~moving(image, still, STILL_LEVELS)
         if shows.sum() < min_px:
             continue
-        count, labels, stats, _ = cv2.connectedComponentsWithStats(shows.astype(np.uint8), connectivity=8)
-        big = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] >= min_px)
-        big = big[big > 0]
-        if len(big):
-            out[t] &= ~np.isin(labels, big)
+        _, labels, stats, _ = cv2.connectedComponentsWithStats(shows.astype(np.uint8), connectivity=8)
+        big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= min_px) + 1  # label 0 is what is not `shows`
+        out[t] &= ~np.isin(labels, big)
     return out
 
 
