@@ -95,24 +95,11 @@ def test_more_demonstrations_extend_the_recorded_ones_and_another_request_record
 
 
 def test_training_resumes_a_longer_run_and_starts_again_when_the_recipe_or_dataset_changes(tmp_path, monkeypatch):
-    import tia_drake.evaluation.robot_arm_masks as robot_arm_masks
     import tia_drake.policy.train as train_module
 
     calls = []
 
-    pastes = []
-
-    def fake_paste(dataset, scenario, out, jobs, attrs):  # the real one: tests/test_robot_arm_masks.py
-        from tia_drake.policy.dataset import Episode, ReplayBuffer, write_dataset
-
-        pastes.append(out.name)
-        b = ReplayBuffer(dataset)
-        summary = {"robot": "ur5e", "episodes": 1, "arm_pixels_mean_fraction": 0.0, "arm_pixels_max_fraction": 0.0}
-        write_dataset(out, [Episode(b.image, b.tool_pose, b.action)], {**attrs, "robot_arm_masks": summary})
-        return summary
-
     def fake_train(dataset, run, config, resume, progress):
-        assert dataset.name == "dataset_robot.zarr"  # the human frames with the robot arm pasted in
         calls.append((config.train_steps, config.crop_fraction, resume))
         (run / "checkpoint").mkdir(parents=True, exist_ok=True)
         (run / "state").mkdir(exist_ok=True)
@@ -130,7 +117,6 @@ def test_training_resumes_a_longer_run_and_starts_again_when_the_recipe_or_datas
         write_dataset(tmp_path / "run" / "dataset.zarr", [Episode(np.zeros((4, 8, 8, 3), np.uint8), pose, pose)], {})
 
     monkeypatch.setattr(train_module, "train", fake_train)
-    monkeypatch.setattr(robot_arm_masks, "paste_robot_arm", fake_paste)
     run = str(tmp_path / "run")
     write_dataset_with(0.0)
     for request in [PipelineRequest("hammer", run, train_steps=10, stages=("train",)),
@@ -140,11 +126,10 @@ def test_training_resumes_a_longer_run_and_starts_again_when_the_recipe_or_datas
         end_to_end.run_pipeline(request, log=lambda line: None)
     recipe = end_to_end._policy_config(PipelineRequest("hammer", run)).crop_fraction
     assert calls == [(10, recipe, False), (20, recipe, True), (20, 0.8, False)]  # another recipe: from scratch
-    assert pastes == ["dataset_robot.zarr"]  # the arm pasted once for this dataset and scenario
     write_dataset_with(1.0)  # processed again into other data (e.g. another policy view): from scratch
     end_to_end.run_pipeline(PipelineRequest("hammer", run, train_steps=20, crop_fraction=0.8, stages=("train",)),
                             log=lambda line: None)
-    assert calls[3:] == [(20, 0.8, False)] and len(pastes) == 2
+    assert calls[3:] == [(20, 0.8, False)]
 
 
 def test_the_ablation_variants_change_what_they_name_and_nothing_else(tmp_path, monkeypatch):
@@ -165,9 +150,6 @@ def test_the_ablation_variants_change_what_they_name_and_nothing_else(tmp_path, 
     assert robot.cameras[0].eye == scenario_for("hammer", "ur5e").cameras[0].eye
     with pytest.raises(EvaluationError, match="--source 'sim'"):
         PipelineRequest("hammer", "unused", source="sim")
-    for off in (dict(robot_arm_masks=False), dict(masking=False), dict(source="robot")):  # trains on dataset.zarr
-        dataset, line = e2e._robot_arm_dataset(PipelineRequest("hammer", "unused", **off), tmp_path, print)
-        assert dataset == tmp_path / "dataset.zarr" and "no robot arm" in line
 
     asked = []
 

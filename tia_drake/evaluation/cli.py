@@ -69,9 +69,6 @@ def add_pipeline(sub) -> None:
     pl.add_argument("--stages", default="collect,process,train,evaluate", help="stages to run (default: all)")
     pl.add_argument("--no-masking", action="store_true",
                     help="ablation: leave the hand in the training images and the arm in the robot's")
-    pl.add_argument("--no-robot-arm-masks", action="store_true",
-                    help="ablation: train on the human frames as perceived, without the deployment robot's arm "
-                         "silhouette pasted in")
     pl.add_argument("--crop-fraction", type=float, default=None,
                     help="random-crop side as a fraction (1.0: no random crops; default: the recipe's)")
     pl.add_argument("--source", default="human", choices=("human", "robot"),
@@ -116,8 +113,7 @@ def pipeline_command(args) -> int:
     request = PipelineRequest(args.task, out, args.robot, args.episodes, tuple(parse_seeds(args.seeds)), args.demo_seed,
                               camera, args.novel_views, args.train_steps, args.jobs, stages=stages,
                               masking=not args.no_masking, crop_fraction=args.crop_fraction, source=args.source,
-                              budget_s=args.budget_s, policy_view=_policy_view(args.policy_view),
-                              robot_arm_masks=not args.no_robot_arm_masks)
+                              budget_s=args.budget_s, policy_view=_policy_view(args.policy_view))
     print(f"report: {run_pipeline(request)}")
     return 0
 

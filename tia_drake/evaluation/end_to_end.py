@@ -9,10 +9,6 @@ marks them done, under `out/`:
     demos/            `tia collect` (done when demos/request.json matches the request); for source
                       "robot", `tia record-demos` straight into dataset.zarr (robot_demos.json) instead
     dataset.zarr      `tia process` (per-episode cache: resumes), its score against the ground truth
-    dataset_robot.zarr  dataset.zarr with the deployment robot's arm blacked out in every image where the
-                      masker blacks it out when the robot replays that episode's actions (robot_arm_masks.py;
-                      done when its attrs name this dataset and this scenario); what a human-video policy
-                      trains on unless robot_arm_masks is off
     train/            `tia train` (resumes from train/state; done when the last step is written; trained
                       again from scratch when the dataset changed (train/pipeline.json holds its hash) or
                       the recipe changed in more than train_steps)
@@ -69,8 +65,6 @@ class PipelineRequest:
     # the policy camera: None the task's TASK_POLICY_VIEWS entry (else the centre crop), "centre" the centre
     # crop of the first demo camera, or ((tx, ty, tz), fov_deg) a policy view looking at that task-frame point
     policy_view: tuple | str | None = None
-    # the deployment robot's arm silhouette pasted into the human frames before training (with masking only)
-    robot_arm_masks: bool = True
 
     def __post_init__(self):
         from tia_drake.evaluation.evaluate import EvaluationError
@@ -193,45 +187,15 @@ def _process(request: PipelineRequest, out: Path, log) -> str:
     return table
 
 
-def _robot_arm_dataset(request: PipelineRequest, out: Path, log) -> tuple[Path, str]:
-    """The dataset the policy trains on and a line for the report: with robot_arm_masks (human source, masking
-    on) dataset_robot.zarr, made or remade when dataset.zarr or the deployment scenario changed."""
-    import zarr
-    from pydrake.common.yaml import yaml_dump_typed
-
-    from tia_drake.evaluation.robot_arm_masks import paste_robot_arm
-
-    source = out / "dataset.zarr"
-    if request.source != "human" or not request.masking or not request.robot_arm_masks:
-        return source, "trained on `dataset.zarr` (no robot arm silhouettes pasted)"
-    target = out / "dataset_robot.zarr"
-    scenario_text = yaml_dump_typed(deployment_scenario(request))
-    write_atomic(out / "scenario.yaml", scenario_text)
-    asked = {"dataset_sha256": _dataset_digest(source),
-             "scenario_sha256": hashlib.sha256(scenario_text.encode()).hexdigest()}
-    made = dict(zarr.open_group(str(target), mode="r").attrs).get("made_from") if target.is_dir() else None
-    if made == asked:
-        summary = dict(zarr.open_group(str(target), mode="r").attrs)["robot_arm_masks"]
-        log(f"robot arm: {target} already made from this dataset and scenario")
-    else:
-        summary = paste_robot_arm(source, out / "scenario.yaml", target, jobs=request.jobs,
-                                  attrs={"made_from": asked})
-        log(f"robot arm: {summary['episodes']} episodes replayed on {summary['robot']} -> {target}")
-    return target, (f"trained on `dataset_robot.zarr`: every episode replayed open loop on the {summary['robot']}, "
-                    f"its arm's silhouette blacked out in the frames (mean {100 * summary['arm_pixels_mean_fraction']:.1f} "
-                    f"%, max {100 * summary['arm_pixels_max_fraction']:.1f} % of the image)")
-
-
 def _train(request: PipelineRequest, out: Path, log) -> str:
     from tia_drake.policy.configuration import PolicyConfig
     from tia_drake.policy.train import train
 
     config = _policy_config(request)
-    dataset, masks = _robot_arm_dataset(request, out, log)
     run = out / "train"
     metrics = run / "metrics.csv"
     marker = run / "pipeline.json"
-    asked = {"dataset_sha256": _dataset_digest(dataset)}
+    asked = {"dataset_sha256": _dataset_digest(out / "dataset.zarr")}
     if run.exists():
         earlier = run / "checkpoint" / "config.json"
         if not marker.is_file() or json.loads(marker.read_text()) != asked:
@@ -246,11 +210,11 @@ def _train(request: PipelineRequest, out: Path, log) -> str:
         last = metrics.read_text().strip().splitlines()[-1].split(",")
         if last[0].isdigit() and int(last[0]) >= config.train_steps:
             log(f"train: {run} already trained {config.train_steps} steps")
-            return f"{masks}; {config.train_steps} steps (trained earlier); metrics in `train/metrics.csv`"
-    result = train(dataset, run, config, resume=(run / "state").is_dir(), progress=False)
+            return f"{config.train_steps} steps (trained earlier); metrics in `train/metrics.csv`"
+    result = train(out / "dataset.zarr", run, config, resume=(run / "state").is_dir(), progress=False)
     log(f"train: {result.steps} steps -> {run / 'checkpoint'}")
     val = "-" if result.val_loss is None else f"{result.val_loss:.4g}"
-    return (f"{masks}; {result.steps} steps, train loss {result.train_loss:.4g}, validation loss {val}, "
+    return (f"{result.steps} steps, train loss {result.train_loss:.4g}, validation loss {val}, "
             f"{result.samples_per_s:.0f} samples/s")
 
 
