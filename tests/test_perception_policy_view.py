@@ -71,3 +71,42 @@ def test_bad_policy_views_are_clear_errors():
         PipelineRequest("hammer", "unused", policy_view=((0.0, 0.1), 30.0))
     with pytest.raises(EvaluationError, match="--policy-view.*centre"):
         PipelineRequest("hammer", "unused", policy_view="center")
+
+
+def test_the_robot_camera_renders_as_soft_as_the_policy_view_cut_from_the_tripods_frame():
+    """The dataset's policy view is resampled from ~242 of the tripod's 640x480 pixels; a robot camera rendered
+    straight at 128 px is sharper (the hammer policy struck ~20 mm further from the nail on such images).
+    Rendered at `supersample` 2 and area-resized, it matches the cut image more closely."""
+    import dataclasses
+
+    from pydrake.systems.sensors import CameraInfo
+
+    from tia_drake.evaluation.end_to_end import DEFAULT_CAMERA, PipelineRequest, demo_supersample, deployment_scenario
+    from tia_drake.frames import camera_look_at
+    from tia_drake.perception.policy_view import policy_view_image
+    from tia_drake.scenario import replace
+    from tia_drake.simulate import run_scenario
+
+    assert demo_supersample(27.0, 128) == 2 and demo_supersample(51.0, 128) == 4  # 242 and 480 tripod px per 128
+    scenario = replace(deployment_scenario(PipelineRequest("hammer", "unused")), duration=1e-3)
+    scenario.meshcat.enabled = False
+    (camera,) = scenario.cameras
+    assert camera.supersample == 2
+    eye, target = DEFAULT_CAMERA
+    tripod = dataclasses.replace(camera, name="tripod", target=list(target), width=640, height=480, fov_y=51.0,
+                                 supersample=1)
+    plain = dataclasses.replace(camera, name="plain", supersample=1)
+
+    def images(cameras):
+        run = run_scenario(replace(scenario, cameras=cameras), record=False)
+        return [np.array(run.station.diagram.GetOutputPort(f"{c.name}_rgb").Eval(run.context)) for c in cameras]
+
+    soft, sharp, frame = images([camera, plain, tripod])
+    K = CameraInfo(width=640, height=480, fov_y=np.radians(51.0)).intrinsic_matrix()
+    cut = policy_view_image(frame, K, camera_look_at(list(eye), list(target)).GetAsMatrix4(),
+                            PipelineRequest("hammer", "unused").view())
+    assert soft.shape == sharp.shape == cut.shape == (128, 128, 3)
+    # pixels off by more than 30 grey levels (summed over RGB): the edges; the rest differs by the ~4 levels of
+    # shading that the renderer's camera-fixed light gives a camera looking elsewhere (the tripod's target)
+    soft_edges, sharp_edges = ((np.abs(im.astype(int) - cut.astype(int)).sum(axis=-1) > 30).sum() for im in (soft, sharp))
+    assert soft_edges < 0.5 * sharp_edges, (soft_edges, sharp_edges)  # 296 against 839

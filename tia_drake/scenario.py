@@ -60,6 +60,9 @@ class CameraScenario:
     width: int = 128  # image width (px)
     height: int = 128  # image height (px)
     fov_y: float = 50.0  # vertical field of view (degrees)
+    # rendered at supersample x width/height and area-resized: a camera whose image is cut out of a finer one
+    # (the human video's policy view: ~242 px of a 640x480 frame per 128) looks as soft as that one
+    supersample: int = 1
     rate: float = 10.0  # frames per second; 0 follows the policy rate
     label: bool = True  # render the label image too (needed by the embodiment masker)
     mask_fill: list[int] = field(default_factory=lambda: [0, 0, 0])  # RGB written over masked pixels
@@ -72,6 +75,8 @@ class CameraScenario:
         _check(16 <= self.width <= 4096 and 16 <= self.height <= 4096, f"{where}.width/height",
                "16..4096 pixels", (self.width, self.height))
         _check(1.0 < self.fov_y < 170.0, f"{where}.fov_y", "1..170 degrees", self.fov_y)
+        _check(isinstance(self.supersample, int) and 1 <= self.supersample <= 8, f"{where}.supersample",
+               "an integer 1..8", self.supersample)
         _check(self.rate >= 0, f"{where}.rate", ">= 0 Hz", self.rate)
         _check(len(self.mask_fill) == 3 and all(0 <= c <= 255 for c in self.mask_fill), f"{where}.mask_fill",
                "3 integers in 0..255", self.mask_fill)

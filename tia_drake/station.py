@@ -80,6 +80,7 @@ from tia_drake.tools import X_ToolEef_for, tool_model_url
 
 _BASE_PLATE = (0.24, 0.24, 0.02)  # the robot stands on this plate, which slides on the table
 _RENDERER = "vtk"
+CAMERA_LEAD_S = 1e-3  # the robot's cameras sample this long before each multiple of their period
 _TRANSLATIONS = ("x", "y", "z")
 
 
@@ -203,7 +204,8 @@ def _check_actuator_order(plant: MultibodyPlant, instance) -> None:
 
 
 def _camera_cores(camera: CameraScenario):
-    info = CameraInfo(width=camera.width, height=camera.height, fov_y=np.radians(camera.fov_y))
+    info = CameraInfo(width=camera.width * camera.supersample, height=camera.height * camera.supersample,
+                      fov_y=np.radians(camera.fov_y))
     core = RenderCameraCore(_RENDERER, info, ClippingRange(0.01, 10.0), RigidTransform())
     return ColorRenderCamera(core, show_window=False), DepthRenderCamera(core, DepthRange(0.02, 8.0))
 
@@ -389,8 +391,11 @@ def MakeStation(*, scenario: Scenario, meshcat: Meshcat | None = None, source=No
             plant.GetBodyFrameIdOrThrow(chain.end_body.index()), X_EndCamera, color, depth))
         builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
         period = 1.0 / (camera.rate if camera.rate > 0 else policy.rate)
+        # sampled just before each policy replan, so the replan sees this instant's image beside this instant's
+        # proprio, as a frame of the human video sits beside its own tool pose (camera_image.py)
         image = builder.AddNamedSystem(f"{camera.name}_image", CameraImage(camera.width, camera.height, period,
-                                                                             sample_label=camera.label))
+                                                                             sample_label=camera.label,
+                                                                             lead=CAMERA_LEAD_S))
         builder.Connect(sensor.color_image_output_port(), image.GetInputPort("color_image"))
         if camera.label:
             builder.Connect(sensor.label_image_output_port(), image.GetInputPort("label_image"))

@@ -38,9 +38,16 @@ class CameraImage(LeafSystem):
     ``rgb`` is an (height, width, 3) uint8 array; ``label`` an (height, width) int16 array of
     render labels (all background when no label image is connected). Both hold the last
     sample, so downstream evaluations never trigger a render.
+
+    It samples at t = 0 and then ``lead`` seconds before every multiple of ``period``: a periodic update
+    due at the same instant as another system's (the policy's replan at k·period) would be computed from
+    the state before either, so a sample taken exactly at k·period reaches that replan one period late
+    (the image of (k-1)·period beside the proprio of k·period; the human video pairs a frame with its own
+    pose). ``lead`` 0 (the default) samples at the multiples themselves: a reader that reads after
+    ``AdvanceTo(k·period)`` gets frame k - 1 (the human recorder's bookkeeping).
     """
 
-    def __init__(self, width: int, height: int, period: float, sample_label: bool = True):
+    def __init__(self, width: int, height: int, period: float, sample_label: bool = True, lead: float = 0.0):
         super().__init__()
         self._size = (int(width), int(height))
         self._sample_label = sample_label
@@ -49,7 +56,9 @@ class CameraImage(LeafSystem):
         blank = (np.zeros((height, width, 3), np.uint8), np.full((height, width), 32766, np.int16))
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(blank))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._Sample)
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._Sample)
+        if not 0.0 <= lead < period:
+            raise ValueError(f"CameraImage lead {lead} s: expected 0 <= lead < the period {period} s")
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, period - lead if lead > 0 else 0.0, self._Sample)
         ticket = {self.abstract_state_ticket(self._state_index)}
         self.DeclareAbstractOutputPort("rgb", lambda: AbstractValue.Make(blank[0]),
                                        self._CalcRgb, prerequisites_of_calc=ticket)
