@@ -1,5 +1,6 @@
 """`tia pipeline`: the robot camera sees what the dataset holds, and finished stages are not redone."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -65,8 +66,11 @@ def test_finished_stages_are_not_redone(tmp_path, monkeypatch):
     weights.write_bytes(b"retrained policy")  # same seeds, another checkpoint: evaluated again
     end_to_end.run_pipeline(request, log=lambda line: None)
     assert calls == ["collect", "evaluate", "evaluate"]
+    # same checkpoint, another robot camera (the centre crop's, not the hammer's policy view): evaluated again
+    end_to_end.run_pipeline(dataclasses.replace(request, policy_view="centre"), log=lambda line: None)
+    assert calls == ["collect", "evaluate", "evaluate", "evaluate"]
     text = report.read_text()
-    assert "2 kept" in text and "| nominal | 1/2 (50 %)" in text
+    assert "2 kept" in text and "| nominal | 1/2 (50 %)" in text and "The paper's human-video policy on this task: 13/13" in text
     assert (tmp_path / "run" / "scenario.yaml").is_file()
     with pytest.raises(Exception, match="no scenario for task"):
         end_to_end.run_pipeline(PipelineRequest("juggling", str(tmp_path / "bad")), log=lambda line: None)

@@ -262,11 +262,13 @@ def _evaluate(request: PipelineRequest, out: Path, log) -> list[dict]:
     from tia_drake.evaluation.evaluate import evaluate
 
     summary, marker = out / "eval" / "summary.json", out / "eval" / "pipeline.json"
-    asked = {"seeds": list(request.seeds), "checkpoint_sha256": _checkpoint_digest(out / "train" / "checkpoint")}
+    scenario_text = yaml_dump_typed(deployment_scenario(request))
+    asked = {"seeds": list(request.seeds), "checkpoint_sha256": _checkpoint_digest(out / "train" / "checkpoint"),
+             "scenario_sha256": hashlib.sha256(scenario_text.encode()).hexdigest()}  # e.g. another robot camera
     if summary.is_file() and marker.is_file() and json.loads(marker.read_text()) == asked:
         log(f"evaluate: {summary} already has seeds {request.seeds[0]}-{request.seeds[-1]} of this checkpoint")
         return json.loads(summary.read_text())["conditions"]
-    write_atomic(out / "scenario.yaml", yaml_dump_typed(deployment_scenario(request)))
+    write_atomic(out / "scenario.yaml", scenario_text)
     rows = evaluate(out / "scenario.yaml", str(out / "train" / "checkpoint"), list(request.seeds), [Conditions()],
                     out / "eval", workers=request.jobs, playback_seeds=(request.seeds[0],))
     write_atomic(marker, json.dumps(asked) + "\n")  # last: the stage is done for this checkpoint
@@ -277,6 +279,7 @@ def _evaluate(request: PipelineRequest, out: Path, log) -> list[dict]:
 def run_pipeline(request: PipelineRequest, log=print) -> Path:
     """Runs (or resumes) every stage asked for and writes out/report.md; returns its path."""
     from tia_drake.evaluation.evaluate import summary_table
+    from tia_drake.tasks import TASKS
 
     out = Path(request.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -303,7 +306,11 @@ def run_pipeline(request: PipelineRequest, log=print) -> Path:
         sections.append(f"## Policy\n\n{t}; loss curve: `train/loss.png`\n")
     if "evaluate" in request.stages:
         rows = _evaluate(request, out, log)
+        paper = TASKS[request.task].paper
         sections.append(f"## Evaluation on {request.robot} (unseen seeds)\n\n{summary_table(rows)}\n\n"
+                        f"The paper's human-video policy on this task: {paper['success']} successes"
+                        + (f", {paper['completion_time_s']:g} s mean completion time" if paper['completion_time_s'] else "")
+                        + ".\n\n"
                         f"![paths](eval/paths.png) ![success](eval/success.png)\n")
     report = out / "report.md"
     write_atomic(report, "\n".join(sections))
