@@ -33,7 +33,6 @@ from tia_drake.files import write_atomic
 
 DEFAULT_CAMERA = ((0.35, -0.45, 0.5), (-0.05, 0.0, 0.05))  # eye, target (task frame): sees the work and the board
 CROP_FOV_Y_DEG = 51.0  # the dataset's centre square of a 640x480 tripod view (fx 503.17) is 51 degrees across
-DEMO_VIEW_PX = 480  # that square's side in the tripod's pixels
 # A task whose work is small in that crop names its policy view (perception/policy_view.py): the camera at the
 # tripod's position looking at a point of the task frame, field of view across. The hammer's nail is a 1-2 px
 # sliver of the 51-degree crop (nails within 6 cm of the board centre span ~29x19 of its 128 px); 27 degrees
@@ -118,7 +117,12 @@ def demo_supersample(fov_deg: float, side: int) -> int:
     pixels as the dataset's `side` px were cut from. A camera rendered straight at 128 px is sharper than
     the video it was trained on; the hammer policy planned its strikes ~20 mm further from the nail on
     such images than on the demonstrations' (13/20 against 17/20 with the same checkpoint)."""
-    source_px = DEMO_VIEW_PX * np.tan(np.radians(fov_deg) / 2.0) / np.tan(np.radians(CROP_FOV_Y_DEG) / 2.0)
+    from pydrake.math import RigidTransform
+
+    from tia_drake.human.station import TripodCamera
+
+    focal_px = TripodCamera("view0", RigidTransform()).K()[1, 1]  # the demonstrations' camera (503.2 px)
+    source_px = 2.0 * focal_px * np.tan(np.radians(fov_deg) / 2.0)
     return max(1, int(round(source_px / side)))
 
 
