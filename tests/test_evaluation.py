@@ -130,6 +130,10 @@ def test_experiments_are_distinct_conditions_and_the_pans_fit_a_flip_scenario():
     shake = EXPERIMENTS["shake"].conditions
     assert any(c.camera_shake_hz > 10.0 for c in shake)  # above the 10 Hz control rate
     assert any(c.camera_shake_deg and c.base_shake_m for c in shake)  # both at once
+    # every camera shake once as the camera sees it and once stabilised, nothing else stabilised
+    assert sorted(c.label() for c in shake if c.stabilise) == sorted(f"{c.label()} stabilised" for c in shake
+                                                                       if c.camera_shake_deg and not c.stabilise)
+    assert all(c.apply(load_scenario(HAMMER)).cameras[0].stabilise == bool(c.stabilise) for c in shake)
     flip = load_scenario(DIAGRAMS_DIR / "flip_egg_ur5e.yaml")
     assert [c.apply(flip).tool for c in EXPERIMENTS["tools"].conditions] == list(PANS)
     hammer = load_scenario(HAMMER)

@@ -8,6 +8,12 @@ from tia_drake.scenario import AxisMotion, CameraScenario, Disturbance, Scenario
 from tia_drake.simulate import run_scenario
 from tia_drake.station import MakeStation
 
+
+def replace_camera(camera: CameraScenario, **changes) -> CameraScenario:
+    import dataclasses
+
+    return dataclasses.replace(camera, **changes)
+
 SHAKE = Disturbance(kind="sinusoid", axes={
     "x": AxisMotion(0.03, 0.5, 0.0), "y": AxisMotion(0.03, 2.0, 45.0), "yaw": AxisMotion(5.0, 1.0, 0.0)})
 
@@ -81,6 +87,36 @@ def test_camera_shake_moves_the_rendered_image():
     np.testing.assert_array_equal(rgb_still, rgb_still_again)
     changed = np.any(np.abs(rgb_still.astype(int) - rgb_shaken.astype(int)) > 30, axis=2)
     assert changed.mean() > 0.05
+
+
+def test_a_stabilised_camera_shows_the_still_view_while_it_turns():
+    """The mount turns 2-3 deg about the optical centre; warped back by its measured orientation, the image is
+    the still camera's but for the resampling and the shading."""
+    still = scenario("ur5e", duration=1.0, cameras=[CameraScenario()])
+    still.base.disturbance = Disturbance()
+    turning = replace(still)
+    turning.cameras[0].disturbance = Disturbance(kind="sinusoid", axes={
+        "roll": AxisMotion(2.0, 1.0, 0.0), "pitch": AxisMotion(2.0, 1.0, 60.0), "yaw": AxisMotion(3.0, 1.0, 120.0)})
+    stabilised = replace(turning)
+    stabilised.cameras[0].stabilise = True
+    masked = {}
+    for name, s in (("still", still), ("turning", turning), ("stabilised", stabilised)):
+        station, rgb, label, mask, masked[name] = _render(s, 0.3)
+        if name == "stabilised":
+            assert station.cameras[0].stabiliser is not None
+            assert rgb.shape[0] > 128 + 20 and rgb.shape[:2] == label.shape  # rendered wider, then warped
+        assert masked[name].shape == (128, 128, 3)
+
+    def changed(a, b):  # pixels off by more than 30 grey levels summed over RGB
+        return (np.abs(a.astype(int) - b.astype(int)).sum(axis=-1) > 30).mean()
+
+    # measured: 16 % of the pixels turned away, 2.3 % left after the warp (edges resampled between pixels; the
+    # renderer's light turns with the camera, ~5 grey levels of shading no warp undoes)
+    assert changed(masked["still"], masked["turning"]) > 0.1
+    assert changed(masked["still"], masked["stabilised"]) < 0.25 * changed(masked["still"], masked["turning"])
+    # a still camera asked to stabilise has nothing to undo: no warp, the same image
+    _, _, _, _, still_stabilised = _render(replace(still, cameras=[replace_camera(still.cameras[0], stabilise=True)]), 0.3)
+    np.testing.assert_array_equal(still_stabilised, masked["still"])
 
 
 def test_masker_mask_is_exactly_the_robot_in_the_label_image():

@@ -67,6 +67,9 @@ class CameraScenario:
     label: bool = True  # render the label image too (needed by the embodiment masker)
     mask_fill: list[int] = field(default_factory=lambda: [0, 0, 0])  # RGB written over masked pixels
     disturbance: Disturbance = field(default_factory=Disturbance)  # camera shake (mount motion)
+    # warp each image back into the view the camera was set up with, by its orientation measured in the task
+    # frame (systems/view_stabiliser.py): a camera shaking about its centre then shows the policy a still view
+    stabilise: bool = False
 
     def validate(self, where: str) -> None:
         _check(len(self.eye) == 3 and len(self.target) == 3, f"{where}.eye/target", "3 numbers each",
@@ -78,6 +81,7 @@ class CameraScenario:
         _check(isinstance(self.supersample, int) and 1 <= self.supersample <= 8, f"{where}.supersample",
                "an integer 1..8", self.supersample)
         _check(self.rate >= 0, f"{where}.rate", ">= 0 Hz", self.rate)
+        _check(isinstance(self.stabilise, bool), f"{where}.stabilise", "true or false", self.stabilise)
         _check(len(self.mask_fill) == 3 and all(0 <= c <= 255 for c in self.mask_fill), f"{where}.mask_fill",
                "3 integers in 0..255", self.mask_fill)
         self.disturbance.validate(f"{where}.disturbance", CAMERA_AXES)

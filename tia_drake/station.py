@@ -68,7 +68,7 @@ from tia_drake.systems.disturbance_source import DisturbanceProfile, Disturbance
 from tia_drake.systems.embodiment_masker import EmbodimentMasker
 from tia_drake.systems.frame_transformer import FrameTransformer
 from tia_drake.systems.gravity_feedforward import GravityFeedforward
-from tia_drake.systems.relative_pose import TaskPoseInBase, ToolPoseInTask
+from tia_drake.systems.relative_pose import CameraPoseInTask, TaskPoseInBase, ToolPoseInTask
 from tia_drake.systems.scene_observer import SceneObserver
 from tia_drake.systems.task_monitor import TaskMonitor
 from tia_drake.systems.task_pose_through_camera import TaskPoseThroughCamera
@@ -76,6 +76,7 @@ from tia_drake.systems.tool_pose_in_believed_task import ToolPoseInBelievedTask
 from tia_drake.tasks import get_task
 from tia_drake.tasks.base import Task, TaskScene
 from tia_drake.systems.tracking_error import TrackingError
+from tia_drake.systems.view_stabiliser import ViewStabiliser, padded_fov_y, stabilising_pad
 from tia_drake.tools import X_ToolEef_for, tool_model_url
 
 _BASE_PLATE = (0.24, 0.24, 0.02)  # the robot stands on this plate, which slides on the table
@@ -92,6 +93,7 @@ class CameraHandles:
     masker: EmbodimentMasker
     chain: ShakingChain
     X_WCamera_nominal: RigidTransform
+    stabiliser: ViewStabiliser | None = None  # between image and masker when the camera is stabilised
 
 
 @dataclass
@@ -203,9 +205,11 @@ def _check_actuator_order(plant: MultibodyPlant, instance) -> None:
         raise RuntimeError(f"actuators of {plant.GetModelInstanceName(instance)} are not in joint order")
 
 
-def _camera_cores(camera: CameraScenario):
-    info = CameraInfo(width=camera.width * camera.supersample, height=camera.height * camera.supersample,
-                      fov_y=np.radians(camera.fov_y))
+def _camera_cores(camera: CameraScenario, pad: int = 0):
+    """Render cameras `pad` pixels wider each side than the camera's view, at the view's focal length."""
+    k = camera.supersample
+    info = CameraInfo(width=(camera.width + 2 * pad) * k, height=(camera.height + 2 * pad) * k,
+                      fov_y=np.radians(padded_fov_y(camera.height, camera.fov_y, pad)))
     core = RenderCameraCore(_RENDERER, info, ClippingRange(0.01, 10.0), RigidTransform())
     return ColorRenderCamera(core, show_window=False), DepthRenderCamera(core, DepthRange(0.02, 8.0))
 
@@ -386,26 +390,38 @@ def MakeStation(*, scenario: Scenario, meshcat: Meshcat | None = None, source=No
             builder.Connect(shake.get_output_port(), plant.get_desired_state_input_port(chain.instance))
             zero = builder.AddNamedSystem(f"zero_actuation_{camera.name}", ConstantVectorSource(np.zeros(len(chain.axes))))
             builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(chain.instance))
-        color, depth = _camera_cores(camera)
+        X_TaskView = X_WTask.InvertAndCompose(X_WCamera)
+        pad = stabilising_pad(camera.width, camera.height, camera.fov_y, X_TaskView.rotation(), profile.bounds()) \
+            if camera.stabilise else 0
+        color, depth = _camera_cores(camera, pad)
         sensor = builder.AddNamedSystem(f"{camera.name}_sensor", RgbdSensor(
             plant.GetBodyFrameIdOrThrow(chain.end_body.index()), X_EndCamera, color, depth))
         builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
         period = 1.0 / (camera.rate if camera.rate > 0 else policy.rate)
         # sampled just before each policy replan, so the replan sees this instant's image beside this instant's
         # proprio, as a frame of the human video sits beside its own tool pose (camera_image.py)
-        image = builder.AddNamedSystem(f"{camera.name}_image", CameraImage(camera.width, camera.height, period,
-                                                                             sample_label=camera.label,
-                                                                             lead=CAMERA_LEAD_S))
+        image = builder.AddNamedSystem(f"{camera.name}_image", CameraImage(
+            camera.width + 2 * pad, camera.height + 2 * pad, period, sample_label=camera.label, lead=CAMERA_LEAD_S))
         builder.Connect(sensor.color_image_output_port(), image.GetInputPort("color_image"))
         if camera.label:
             builder.Connect(sensor.label_image_output_port(), image.GetInputPort("label_image"))
+        view, stabiliser = image, None
+        if pad:  # the camera turns: its image is warped back into its view by its measured orientation
+            pose = builder.AddNamedSystem(f"{camera.name}_pose_in_task",
+                                          CameraPoseInTask(plant, chain.end_body, X_EndCamera, X_WTask))
+            builder.Connect(plant.get_body_poses_output_port(), pose.get_input_port())
+            builder.Connect(pose.get_output_port(), image.GetInputPort("X_TaskCamera"))
+            view = stabiliser = builder.AddNamedSystem(f"{camera.name}_stabiliser", ViewStabiliser(
+                camera.width, camera.height, camera.fov_y, pad, X_TaskView.rotation(), camera.mask_fill))
+            for port in ("rgb", "label", "X_TaskCamera"):
+                builder.Connect(image.GetOutputPort(port), stabiliser.GetInputPort(port))
         masker = builder.AddNamedSystem(f"{camera.name}_masker", EmbodimentMasker(
             embodiment_labels, camera.mask_fill, camera.width, camera.height))
-        builder.Connect(image.GetOutputPort("rgb"), masker.GetInputPort("rgb"))
-        builder.Connect(image.GetOutputPort("label"), masker.GetInputPort("label"))
+        builder.Connect(view.GetOutputPort("rgb"), masker.GetInputPort("rgb"))
+        builder.Connect(view.GetOutputPort("label"), masker.GetInputPort("label"))
         builder.ExportOutput(masker.GetOutputPort("masked_rgb"), f"{camera.name}_masked_rgb")
-        builder.ExportOutput(image.GetOutputPort("rgb"), f"{camera.name}_rgb")
-        camera_handles.append(CameraHandles(camera.name, sensor, image, masker, chain, X_WCamera))
+        builder.ExportOutput(view.GetOutputPort("rgb"), f"{camera.name}_rgb")
+        camera_handles.append(CameraHandles(camera.name, sensor, image, masker, chain, X_WCamera, stabiliser))
     if camera_handles:
         builder.Connect(camera_handles[0].masker.GetOutputPort("masked_rgb"), player.GetInputPort("image"))
 

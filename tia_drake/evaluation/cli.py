@@ -23,6 +23,8 @@ def add_evaluate(sub) -> None:
                     help="the task's human perturbation at T seconds (nail moved, meatball thrown in, egg put back)")
     ev.add_argument("--action-frame", default=None, choices=("task", "base", "camera"),
                     help="the frame the policy's actions go through (default: the scenario's, task)")
+    ev.add_argument("--stabilise", action="store_true",
+                    help="warp each camera image back into the camera's still view by its measured orientation")
     ev.add_argument("--playback-seeds", default="", help="seeds whose meshcat playback is written, comma-separated")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     ev.set_defaults(func=evaluate_command)
@@ -42,7 +44,7 @@ def evaluate_command(args) -> int:
         raise EvaluationError(f"--playback-seeds {args.playback_seeds!r}: expected seeds, comma-separated") from None
     camera_shake, base_shake = parse_shake(args.camera_shake, "degrees"), parse_shake(args.base_shake, "metres")
     conditions = Conditions(parse_offset(args.camera_offset), args.camera_yaw, *camera_shake, *base_shake, args.perturb,
-                            action_frame=args.action_frame)
+                            action_frame=args.action_frame, stabilise=True if args.stabilise else None)
     out = Path(args.out) if args.out else Path("runs") / "evaluate" / Path(args.scenario).stem
     bar = tqdm(total=len(seeds), unit="episode", disable=args.quiet, desc="evaluate")
     rows = evaluate(args.scenario, args.policy, seeds, [conditions], out, args.workers, args.ray, playback,

@@ -27,6 +27,7 @@ class Conditions:
     perturb_time: float | None = None  # the task's human perturbation at this time (s); None: the scenario's
     tool: str | None = None  # another tool of the task's (e.g. one of the five pans); None: the scenario's
     action_frame: str | None = None  # task | base | camera (scenario control.action_frame); None: the scenario's
+    stabilise: bool | None = None  # warp the cameras' images back into their still views (camera.stabilise)
 
     def __post_init__(self):
         if len(self.camera_offset) != 3 or not np.all(np.isfinite(self.camera_offset)):
@@ -57,6 +58,8 @@ class Conditions:
             parts.append(self.tool)
         if self.action_frame is not None:
             parts.append(f"{self.action_frame} frame")
+        if self.stabilise is not None:
+            parts.append("stabilised" if self.stabilise else "unstabilised")
         return " ".join(parts) or "nominal"
 
     def to_dict(self) -> dict:
@@ -76,6 +79,8 @@ class Conditions:
                 R = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
                 eye = target + R @ (eye - target)
             camera.eye = (eye + np.array(self.camera_offset)).tolist()
+            if self.stabilise is not None:
+                camera.stabilise = bool(self.stabilise)
             if self.camera_shake_deg:
                 camera.disturbance = Disturbance("sinusoid", {
                     axis: AxisMotion(self.camera_shake_deg, self.camera_shake_hz, phase)

@@ -2,7 +2,7 @@
 each a list of conditions evaluated with one policy, written as a table beside what the paper reports.
 
     shake         camera shaking, base shaking, both: amplitude and frequency sweeps (up to above the
-                  10 Hz control rate)
+                  10 Hz control rate); each camera shake again with the view stabilised (camera.stabilise)
     perturbation  the task's human perturbation (nail moved, meatball thrown in, egg put back, bottle put
                   back) at a time in the episode, against none
     tools         a pan-flipping policy with each of the five pans
@@ -45,6 +45,8 @@ def _shake() -> tuple[Conditions, ...]:
     out += [Conditions(base_shake_m=a, base_shake_hz=1.0) for a in (0.01, 0.02, 0.04)]
     out += [Conditions(base_shake_m=0.02, base_shake_hz=f) for f in (0.5, 3.0)]
     out.append(Conditions(camera_shake_deg=2.0, camera_shake_hz=1.0, base_shake_m=0.02, base_shake_hz=1.0))
+    # the same camera shakes with each image warped back into the still view by the camera's measured orientation
+    out += [dataclasses.replace(c, stabilise=True) for c in out if c.camera_shake_deg]
     return tuple(out)
 
 

@@ -3,6 +3,7 @@
 import cv2
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageLabel16I, ImageRgba8U
 
@@ -31,9 +32,11 @@ class CameraImage(LeafSystem):
         input_ports:
         - color_image
         - label_image (optional)
+        - X_TaskCamera (optional)
         output_ports:
         - rgb
         - label
+        - X_TaskCamera
 
     ``rgb`` is an (height, width, 3) uint8 array; ``label`` an (height, width) int16 array of
     render labels (all background when no label image is connected). Both hold the last
@@ -53,7 +56,8 @@ class CameraImage(LeafSystem):
         self._sample_label = sample_label
         self._color_port = self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U()))
         self._label_port = self.DeclareAbstractInputPort("label_image", AbstractValue.Make(ImageLabel16I()))
-        blank = (np.zeros((height, width, 3), np.uint8), np.full((height, width), 32766, np.int16))
+        self._pose_port = self.DeclareAbstractInputPort("X_TaskCamera", AbstractValue.Make(RigidTransform()))
+        blank = (np.zeros((height, width, 3), np.uint8), np.full((height, width), 32766, np.int16), RigidTransform())
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(blank))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._Sample)
         if not 0.0 <= lead < period:
@@ -64,6 +68,8 @@ class CameraImage(LeafSystem):
                                        self._CalcRgb, prerequisites_of_calc=ticket)
         self.DeclareAbstractOutputPort("label", lambda: AbstractValue.Make(blank[1]),
                                        self._CalcLabel, prerequisites_of_calc=ticket)
+        self.DeclareAbstractOutputPort("X_TaskCamera", lambda: AbstractValue.Make(blank[2]),
+                                       self._CalcPose, prerequisites_of_calc=ticket)
 
     def _Sample(self, context, state) -> None:
         width, height = self._size
@@ -72,10 +78,14 @@ class CameraImage(LeafSystem):
             label = label_to_array(self._label_port.Eval(context).data, width, height)
         else:
             label = np.full((height, width), 32766, np.int16)
-        state.get_mutable_abstract_state(self._state_index).set_value((rgb, label))
+        pose = RigidTransform(self._pose_port.Eval(context)) if self._pose_port.HasValue(context) else RigidTransform()
+        state.get_mutable_abstract_state(self._state_index).set_value((rgb, label, pose))
 
     def _CalcRgb(self, context, output) -> None:
         output.set_value(context.get_abstract_state(self._state_index).get_value()[0])
 
     def _CalcLabel(self, context, output) -> None:
         output.set_value(context.get_abstract_state(self._state_index).get_value()[1])
+
+    def _CalcPose(self, context, output) -> None:
+        output.set_value(context.get_abstract_state(self._state_index).get_value()[2])

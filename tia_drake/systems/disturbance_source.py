@@ -44,6 +44,10 @@ class DisturbanceProfile:
                 self._omega[i] = 2.0 * np.pi * freqs
                 self._phase[i] = phases
 
+    def bounds(self) -> dict[str, float]:
+        """The most each axis can move from zero (m or rad): its components' amplitudes summed."""
+        return {axis: float(np.sum(np.abs(self._amplitude[i]))) for i, axis in enumerate(self.axes)}
+
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         arg = self._omega * t + self._phase
         q = np.sum(self._amplitude * np.sin(arg), axis=1)
