@@ -209,7 +209,7 @@ def _camera_cores(camera: CameraScenario, pad: int = 0):
     """Render cameras `pad` pixels wider each side than the camera's view, at the view's focal length."""
     k = camera.supersample
     info = CameraInfo(width=(camera.width + 2 * pad) * k, height=(camera.height + 2 * pad) * k,
-                      fov_y=np.radians(padded_fov_y(camera.height, camera.fov_y, pad)))
+                      fov_y=np.radians(padded_fov_y(camera.height, camera.fov_y, pad) if pad else camera.fov_y))
     core = RenderCameraCore(_RENDERER, info, ClippingRange(0.01, 10.0), RigidTransform())
     return ColorRenderCamera(core, show_window=False), DepthRenderCamera(core, DepthRange(0.02, 8.0))
 
