@@ -74,13 +74,14 @@ class ViewStabiliser(LeafSystem):
         - label
         - X_TaskCamera
         output_ports:
+        - homography
         - rgb
         - label
 
     Inputs are a ``CameraImage``'s held sample: the (height + 2 pad, width + 2 pad) image and labels and the
     camera's pose in the task frame at the same instant. Outputs are (height, width): the view of a camera
     standing still at ``R_TaskView``; labels are warped nearest-neighbour, the image bilinearly, rays outside
-    the image filled with `fill`.
+    the image filled with `fill`. ``homography`` (3x3) maps a view pixel to the image pixel it is read from.
     """
 
     def __init__(self, width: int, height: int, fov_y_deg: float, pad: int, R_TaskView: RotationMatrix,
