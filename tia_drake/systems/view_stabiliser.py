@@ -18,15 +18,15 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
+from pydrake.systems.sensors import CameraInfo
 
 _ROTATIONS = {"roll": RotationMatrix.MakeXRotation, "pitch": RotationMatrix.MakeYRotation,
               "yaw": RotationMatrix.MakeZRotation}
 
 
 def intrinsics(width: int, height: int, fov_y_deg: float) -> np.ndarray:
-    """K as Drake's CameraInfo(width, height, fov_y) has it: square pixels, centre of the pixel grid."""
-    f = height / 2.0 / math.tan(math.radians(fov_y_deg) / 2.0)
-    return np.array([[f, 0.0, width / 2.0 - 0.5], [0.0, f, height / 2.0 - 0.5], [0.0, 0.0, 1.0]])
+    """K of the render camera the station builds for that image (Drake's CameraInfo)."""
+    return CameraInfo(width=width, height=height, fov_y=math.radians(fov_y_deg)).intrinsic_matrix()
 
 
 def padded_fov_y(height: int, fov_y_deg: float, pad: int) -> float:
