@@ -9,7 +9,7 @@ from tia_drake.perception.contour_fit import SilhouetteView, fit_contours
 from tia_drake.perception.silhouette import MeshModel, project, render_silhouette, transform
 from tia_drake.perception.stereo import fundamental_matrix, projection_matrix, triangulate
 from tia_drake.perception.tool_model import load_tool_mesh, load_tool_model
-from tia_drake.perception.tool_tracking import pose_error
+from tia_drake.perception.tool_tracking import TrackerConfig, pose_error
 from tia_drake.scenario import MODELS_DIR
 
 K = np.array([[503.17, 0.0, 319.0], [0.0, 503.17, 239.0], [0.0, 0.0, 1.0]])
@@ -182,7 +182,7 @@ def test_a_spoon_half_turned_about_its_handle_is_told_apart_by_where_the_hand_is
     from their -z side, so where two fits a half turn apart score alike, the hand's place decides."""
     from tia_drake.perception.tool_tracking import ToolTracker
 
-    tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "spoon"), rotations=1)
+    tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "spoon"), TrackerConfig(rotations=1))
     assert tracker.held is not None
     X_true = pose([10.0, 35.0, 60.0], [0.0, 0.02, 0.12])
     flipped = X_true @ tracker.flip
@@ -278,7 +278,7 @@ def test_a_tool_with_no_grip_to_go_by_takes_the_half_turn_that_fits_better():
     claw = trimesh.creation.box([0.02, 0.04, 0.05], transform=trimesh.transformations.translation_matrix([0.11, 0.07,
                                                                                                           0.01]))
     mesh = trimesh.util.concatenate([handle, head, claw])
-    tracker = ToolTracker(ToolModel(mesh, ((0.5, 0.5, 0.5),)), rotations=1)
+    tracker = ToolTracker(ToolModel(mesh, ((0.5, 0.5, 0.5),)), TrackerConfig(rotations=1))
     assert tracker.held is None and not tracker.flip_symmetric
     X = pose([5.0, -10.0, 30.0], [0.0, 0.0, 0.1])
     turned = X @ tracker.flip
@@ -287,7 +287,7 @@ def test_a_tool_with_no_grip_to_go_by_takes_the_half_turn_that_fits_better():
     assert tracker.unheld_half_turn((X, 0.75), (turned, 0.76), previous=turned)[0] is turned
     assert tracker.unheld_half_turn((X, 0.75), (turned, 0.76), previous=None)[0] is turned
     # the project's claw-less hammer looks the same either way round: no such check
-    assert ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), rotations=1).flip_symmetric
+    assert ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), TrackerConfig(rotations=1)).flip_symmetric
 
 
 def test_a_big_moving_thing_of_other_colours_beside_the_tool_is_not_its_evidence():
@@ -296,7 +296,7 @@ def test_a_big_moving_thing_of_other_colours_beside_the_tool_is_not_its_evidence
     the silhouette, and the tool's own pixels, stay evidence."""
     from tia_drake.perception.tool_tracking import ToolTracker
 
-    tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), rotations=1)
+    tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), TrackerConfig(rotations=1))
     X = pose([0.0, 0.0, 30.0], [0.0, 0.0, 0.1])
     sils = tracker._silhouettes(X, [K, K], CAMERAS, (480, 640))
     steel = np.round(np.array(tracker.evidence.colours[0]) * 255).astype(np.uint8)
@@ -399,7 +399,7 @@ def test_the_tracked_tools_silhouettes_keep_a_resting_tool_out_of_its_background
     from tia_drake.perception.tool_tracking import LOST, TRACKED, ToolTrack, ToolTracker
 
     tool = load_tool_model(MODELS_DIR / "tools" / "hammer")
-    tracker = ToolTracker(tool, rotations=1)
+    tracker = ToolTracker(tool, TrackerConfig(rotations=1))
     T, rest, X_TC = 12, pose([0.0, 0.0, 30.0], [0.0, 0.0, 0.1]), CAMERAS[0]
     poses = np.stack([rest] * 9 + [pose([0.0, 0.0, 60.0], [0.05, 0.03, 0.1])] * 3)
     status = np.array([TRACKED] * 11 + [LOST])
@@ -427,7 +427,7 @@ def test_a_second_tracking_started_from_the_first_needs_no_global_search_where_t
     from tia_drake.perception.tool_tracking import LOST, TRACKED, ToolTrack, ToolTracker
 
     tool = load_tool_model(MODELS_DIR / "tools" / "hammer")
-    tracker = ToolTracker(tool, rotations=1)
+    tracker = ToolTracker(tool, TrackerConfig(rotations=1))
     truth = np.stack([pose([0.0, 0.0, 30.0], [0.0, 0.0, 0.1])] * 2 +
                      [pose([50.0, -20.0, 100.0], [0.06, 0.04, 0.14])] * 2)
     T = len(truth)

@@ -20,6 +20,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+from tia_drake.perception.kernels import normal_equations
 from tia_drake.perception.silhouette import MeshModel, contour_points, project, render_silhouette, transform
 
 
@@ -88,41 +89,19 @@ def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: flo
     it (0: point to line, a point may slide along the outline; 1: point to point). Returns the step and
     the offsets across the outline [n] in pixels."""
     c = transform(X, centre_T[None])[0]
-    rows, errors, soft, residuals = [], [], [], []
-    for view, P, target, normal in pairs:
-        X_CameraTask = np.linalg.inv(view.X_TaskCamera)
-        p_T = transform(X, P)
-        p_C = transform(X_CameraTask, p_T)
-        fx, fy = view.K[0, 0], view.K[1, 1]
-        x, y, z = p_C[:, 0], p_C[:, 1], np.maximum(p_C[:, 2], 1e-6)
-        nx, ny = normal[:, 0], normal[:, 1]
-        du_, dv_ = fx * x / z + view.K[0, 2] - target[:, 0], fy * y / z + view.K[1, 2] - target[:, 1]
-        across = nx * du_ + ny * dv_
-        along = slide * (nx * dv_ - ny * du_)
-        # d pixel / d p_Task per pixel axis: [fx / z, 0, -fx x / z^2] and [0, fy / z, -fy y / z^2], rotated
-        du = (fx / z)[:, None] * X_CameraTask[0, :3] - (fx * x / z**2)[:, None] * X_CameraTask[2, :3]
-        dv = (fy / z)[:, None] * X_CameraTask[1, :3] - (fy * y / z**2)[:, None] * X_CameraTask[2, :3]
-        d = p_T - c  # d p_Task / d rotation = -[d]x, / d translation = I: a row a becomes [d x a, a]
-        w = 1.0 / np.sqrt(1.0 + (across**2 + along**2) / scale_px**2)  # soft-L1
-        parts = [(nx[:, None] * du + ny[:, None] * dv, across)]
-        if slide:
-            parts.append((slide * (nx[:, None] * dv - ny[:, None] * du), along))
-        for a, r in parts:
-            cross = np.stack([d[:, 1] * a[:, 2] - d[:, 2] * a[:, 1], d[:, 2] * a[:, 0] - d[:, 0] * a[:, 2],
-                              d[:, 0] * a[:, 1] - d[:, 1] * a[:, 0]], 1)
-            rows.append(np.concatenate([cross, a], axis=1))  # [n, 6]
-            errors.append(r)
-            soft.append(w)
-        residuals.append(across)
-    J, r, w = np.concatenate(rows), np.concatenate(errors), np.concatenate(soft)
-    Jw = J * w[:, None]
-    H, g = Jw.T @ J, Jw.T @ r
+    views = [p[0] for p in pairs]
+    index = np.concatenate([np.full(len(p[1]), i) for i, p in enumerate(pairs)])
+    points, targets, normals = (np.ascontiguousarray(np.concatenate([p[j] for p in pairs]), float) for j in (1, 2, 3))
+    X_CameraTask = np.stack([np.linalg.inv(v.X_TaskCamera) for v in views])
+    K = np.stack([np.asarray(v.K, float) for v in views])
+    H, g, residuals = normal_equations(points, targets, normals, index, np.asarray(X, float), X_CameraTask, K, c,
+                                       float(scale_px), float(slide))
     if prior is not None:  # (weights [6], the pose's offset from the start [6]): a pull back to the start
         weights, offset = prior
         H += np.diag(weights)
         g += weights * offset
     delta = -np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(6), g)
-    return delta, np.concatenate(residuals)
+    return delta, residuals
 
 
 def _offset(X: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:

@@ -13,6 +13,10 @@ import cv2
 import numpy as np
 import trimesh
 
+from tia_drake.perception.kernels import raster_box
+
+DRAWN_GROW = 0.4  # sample spacings: the area OpenCV's fillConvexPoly covers, which the tracker's IoUs were set on
+
 
 @dataclass(frozen=True)
 class MeshModel:
@@ -89,7 +93,8 @@ def render_silhouette(model: MeshModel, X_CameraTool: np.ndarray, K: np.ndarray,
                       supersample: int = 4) -> np.ndarray:
     """uint8 mask (1 inside) of the mesh's projection into an image of `shape` (H, W): a pixel is inside
     when at least half of it is covered (for straight edges: when its centre is), like a camera's label
-    image. Drawn `supersample` times finer within the projection's bounding box, then area-averaged."""
+    image. Sampled `supersample` x `supersample` times per pixel within the projection's bounding box, a
+    sample counted within DRAWN_GROW of a triangle, as a polygon fill marks the samples its edges cross."""
     uv = project(K, transform(X_CameraTool, model.vertices))
     h, w = shape
     mask = np.zeros(shape, np.uint8)
@@ -97,16 +102,10 @@ def render_silhouette(model: MeshModel, X_CameraTool: np.ndarray, K: np.ndarray,
     x1, y1 = np.minimum(np.ceil(uv.max(axis=0)).astype(int) + 2, [w, h])
     if x1 <= x0 or y1 <= y0:
         return mask
-    n = supersample
-    fine = np.zeros(((y1 - y0) * n, (x1 - x0) * n), np.uint8)
-    # fine pixel (i, j) has its centre at coarse (x0 - 0.5 + (j + 0.5) / n, ...)
-    corners = ((uv - [x0 - 0.5, y0 - 0.5]) * n - 0.5) * 4
     eye = np.linalg.inv(X_CameraTool)[:3, 3]  # faces turned away are covered by those turned to the camera
     front = np.einsum("ij,ij->i", model.face_normals, eye - model.face_centres) > 0
-    for triangle in np.round(corners[model.faces[front]]).astype(np.int32):  # one by one: fillPoly's even-odd
-        cv2.fillConvexPoly(fine, triangle, 255, lineType=cv2.LINE_8, shift=2)  # rule would cancel overlaps
-    coarse = cv2.resize(fine, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
-    mask[y0:y1, x0:x1] = coarse >= 128
+    mask[y0:y1, x0:x1] = raster_box(uv, model.faces, front, int(x0), int(y0), int(x1 - x0), int(y1 - y0), supersample,
+                                       DRAWN_GROW)
     return mask
 
 

@@ -43,6 +43,8 @@ class ToolTrack:
     X_TaskTool: np.ndarray  # [T, 4, 4], nan where lost
     status: np.ndarray  # [T] TRACKED, INITIALISED (global search) or LOST
     iou: np.ndarray  # [T] mean two-view silhouette IoU of the fit
+    searches: int = 0  # global searches made (a tracking again counts its own too)
+    fitted: np.ndarray | None = None  # [T, 4, 4] the fits before smoothing
 
 
 def _iou(a: np.ndarray, b: np.ndarray, ignore: np.ndarray) -> float:
@@ -50,21 +52,39 @@ def _iou(a: np.ndarray, b: np.ndarray, ignore: np.ndarray) -> float:
     return float(((a & b) & ~ignore).sum() / union) if union else 0.0
 
 
+@dataclass(frozen=True)
+class TrackerConfig:
+    """The tracker's tuning: what a fit must score, how widely it looks, how hard the global search tries."""
+
+    rotations: int = 1500  # seeded random rotations of the global search, for a view where no axis is seen
+    roi_px: int = 24  # a fit looks this far round its start's silhouette
+    lost_iou: float = 0.55  # a fit under this is lost: the global search runs
+    good_iou: float = 0.7  # a fit this good anchors its neighbour and ends the global search early
+    sweep_iou: float = 0.8  # the sweeps refit frames under this from their neighbours
+    seed: int = 0
+    flip_tie: float = 0.03  # IoUs this close cannot tell a half turn about the handle
+    grip_decisive_m: float = 0.04  # the hand says which half turn by this much or more ...
+    decisive_tie: float = 0.1  # ... unless the other fits better by this
+    hop_deg: float = 45.0  # the global search's winners turned up to this far ...
+    hop_step_deg: float = 5.0  # ... in these steps about three axes
+    hop_refits: int = 3  # of the turns, this many refit
+    prior_pairs: float = 0.5  # the pull of a fit back to its neighbour's pose, as that many outline pairs
+    rebackground_px: int = 200  # 0: one background; else tracked again where it moved this many pixels
+    fit_iterations: int = 12  # point-to-point pairings of a fit before its point-to-line ones
+
+
 class ToolTracker:
-    def __init__(self, tool: ToolModel, stereo: StereoBackend | None = None, rotations: int = 1500,
-                 roi_px: int = 24, lost_iou: float = 0.55, good_iou: float = 0.7, seed: int = 0,
-                 flip_tie: float = 0.03, grip_decisive_m: float = 0.04, decisive_tie: float = 0.1,
-                 hop_deg: float = 45.0, hop_step_deg: float = 5.0, hop_refits: int = 3, sweep_iou: float = 0.8,
-                 prior_pairs: float = 0.5, rebackground_px: int = 200, fit_iterations: int = 12):
+    def __init__(self, tool: ToolModel, config: TrackerConfig = TrackerConfig(), stereo: StereoBackend | None = None):
+        self.config = c = config
         self.model = MeshModel.from_trimesh(tool.mesh)
-        self.held, self.flip_tie = tool.held, flip_tie
-        self.grip_decisive_m, self.decisive_tie = grip_decisive_m, decisive_tie
+        self.held, self.flip_tie = tool.held, c.flip_tie
+        self.grip_decisive_m, self.decisive_tie = c.grip_decisive_m, c.decisive_tie
         self.flip = _turn(self.model.long_axis, self.model.centroid)
         axes = np.linalg.svd(np.eye(3) - np.outer(self.model.long_axis, self.model.long_axis))[0][:, :2]
-        steps = np.arange(hop_step_deg, hop_deg + 1e-9, hop_step_deg)
+        steps = np.arange(c.hop_step_deg, c.hop_deg + 1e-9, c.hop_step_deg)
         self.hops = [_turn(a, self.model.centroid, np.radians(s * d))
                      for d in steps for a in (self.model.long_axis, *axes.T) for s in (-1, 1)]
-        self.hop_refits = hop_refits
+        self.hop_refits = c.hop_refits
         self.turns = [Rotation.from_rotvec(np.radians(d) * a).as_matrix()
                       for a in (self.model.long_axis, *axes.T) for d in (-90, -30, 30, 90, 180)]
         self.flip_symmetric = any(pose_error(S, self.flip)[1] < 5.0 for S in self.model.symmetries)
@@ -72,13 +92,11 @@ class ToolTracker:
             self.held = None  # the half turn is a symmetry: both poses look and score the same
         self.evidence = ToolEvidence(tool.colours, tool.colours_complete)
         self.stereo = stereo or FeatureStereo()
-        self.rotations = Rotation.random(rotations, random_state=seed).as_matrix()
-        self.roi = np.ones((2 * roi_px + 1,) * 2, np.uint8)
-        self.lost_iou, self.good_iou, self.sweep_iou = lost_iou, good_iou, sweep_iou
-        # the contour fit's point-to-point pairings before its point-to-line ones: 12, not 30, moved hammer and
-        # scoop episodes' medians by under 0.02 deg and took 45 % of the Gauss-Newton steps away
-        self.prior_pairs, self.fit_iterations = prior_pairs, fit_iterations
-        self.rebackground_px = rebackground_px  # 0: one background; else redo it where it moved this many pixels
+        self.rotations = Rotation.random(c.rotations, random_state=c.seed).as_matrix()
+        self.roi = np.ones((2 * c.roi_px + 1,) * 2, np.uint8)
+        self.lost_iou, self.good_iou, self.sweep_iou = c.lost_iou, c.good_iou, c.sweep_iou
+        self.prior_pairs, self.fit_iterations = c.prior_pairs, c.fit_iterations
+        self.rebackground_px = c.rebackground_px
         self._nearest = None  # (hand masks, their nearest-hand-pixel maps) of the frame last fitted
 
     # -- evidence and fits ----------------------------------------------------------------
@@ -364,9 +382,14 @@ class ToolTracker:
         if max((np.abs(a.astype(np.int16) - s).max(axis=-1) > CHANGED_LEVELS).sum()
                for a, s in zip(again, stills)) < self.rebackground_px:
             return track
+        before = unknown
         unknown = [u | (cv2.dilate(seldom_free(m | k, 0.1).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0)
                    for u, m, k in zip(unknown, hand_masks, covered)]
-        return self._track(frames, Ks, X_TaskCamera, hand_masks, again, unknown, hints=track, own=own)
+        # a frame whose evidence near its pose is as before keeps its fit (only the background moved)
+        moved = [(np.abs(a.astype(np.int16) - s).max(axis=-1) > CHANGED_LEVELS) | (u != b)
+                 for a, s, u, b in zip(again, stills, unknown, before)]
+        again = self._track(frames, Ks, X_TaskCamera, hand_masks, again, unknown, hints=track, own=own, moved=moved)
+        return ToolTrack(again.X_TaskTool, again.status, again.iou, track.searches + again.searches)
 
     def covered(self, track: ToolTrack, Ks, X_TaskCamera, shape, grow_px: int = 4) -> list[np.ndarray]:
         """Per view [T, H, W] bool: the tracked tool's silhouettes, grown by `grow_px` (none where lost)."""
@@ -382,7 +405,7 @@ class ToolTracker:
         return out
 
     def _track(self, frames, Ks, X_TaskCamera, hand_masks, stills, unknown, progress=None,
-               hints: ToolTrack | None = None, own=None) -> ToolTrack:
+               hints: ToolTrack | None = None, own=None, moved=None) -> ToolTrack:
         """One tracking of the episode against these backgrounds (see track). `hints`, an earlier tracking's
         poses: each frame's fit starts from its hint too, so a global search is made only where none of the
         starts fits well: tracked again against the new background, hammer episode 0 made 9 global searches, not
@@ -391,6 +414,7 @@ class ToolTracker:
         fitted well (iou >= good_iou) are taken: a poor one (a golf club turned the wrong way in the first
         tracking) can win over the neighbour's start (soccer episode 0, `tia process`: 0.82 -> 0.79 deg median)."""
         T, V = len(frames[0]), len(frames)
+        searches = 0
         poses = np.full((T, 4, 4), np.nan)
         status = np.full(T, LOST)
         ious = np.zeros(T)
@@ -429,8 +453,20 @@ class ToolTracker:
             neighbour = poses[t - step] if 0 <= t - step < T and status[t - step] != LOST else None
             poses[t], status[t], ious[t] = self.equivalent(X, neighbour), how, iou
 
+        def unchanged(t):
+            """Whether frame t's hint stands: it fitted well and nothing `moved` within its region of interest."""
+            if hints is None or moved is None or hints.status[t] == LOST or hints.iou[t] < self.good_iou:
+                return False
+            sils = self._silhouettes(hints.fitted[t], Ks, list(X_TaskCamera[:, t]), moved[0].shape, supersample=1)
+            return not any((m & (cv2.dilate(sil.astype(np.uint8), self.roi) > 0)).any() for m, sil in zip(moved, sils))
+
         seen = [t for t in range(T) if not np.isnan(X_TaskCamera[:, t]).any()]
-        for t in seen:  # forward, with a global search wherever the fit is poor
+        for t in seen:  # forward, with a global search wherever the fit is lost
+            if unchanged(t):
+                poses[t], status[t], ious[t] = hints.fitted[t], hints.status[t], hints.iou[t]
+                if progress is not None:
+                    progress()
+                continue
             images, hands, near, contrasts, others = observe(t, 1)
             cams = [X_TaskCamera[v, t] for v in range(V)]
             best, best_iou, how = None, -1.0, TRACKED
@@ -441,9 +477,8 @@ class ToolTracker:
                 X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=anchor)
                 if iou > best_iou:
                     best, best_iou = X, iou
-            previous = ious[t - 1] if t > 0 and status[t - 1] != LOST else None
-            worse = previous is None or best_iou < previous - 0.05 or best_iou < self.lost_iou
-            if best_iou < self.good_iou and worse:  # a fit that got poor may be a local minimum: search afresh
+            if best_iou < self.lost_iou:  # lost (or nothing to start from): search afresh
+                searches += 1
                 colours = [self.evidence.initial(im, hm, st) for im, hm, st in zip(images, hands, stills)]
                 last = poses[t - 1] if t > 0 and status[t - 1] != LOST else None
                 X, iou = self.initialise(images, hands, colours, Ks, cams, near, previous=last, contrasts=contrasts)
@@ -473,7 +508,7 @@ class ToolTracker:
                         continue  # a neighbour's half-turned pose does not spread to a frame the hand holds right
                     if iou > ious[t] and iou >= self.lost_iou * 0.75:
                         accept(t, X, iou, TRACKED if status[t] == LOST else status[t], step)
-        return ToolTrack(smooth(poses, status != LOST), status, ious)
+        return ToolTrack(smooth(poses, status != LOST), status, ious, searches, poses)
 
 
 def _as_pair(fit) -> tuple[np.ndarray, float]:
