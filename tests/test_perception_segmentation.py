@@ -166,17 +166,30 @@ def test_hand_regions_away_from_the_arm_that_leaves_the_image_are_dropped():
     np.testing.assert_array_equal(attached_to_arm(inside), inside)
 
 
-def test_the_background_median_is_numpys_nanmedian_value_for_value():
-    """segmentation.nan_median (one sort) against np.nanmedian: odd and even counts, pixels with no value."""
+def test_the_background_is_numpys_masked_median_value_for_value():
+    """segmentation.background (a compiled per-pixel median) against np.nanmedian over the frames each pixel's
+    first mask with enough free frames leaves, then np.median over all: odd and even counts, a subsampled
+    video, and pixels that no mask leaves free."""
     import warnings
 
-    from tia_drake.perception.segmentation import nan_median
+    from tia_drake.perception.segmentation import background
 
     rng = np.random.default_rng(0)
-    for frames in (1, 2, 5, 24):
-        stack = rng.integers(0, 256, (frames, 30, 40, 3)).astype(np.float32)
-        stack[rng.random(stack.shape[:3]) < 0.4] = np.nan
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # the pixels without a value
-            expected = np.nanmedian(stack, axis=0)
-        assert np.array_equal(nan_median(stack), expected, equal_nan=True)
+    for count, least in ((1, 0.0), (2, 0.0), (5, 0.0), (24, 0.1), (50, 0.3)):
+        frames = rng.integers(0, 256, (count, 30, 40, 3), dtype=np.uint8)
+        masks = [rng.random((count, 30, 40)) < p for p in (0.8, 0.4)]
+        step = max(1, count // 24)
+        sub = frames[::step].astype(np.float64)
+        expected = np.median(sub, axis=0)
+        todo = np.ones((30, 40), bool)
+        for mask in masks:
+            stack = sub.copy()
+            stack[mask[::step]] = np.nan
+            free = (~mask[::step]).sum(axis=0) >= max(1.0, least * len(sub))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # the pixels without a value
+                median = np.nanmedian(stack, axis=0)
+            expected[todo & free] = median[todo & free]
+            todo &= ~free
+        np.testing.assert_array_equal(background(frames, *masks, least=least), expected.astype(np.uint8))
+        np.testing.assert_array_equal(background(frames), np.median(sub, axis=0).astype(np.uint8))

@@ -17,11 +17,10 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-from tia_drake.perception.kernels import normal_equations
-from tia_drake.perception.silhouette import MeshModel, contour_points, project, render_silhouette, transform
+from tia_drake.perception.kernels import nearest_within, normal_equations, visible_contour
+from tia_drake.perception.silhouette import DRAWN_GROW, MeshModel, project, render_silhouette, transform
 
 
 HALF_PIXEL = 0.5  # a binary mask's edge lies this far outside the centres of its outermost pixels
@@ -48,25 +47,32 @@ class ContourFit:
     iou: float  # mean over views of the silhouette's IoU with the tool mask, occluded pixels ignored
 
 
-def _outline(view: SilhouetteView, margin: int = 2) -> tuple[np.ndarray, np.ndarray]:
+def _outline(view: SilhouetteView, margin: int = 2, pad: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """The tool mask's outline that is the tool's own silhouette: (M, 2) pixel coordinates (x, y) and
-    (M, 2) unit normals pointing out of the mask."""
-    mask = view.tool_mask.astype(np.uint8)
+    (M, 2) unit normals pointing out of the mask. Worked out in the mask's bounding box grown by `pad`
+    pixels, more than the filters below reach."""
+    h, w = view.tool_mask.shape
+    bx, by, bw, bh = cv2.boundingRect(view.tool_mask.astype(np.uint8))
+    if bw == 0:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    x0, y0, x1, y1 = max(bx - pad, 0), max(by - pad, 0), min(bx + bw + pad, w), min(by + bh + pad, h)
+    mask = view.tool_mask[y0:y1, x0:x1].astype(np.uint8)
     edge = mask - cv2.erode(mask, np.ones((3, 3), np.uint8))
-    blocked = cv2.dilate(view.occluder_mask.astype(np.uint8), np.ones((2 * margin + 3,) * 2, np.uint8))
+    blocked = cv2.dilate(view.occluder_mask[y0:y1, x0:x1].astype(np.uint8), np.ones((2 * margin + 3,) * 2, np.uint8))
     edge[blocked > 0] = 0
-    edge[:margin], edge[-margin:], edge[:, :margin], edge[:, -margin:] = 0, 0, 0, 0
     y, x = np.nonzero(edge)
+    inside = (x + x0 >= margin) & (x + x0 < w - margin) & (y + y0 >= margin) & (y + y0 < h - margin)
+    y, x = y[inside], x[inside]
     # the silhouette's edge lies about half a pixel outside the centres of its outermost pixels
     smooth = cv2.GaussianBlur(mask.astype(np.float32), (5, 5), 1.0)
     gx, gy = cv2.Sobel(smooth, cv2.CV_32F, 1, 0)[y, x], cv2.Sobel(smooth, cv2.CV_32F, 0, 1)[y, x]
     normal = -np.stack([gx, gy], axis=1) / np.maximum(np.hypot(gx, gy), 1e-6)[:, None]
+    x, y = x + x0, y + y0
     offset = np.full(len(x), HALF_PIXEL)
     if view.contrast is not None:  # the pixel's cover, from its contrast over an inner pixel's: the edge within it
-        h, w = mask.shape
         xi = np.clip(np.round(x - INNER_PX * normal[:, 0]).astype(int), 0, w - 1)
         yi = np.clip(np.round(y - INNER_PX * normal[:, 1]).astype(int), 0, h - 1)
-        inner = np.where(mask[yi, xi] > 0, view.contrast[yi, xi], view.contrast[y, x])
+        inner = np.where(view.tool_mask[yi, xi], view.contrast[yi, xi], view.contrast[y, x])
         offset = np.clip(view.contrast[y, x] / np.maximum(inner, 1e-6), 0.0, 1.0) - 0.5
     return np.stack([x, y], axis=1) + offset[:, None] * normal, normal.astype(float)
 
@@ -81,22 +87,27 @@ def _pose(x: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:
     return X
 
 
-def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: float, slide: float = 0.0,
-                       prior=None):
+class _Cameras:
+    """The views' X_CameraTask [V, 4, 4] and K [V, 3, 3], as the kernels take them."""
+
+    def __init__(self, views: list[SilhouetteView]):
+        self.X_CameraTask = np.stack([np.linalg.inv(v.X_TaskCamera) for v in views])
+        self.K = np.stack([np.asarray(v.K, float) for v in views])
+
+
+def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: float, slide: float, prior,
+                       cameras: _Cameras):
     """One robust (soft-L1 weighted) Gauss-Newton step of the pose update [rotation vector about the tool
-    point `centre_T`, translation] (task frame) for the pairs (view, model points, outline points, outline
-    normals): a pair's residual is its pixel offset across the outline and `slide` times its offset along
-    it (0: point to line, a point may slide along the outline; 1: point to point). Returns the step and
-    the offsets across the outline [n] in pixels."""
-    c = transform(X, centre_T[None])[0]
-    views = [p[0] for p in pairs]
-    index = np.concatenate([np.full(len(p[1]), i) for i, p in enumerate(pairs)])
+    point `centre_T`, translation] (task frame) for the pairs (view index, model points, outline points,
+    outline normals): a pair's residual is its pixel offset across the outline and `slide` times its offset
+    along it (0: point to line, a point may slide along the outline; 1: point to point). `prior`, None or
+    (weights [6], the pose's offset from the start [6]): a pull back to the start. Returns the step and the
+    offsets across the outline [n] in pixels."""
+    index = np.concatenate([np.full(len(p[1]), p[0]) for p in pairs])
     points, targets, normals = (np.ascontiguousarray(np.concatenate([p[j] for p in pairs]), float) for j in (1, 2, 3))
-    X_CameraTask = np.stack([np.linalg.inv(v.X_TaskCamera) for v in views])
-    K = np.stack([np.asarray(v.K, float) for v in views])
-    H, g, residuals = normal_equations(points, targets, normals, index, np.asarray(X, float), X_CameraTask, K, c,
-                                       float(scale_px), float(slide))
-    if prior is not None:  # (weights [6], the pose's offset from the start [6]): a pull back to the start
+    H, g, residuals = normal_equations(points, targets, normals, index, X, cameras.X_CameraTask, cameras.K,
+                                       transform(X, centre_T[None])[0], float(scale_px), float(slide))
+    if prior is not None:
         weights, offset = prior
         H += np.diag(weights)
         g += weights * offset
@@ -147,20 +158,21 @@ def _grip_pairs(view: SilhouetteView, nearest: np.ndarray | None, X: np.ndarray,
 def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.ndarray, iterations: int = 30,
                  reach_px: float = 20.0, scale_px: float = 0.7, spacing: float = 0.001, refine: int = 8,
                  grip: np.ndarray | None = None, grip_weight: int = 20, nearest=None,
-                 prior_pairs: float = 0.0, anchor: np.ndarray | None = None) -> ContourFit:
+                 prior_pairs: float = 0.0, anchor: np.ndarray | None = None,
+                 settle: tuple[float, float] = (1e-5, 5e-6)) -> ContourFit:
     """The fitted pose from X_TaskTool. `grip`, a tool-frame point the hand holds (the occluder): where it
     projects outside the hand mask it is pulled to the nearest hand pixel, as `grip_weight` outline pairs.
     `nearest`: per view nearest_occluder_pixel of it, where the caller has it already (the same hand mask
     for every fit of a frame). `prior_pairs`: a pull back to X_TaskTool as strong as that many outline pairs
     a pixel off where a turn moves a point at the model's radius (or a shift moves the tool) by a pixel, in the
     point-to-line steps: a turn the outline barely sees (a round rod's roll) ends near the start, one it sees
-    is hardly slowed; towards `anchor` instead of the start where given."""
+    is hardly slowed; towards `anchor` instead of the start where given. `settle` (rad, m): a round of
+    three steps that moves the pose less than this ends its phase."""
     outlines = [_outline(v) for v in views]
     if grip is None:
         nearest = [None] * len(views)
     elif nearest is None:
         nearest = [nearest_occluder_pixel(v) for v in views]
-    trees = [cKDTree(o[0]) if len(o[0]) else None for o in outlines]
     X = np.array(X_TaskTool, float)
     X0 = X.copy() if anchor is None else np.array(anchor, float)
     weights = None
@@ -168,6 +180,7 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
         px_per_m = np.mean([v.K[0, 0] / max(transform(np.linalg.inv(v.X_TaskCamera) @ X, model.centroid[None])[0, 2],
                                             1e-3) for v in views])
         weights = prior_pairs * px_per_m**2 * np.r_[[model.radius**2] * 3, [1.0] * 3]
+    cameras = _Cameras(views)
     rms, inliers = float("nan"), 0.0
     # first each pair's whole offset counts (point to point: a wide basin), with a shrinking reach, until
     # the pose settles; then, up to `refine` more times, only the offset across the outline (point to line),
@@ -175,51 +188,26 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
     slide, it, refining = 1.0, 0, 0
     while True:
         reach = max(reach_px * (0.7 ** it), MIN_REACH_PX) if slide else MIN_REACH_PX
-        pairs = []  # per view: (view, model points T [n,3], outline points px [n,2], their normals [n,2])
-        matched, total = 0, 0
-        for view, outline, tree, hand in zip(views, outlines, trees, nearest):
-            if tree is None:
+        pairs, matched, total = [], 0, 0  # pairs per view: (view index, model points, outline points, normals)
+        for v, (view, (points, normals), hand) in enumerate(zip(views, outlines, nearest)):
+            if not len(points):
                 continue
-            X_CameraTool = np.linalg.inv(view.X_TaskCamera) @ X
-            P = contour_points(model, X_CameraTool, spacing)
-            uv = project(view.K, transform(X_CameraTool, P))
-            h, w = view.tool_mask.shape
-            inside = (uv[:, 0] >= 0) & (uv[:, 0] < w - 1) & (uv[:, 1] >= 0) & (uv[:, 1] < h - 1)
-            ij = np.clip(np.round(uv).astype(int), 0, [w - 1, h - 1])
-            hidden = view.occluder_mask[ij[:, 1], ij[:, 0]]
-            # rim edges behind the tool itself project inside its silhouette: only the outline counts
-            # (drawn at the pixels' own resolution: the test is to within 1.5 px)
-            sil = render_silhouette(model, X_CameraTool, view.K, (h, w), supersample=1)
-            corners = project(view.K, transform(X_CameraTool, model.vertices))
-            on_rim = np.zeros(len(uv), bool)
-            x0, y0 = np.maximum(np.floor(corners.min(axis=0)).astype(int) - 3, 0)
-            x1, y1 = np.minimum(np.ceil(corners.max(axis=0)).astype(int) + 4, [w, h])
-            if x1 > x0 and y1 > y0:  # distance to the silhouette's outline, within its bounding box only
-                box = sil[y0:y1, x0:x1]
-                rim = (box - cv2.erode(box, np.ones((3, 3), np.uint8))) == 0
-                to_rim = cv2.distanceTransform(rim.astype(np.uint8), cv2.DIST_L2, 3)
-                u, v = ij[:, 0] - x0, ij[:, 1] - y0
-                inbox = (u >= 0) & (u < x1 - x0) & (v >= 0) & (v < y1 - y0)
-                on_rim[inbox] = to_rim[v[inbox], u[inbox]] <= 1.5
-            keep = inside & ~hidden & on_rim
-            total += keep.sum()
-            d, k = tree.query(uv[keep], distance_upper_bound=reach)
-            ok = np.isfinite(d)
+            P, uv = visible_contour(model.vertices, model.faces, model.edges, model.edge_faces, model.face_normals,
+                                    model.face_centres, cameras.X_CameraTask[v] @ X, cameras.K[v],
+                                    view.occluder_mask, spacing, DRAWN_GROW)
+            total += len(P)
+            k, _ = nearest_within(uv, points, reach)
+            ok = k >= 0
             matched += ok.sum()
-            points, normals = outline
-            model_pts, targets, across = [P[keep][ok]], [points[k[ok]]], [normals[k[ok]]]
+            found = [(P[ok], points[k[ok]], normals[k[ok]])]
             # the other side: every outline pixel pulls its nearest projected contour point
-            if keep.any():
-                d2, k2 = cKDTree(uv[keep]).query(points, distance_upper_bound=reach)
-                ok2 = np.isfinite(d2)
-                model_pts.append(P[keep][k2[ok2]])
-                targets.append(points[ok2])
-                across.append(normals[ok2])
+            k2, _ = nearest_within(points, uv, reach)
+            ok2 = k2 >= 0
+            found.append((P[k2[ok2]], points[ok2], normals[ok2]))
             held = None if grip is None else _grip_pairs(view, hand, X, grip, grip_weight)
             if held is not None:
-                for found, more in zip((model_pts, targets, across), held):
-                    found.append(more)
-            pairs.append((view, *map(np.concatenate, (model_pts, targets, across))))
+                found.append(held)
+            pairs.append((v, *(np.concatenate(part) for part in zip(*found))))
         inliers = matched / max(total, 1)
         if not pairs or sum(len(p[1]) for p in pairs) < 12:
             break
@@ -228,12 +216,12 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
             # the pull back to the start acts in the point-to-line steps only, once the fit is in its basin: a
             # pull from the first step on held a golf club's kick back out of it (soccer episode 0: 0.3 -> 3.4 deg)
             prior = None if weights is None or slide else (weights, _offset(X, X0, model.centroid))
-            delta, r = _gauss_newton_step(pairs, X, model.centroid, scale_px, slide, prior)
+            delta, r = _gauss_newton_step(pairs, X, model.centroid, scale_px, slide, prior, cameras)
             X = _pose(delta, X, model.centroid)
             step += np.abs(delta)
         good = np.abs(r) < 3 * scale_px
         rms = float(np.sqrt(np.mean(r[good] ** 2))) if good.any() else float("nan")
-        settled = np.linalg.norm(step[:3]) < 1e-5 and np.linalg.norm(step[3:]) < 5e-6
+        settled = np.linalg.norm(step[:3]) < settle[0] and np.linalg.norm(step[3:]) < settle[1]
         it, refining = it + 1, refining + (slide == 0.0)
         if slide and (settled or it >= iterations):
             slide = 0.0

@@ -77,16 +77,15 @@ def normal_equations(points: np.ndarray, targets: np.ndarray, normals: np.ndarra
     g = np.zeros(6)
     across_all = np.empty(points.shape[0])
     row = np.empty(6)
-    a = np.empty(3)
     for k in range(points.shape[0]):
         v = view[k]
-        p = np.empty(3)
-        for i in range(3):
-            p[i] = X[i, 0] * points[k, 0] + X[i, 1] * points[k, 1] + X[i, 2] * points[k, 2] + X[i, 3]
-        C = X_CameraTask[v]
-        x = C[0, 0] * p[0] + C[0, 1] * p[1] + C[0, 2] * p[2] + C[0, 3]
-        y = C[1, 0] * p[0] + C[1, 1] * p[1] + C[1, 2] * p[2] + C[1, 3]
-        z = max(C[2, 0] * p[0] + C[2, 1] * p[1] + C[2, 2] * p[2] + C[2, 3], 1e-6)
+        px = X[0, 0] * points[k, 0] + X[0, 1] * points[k, 1] + X[0, 2] * points[k, 2] + X[0, 3]
+        py = X[1, 0] * points[k, 0] + X[1, 1] * points[k, 1] + X[1, 2] * points[k, 2] + X[1, 3]
+        pz = X[2, 0] * points[k, 0] + X[2, 1] * points[k, 1] + X[2, 2] * points[k, 2] + X[2, 3]
+        x = X_CameraTask[v, 0, 0] * px + X_CameraTask[v, 0, 1] * py + X_CameraTask[v, 0, 2] * pz + X_CameraTask[v, 0, 3]
+        y = X_CameraTask[v, 1, 0] * px + X_CameraTask[v, 1, 1] * py + X_CameraTask[v, 1, 2] * pz + X_CameraTask[v, 1, 3]
+        z = max(X_CameraTask[v, 2, 0] * px + X_CameraTask[v, 2, 1] * py + X_CameraTask[v, 2, 2] * pz
+                + X_CameraTask[v, 2, 3], 1e-6)
         fx, fy = K[v, 0, 0], K[v, 1, 1]
         du_ = fx * x / z + K[v, 0, 2] - targets[k, 0]
         dv_ = fy * y / z + K[v, 1, 2] - targets[k, 1]
@@ -95,17 +94,297 @@ def normal_equations(points: np.ndarray, targets: np.ndarray, normals: np.ndarra
         along = slide * (nx * dv_ - ny * du_)
         across_all[k] = across
         w = 1.0 / np.sqrt(1.0 + (across * across + along * along) / (scale_px * scale_px))
-        d0, d1, d2 = p[0] - centre[0], p[1] - centre[1], p[2] - centre[2]
+        d0, d1, d2 = px - centre[0], py - centre[1], pz - centre[2]
+        # d pixel / d p_Task: [fx / z, 0, -fx x / z^2] and [0, fy / z, -fy y / z^2], rotated to the task frame
+        du0 = fx / z * X_CameraTask[v, 0, 0] - fx * x / (z * z) * X_CameraTask[v, 2, 0]
+        du1 = fx / z * X_CameraTask[v, 0, 1] - fx * x / (z * z) * X_CameraTask[v, 2, 1]
+        du2 = fx / z * X_CameraTask[v, 0, 2] - fx * x / (z * z) * X_CameraTask[v, 2, 2]
+        dv0 = fy / z * X_CameraTask[v, 1, 0] - fy * y / (z * z) * X_CameraTask[v, 2, 0]
+        dv1 = fy / z * X_CameraTask[v, 1, 1] - fy * y / (z * z) * X_CameraTask[v, 2, 1]
+        dv2 = fy / z * X_CameraTask[v, 1, 2] - fy * y / (z * z) * X_CameraTask[v, 2, 2]
         for part in range(2 if slide != 0.0 else 1):
-            for i in range(3):  # d pixel / d p_Task along the normal (part 0) or the outline (part 1)
-                du = fx / z * C[0, i] - fx * x / (z * z) * C[2, i]
-                dv = fy / z * C[1, i] - fy * y / (z * z) * C[2, i]
-                a[i] = nx * du + ny * dv if part == 0 else slide * (nx * dv - ny * du)
-            r = across if part == 0 else along
-            row[0], row[1], row[2] = d1 * a[2] - d2 * a[1], d2 * a[0] - d0 * a[2], d0 * a[1] - d1 * a[0]
-            row[3], row[4], row[5] = a[0], a[1], a[2]
+            if part == 0:  # the offset across the outline
+                a0, a1, a2, r = nx * du0 + ny * dv0, nx * du1 + ny * dv1, nx * du2 + ny * dv2, across
+            else:  # along it
+                a0, a1, a2 = slide * (nx * dv0 - ny * du0), slide * (nx * dv1 - ny * du1), slide * (nx * dv2 - ny * du2)
+                r = along
+            row[0], row[1], row[2] = d1 * a2 - d2 * a1, d2 * a0 - d0 * a2, d0 * a1 - d1 * a0
+            row[3], row[4], row[5] = a0, a1, a2
             for i in range(6):
                 g[i] += w * row[i] * r
-                for j in range(6):
+                for j in range(i, 6):
                     H[i, j] += w * row[i] * row[j]
+    for i in range(6):
+        for j in range(i):
+            H[i, j] = H[j, i]
     return H, g, across_all
+
+
+@numba.njit(cache=True, nogil=True)
+def _dlt(P: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """The task-frame point whose projections by P [2, 3, 4] are nearest uv [2, 2] (linear triangulation)."""
+    A = np.empty((4, 4))
+    for v in range(2):
+        for j in range(4):
+            A[2 * v, j] = uv[v, 0] * P[v, 2, j] - P[v, 0, j]
+            A[2 * v + 1, j] = uv[v, 1] * P[v, 2, j] - P[v, 1, j]
+    h = np.linalg.svd(A)[2][3]
+    return h[:3] / h[3]
+
+
+@numba.njit(cache=True, nogil=True)
+def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.ndarray, vertices: np.ndarray,
+                     faces: np.ndarray, face_normals: np.ndarray, face_centres: np.ndarray, X_CameraTask: np.ndarray,
+                     K_small: np.ndarray, P: np.ndarray, targets: np.ndarray, evidence: np.ndarray,
+                     hidden: np.ndarray, scale: float, n: int, grow: float):
+    """The global search's first score of each rotation [N, 3, 3] (tool in task frame): the tool with its
+    centroid at `centre` is moved once so that each view's visible silhouette centroid falls on `targets`
+    [2, 2] (pixels of the `scale`d images evidence / hidden [2, h, w]), and scored by the mean two-view IoU
+    of its silhouettes, so moved, with the evidence (hidden pixels left out). Returns (scores [N],
+    translations [N, 3] of the moved poses). K_small: the scaled intrinsics; P [2, 3, 4]: full-size
+    projection matrices."""
+    count = rotations.shape[0]
+    h, w = evidence.shape[1], evidence.shape[2]
+    seen_evidence = np.zeros(2)
+    for v in range(2):
+        for i in range(h):
+            for j in range(w):
+                if evidence[v, i, j] and not hidden[v, i, j]:
+                    seen_evidence[v] += 1
+    scores = np.zeros(count)
+    translations = np.empty((count, 3))
+    for c in range(count):
+        R = rotations[c]
+        t = centre - R @ centroid
+        translations[c] = t
+        boxes = []
+        corrected = np.empty((2, 2))
+        centre_px = np.empty((2, 2))
+        empty = False
+        for v in range(2):
+            C = X_CameraTask[v]
+            Rc = C[:3, :3] @ R
+            tc = C[:3, :3] @ t + C[:3, 3]
+            uv = np.empty((vertices.shape[0], 2))
+            for k in range(vertices.shape[0]):
+                q = Rc @ vertices[k] + tc
+                z = max(q[2], 1e-6)
+                uv[k, 0] = K_small[v, 0, 0] * q[0] / z + K_small[v, 0, 2]
+                uv[k, 1] = K_small[v, 1, 1] * q[1] / z + K_small[v, 1, 2]
+            eye = R.T @ (-(C[:3, :3].T @ C[:3, 3]) - t)  # the camera's position in the tool frame
+            front = np.empty(faces.shape[0], np.bool_)
+            for f in range(faces.shape[0]):
+                front[f] = (face_normals[f, 0] * (eye[0] - face_centres[f, 0]) + face_normals[f, 1]
+                            * (eye[1] - face_centres[f, 1]) + face_normals[f, 2] * (eye[2] - face_centres[f, 2])) > 0
+            x0 = max(int(np.floor(uv[:, 0].min())) - 1, 0)
+            y0 = max(int(np.floor(uv[:, 1].min())) - 1, 0)
+            x1 = min(int(np.ceil(uv[:, 0].max())) + 2, w)
+            y1 = min(int(np.ceil(uv[:, 1].max())) + 2, h)
+            if x1 <= x0 or y1 <= y0:
+                box = np.zeros((1, 1), np.uint8)
+                x0, y0 = 0, 0
+            else:
+                box = raster_box(uv, faces, front, x0, y0, x1 - x0, y1 - y0, n, grow)
+            boxes.append((box, x0, y0))
+            m00, m10, m01 = 0.0, 0.0, 0.0
+            for i in range(box.shape[0]):
+                for j in range(box.shape[1]):
+                    if box[i, j] and not hidden[v, y0 + i, x0 + j]:
+                        m00 += 1.0
+                        m10 += x0 + j
+                        m01 += y0 + i
+            q = C[:3, :3] @ centre + C[:3, 3]
+            centre_px[v, 0] = K_small[v, 0, 0] * q[0] / q[2] + K_small[v, 0, 2]
+            centre_px[v, 1] = K_small[v, 1, 1] * q[1] / q[2] + K_small[v, 1, 2]
+            if m00 == 0.0:
+                empty = True
+            else:
+                corrected[v, 0] = (centre_px[v, 0] + targets[v, 0] - m10 / m00) / scale
+                corrected[v, 1] = (centre_px[v, 1] + targets[v, 1] - m01 / m00) / scale
+        shifts = np.zeros((2, 2), np.int64)
+        if not empty:
+            p = _dlt(P, corrected)
+            translations[c] = p - R @ centroid
+            for v in range(2):
+                C = X_CameraTask[v]
+                q = C[:3, :3] @ p + C[:3, 3]
+                shifts[v, 0] = int(np.round(K_small[v, 0, 0] * q[0] / q[2] + K_small[v, 0, 2] - centre_px[v, 0]))
+                shifts[v, 1] = int(np.round(K_small[v, 1, 1] * q[1] / q[2] + K_small[v, 1, 2] - centre_px[v, 1]))
+        total = 0.0
+        for v in range(2):
+            box, x0, y0 = boxes[v]
+            inter, extra = 0.0, 0.0
+            for i in range(box.shape[0]):
+                for j in range(box.shape[1]):
+                    if not box[i, j]:
+                        continue
+                    y, x = y0 + i + shifts[v, 1], x0 + j + shifts[v, 0]
+                    if y < 0 or y >= h or x < 0 or x >= w or hidden[v, y, x]:
+                        continue
+                    if evidence[v, y, x]:
+                        inter += 1.0
+                    else:
+                        extra += 1.0
+            union = seen_evidence[v] + extra
+            total += inter / union if union > 0 else 0.0
+        scores[c] = total / 2.0
+    return scores, translations
+
+
+@numba.njit(cache=True, nogil=True)
+def nearest_within(queries: np.ndarray, points: np.ndarray, reach: float):
+    """For each query [Q, 2], the index of the nearest of `points` [P, 2] closer than `reach` (-1 where
+    none is) and its distance (inf where none): a uniform grid of cells `reach` wide, so each query reads
+    its own cell and the eight round it."""
+    count = queries.shape[0]
+    index = np.full(count, -1, np.int64)
+    distance = np.full(count, np.inf)
+    if points.shape[0] == 0 or count == 0:
+        return index, distance
+    lo_x, lo_y = points[:, 0].min(), points[:, 1].min()
+    cell = max(reach, 1e-6)
+    nx = int((points[:, 0].max() - lo_x) / cell) + 1
+    ny = int((points[:, 1].max() - lo_y) / cell) + 1
+    owner = np.empty(points.shape[0], np.int64)
+    starts = np.zeros(nx * ny + 1, np.int64)
+    for k in range(points.shape[0]):
+        owner[k] = int((points[k, 1] - lo_y) / cell) * nx + int((points[k, 0] - lo_x) / cell)
+        starts[owner[k] + 1] += 1
+    for c in range(nx * ny):
+        starts[c + 1] += starts[c]
+    order = np.empty(points.shape[0], np.int64)
+    fill = starts[:-1].copy()
+    for k in range(points.shape[0]):
+        order[fill[owner[k]]] = k
+        fill[owner[k]] += 1
+    for q in range(count):
+        cx = int(np.floor((queries[q, 0] - lo_x) / cell))
+        cy = int(np.floor((queries[q, 1] - lo_y) / cell))
+        best, best_d = -1, reach * reach
+        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                c = gy * nx + gx
+                for s in range(starts[c], starts[c + 1]):
+                    k = order[s]
+                    dx, dy = points[k, 0] - queries[q, 0], points[k, 1] - queries[q, 1]
+                    d = dx * dx + dy * dy
+                    if d < best_d:
+                        best, best_d = k, d
+        if best >= 0:
+            index[q], distance[q] = best, np.sqrt(best_d)
+    return index, distance
+
+
+@numba.njit(cache=True, nogil=True)
+def visible_contour(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, edge_faces: np.ndarray,
+                    face_normals: np.ndarray, face_centres: np.ndarray, X_CameraTool: np.ndarray, K: np.ndarray,
+                    occluder: np.ndarray, spacing: float, grow: float):
+    """The tool-frame points of the mesh's occluding contour (one every `spacing` metres along each edge
+    between a face turned to the camera and one turned away) that this view sees as the silhouette's
+    outline: inside the image, not behind the `occluder` mask [H, W], and within a pixel (3 x 3) of the
+    outline of the silhouette drawn at the image's resolution (rim edges behind the tool itself project
+    inside it). Returns (points [m, 3], their pixels [m, 2])."""
+    h, w = occluder.shape
+    R = np.ascontiguousarray(X_CameraTool[:3, :3])
+    t = np.ascontiguousarray(X_CameraTool[:3, 3])
+    eye = -(R.T @ t)  # the camera in the tool frame
+    front = np.empty(faces.shape[0], np.bool_)
+    for f in range(faces.shape[0]):
+        front[f] = (face_normals[f, 0] * (eye[0] - face_centres[f, 0]) + face_normals[f, 1] * (eye[1] - face_centres[f, 1])
+                    + face_normals[f, 2] * (eye[2] - face_centres[f, 2])) > 0
+    uv_v = np.empty((vertices.shape[0], 2))
+    for k in range(vertices.shape[0]):
+        qx = R[0, 0] * vertices[k, 0] + R[0, 1] * vertices[k, 1] + R[0, 2] * vertices[k, 2] + t[0]
+        qy = R[1, 0] * vertices[k, 0] + R[1, 1] * vertices[k, 1] + R[1, 2] * vertices[k, 2] + t[1]
+        qz = max(R[2, 0] * vertices[k, 0] + R[2, 1] * vertices[k, 1] + R[2, 2] * vertices[k, 2] + t[2], 1e-6)
+        uv_v[k, 0] = K[0, 0] * qx / qz + K[0, 2]
+        uv_v[k, 1] = K[1, 1] * qy / qz + K[1, 2]
+    x0 = max(int(np.floor(uv_v[:, 0].min())) - 3, 0)
+    y0 = max(int(np.floor(uv_v[:, 1].min())) - 3, 0)
+    x1 = min(int(np.ceil(uv_v[:, 0].max())) + 4, w)
+    y1 = min(int(np.ceil(uv_v[:, 1].max())) + 4, h)
+    rim = np.zeros((max(y1 - y0, 1), max(x1 - x0, 1)), np.bool_)
+    if x1 > x0 and y1 > y0:
+        box = raster_box(uv_v, faces, front, x0, y0, x1 - x0, y1 - y0, 1, grow)
+        bh, bw = box.shape
+        for i in range(bh):
+            for j in range(bw):
+                if box[i, j]:  # an outline pixel: inside, with a neighbour outside (the box's border is inside)
+                    for a in range(max(i - 1, 0), min(i + 2, bh)):
+                        for b in range(max(j - 1, 0), min(j + 2, bw)):
+                            if not box[a, b]:
+                                rim[i, j] = True
+    total = 0
+    for e in range(edges.shape[0]):
+        if front[edge_faces[e, 0]] != front[edge_faces[e, 1]]:
+            i0, i1 = edges[e, 0], edges[e, 1]
+            length = np.sqrt((vertices[i1, 0] - vertices[i0, 0]) ** 2 + (vertices[i1, 1] - vertices[i0, 1]) ** 2
+                             + (vertices[i1, 2] - vertices[i0, 2]) ** 2)
+            total += max(1, int(np.ceil(length / spacing)))
+    points = np.empty((total, 3))
+    pixels = np.empty((total, 2))
+    m = 0
+    rh, rw = rim.shape
+    for e in range(edges.shape[0]):
+        if front[edge_faces[e, 0]] == front[edge_faces[e, 1]]:
+            continue
+        i0, i1 = edges[e, 0], edges[e, 1]
+        ax, ay, az = vertices[i0, 0], vertices[i0, 1], vertices[i0, 2]
+        bx, by, bz = vertices[i1, 0] - ax, vertices[i1, 1] - ay, vertices[i1, 2] - az
+        n = max(1, int(np.ceil(np.sqrt(bx * bx + by * by + bz * bz) / spacing)))
+        for s in range(n):
+            f = (s + 0.5) / n
+            px, py, pz = ax + f * bx, ay + f * by, az + f * bz
+            qx = R[0, 0] * px + R[0, 1] * py + R[0, 2] * pz + t[0]
+            qy = R[1, 0] * px + R[1, 1] * py + R[1, 2] * pz + t[1]
+            qz = max(R[2, 0] * px + R[2, 1] * py + R[2, 2] * pz + t[2], 1e-6)
+            u, v = K[0, 0] * qx / qz + K[0, 2], K[1, 1] * qy / qz + K[1, 2]
+            if not (u >= 0 and u < w - 1 and v >= 0 and v < h - 1):
+                continue
+            i, j = int(np.round(v)), int(np.round(u))
+            if occluder[i, j]:
+                continue
+            near = False
+            for a_ in range(max(i - 1 - y0, 0), min(i + 2 - y0, rh)):
+                for b_ in range(max(j - 1 - x0, 0), min(j + 2 - x0, rw)):
+                    if rim[a_, b_]:
+                        near = True
+            if near:
+                points[m, 0], points[m, 1], points[m, 2] = px, py, pz
+                pixels[m, 0], pixels[m, 1] = u, v
+                m += 1
+    return points[:m], pixels[:m]
+
+
+@numba.njit(cache=True, nogil=True)
+def masked_median(frames: np.ndarray, masks: np.ndarray, need: float) -> np.ndarray:
+    """uint8 [H, W, C]: per pixel and channel the median (the two middle values' mean, rounded down) over the
+    frames [N, H, W, C] that the first of `masks` [M, N, H, W] leaving at least `need` of them free leaves
+    free; over all frames where none does."""
+    n, h, w, channels = frames.shape
+    out = np.empty((h, w, channels), np.uint8)
+    values = np.empty(n, np.int64)
+    for i in range(h):
+        for j in range(w):
+            chosen = -1
+            for m in range(masks.shape[0]):
+                free = 0
+                for k in range(n):
+                    if not masks[m, k, i, j]:
+                        free += 1
+                if free >= need:
+                    chosen = m
+                    break
+            for c in range(channels):
+                count = 0
+                for k in range(n):
+                    if chosen < 0 or not masks[chosen, k, i, j]:
+                        value = frames[k, i, j, c]
+                        s = count  # insertion into the sorted run
+                        while s > 0 and values[s - 1] > value:
+                            values[s] = values[s - 1]
+                            s -= 1
+                        values[s] = value
+                        count += 1
+                out[i, j, c] = (values[(count - 1) // 2] + values[count // 2]) // 2
+    return out

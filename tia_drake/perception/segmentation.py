@@ -22,6 +22,8 @@ from typing import Protocol
 import cv2
 import numpy as np
 
+from tia_drake.perception.kernels import masked_median
+
 from tia_drake.perception.task_frame import PerceptionError
 
 RGB = tuple[float, float, float]
@@ -78,18 +80,9 @@ def background(frames: np.ndarray, *exclude: np.ndarray, least: float = 0.0) -> 
     Several masks, strictest first: where one leaves a pixel no frame (or under `least` of them: a few
     frames left over are its outliers), the next is tried, then none."""
     step = max(1, len(frames) // 24)
-    out = np.median(frames[::step], axis=0)
-    todo = np.ones(frames.shape[1:3], bool)
-    for mask in exclude:
-        stack = frames[::step].astype(np.float32)
-        stack[mask[::step]] = np.nan
-        still = nan_median(stack)
-        found = todo & ~seldom_free(mask, least)
-        out[found] = still[found]
-        todo &= ~found
-        if not todo.any():
-            break
-    return out.astype(np.uint8)
+    sub = np.ascontiguousarray(frames[::step])
+    masks = np.stack([m[::step] for m in exclude]) if exclude else np.zeros((0, *sub.shape[:3]), bool)
+    return masked_median(sub, masks, max(1.0, least * len(sub)))
 
 
 def seldom_free(covered: np.ndarray, least: float) -> np.ndarray:
@@ -97,18 +90,6 @@ def seldom_free(covered: np.ndarray, least: float) -> np.ndarray:
     background() takes its median over (its background is then a guess)."""
     step = max(1, len(covered) // 24)
     return (~covered[::step]).sum(axis=0) < max(1.0, least * len(covered[::step]))
-
-
-def nan_median(stack: np.ndarray) -> np.ndarray:
-    """np.nanmedian(stack, axis=0) of a float32 stack, value for value (nan where a pixel has no value),
-    by one sort (NaN sorts last) instead of a masked median: 5.2 s -> 0.27 s for 31 frames of 640x480."""
-    ordered = np.sort(stack, axis=0)
-    count = np.sum(~np.isnan(stack), axis=0)
-    low = np.take_along_axis(ordered, np.clip((count - 1) // 2, 0, len(stack) - 1)[None], 0)[0]
-    high = np.take_along_axis(ordered, np.clip(count // 2, 0, len(stack) - 1)[None], 0)[0]
-    out = (low + high) / np.float32(2)
-    out[count == 0] = np.nan
-    return out
 
 
 def moving_parts(mask: np.ndarray, changed: np.ndarray, fraction: float, min_px: int = 0) -> np.ndarray:

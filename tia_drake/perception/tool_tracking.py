@@ -31,7 +31,8 @@ from tia_drake.perception.contour_fit import SilhouetteView, nearest_occluder_pi
 from tia_drake.perception.evidence import CHANGED_LEVELS, ToolEvidence
 from tia_drake.perception.poses import pose_error, smooth
 from tia_drake.perception.segmentation import background, lookup, seldom_free
-from tia_drake.perception.silhouette import MeshModel, project, render_silhouette, transform
+from tia_drake.perception.kernels import place_candidates
+from tia_drake.perception.silhouette import DRAWN_GROW, MeshModel, render_silhouette, transform
 from tia_drake.perception.stereo import FeatureStereo, StereoBackend, projection_matrix, triangulate
 from tia_drake.perception.tool_model import ToolModel
 
@@ -71,6 +72,8 @@ class TrackerConfig:
     prior_pairs: float = 0.5  # the pull of a fit back to its neighbour's pose, as that many outline pairs
     rebackground_px: int = 200  # 0: one background; else tracked again where it moved this many pixels
     fit_iterations: int = 12  # point-to-point pairings of a fit before its point-to-line ones
+    settle_rad: float = 1e-5  # a fit's phase ends where three steps turn the tool less than this ...
+    settle_m: float = 5e-6  # ... and move it less than this
 
 
 class ToolTracker:
@@ -96,6 +99,7 @@ class ToolTracker:
         self.roi = np.ones((2 * c.roi_px + 1,) * 2, np.uint8)
         self.lost_iou, self.good_iou, self.sweep_iou = c.lost_iou, c.good_iou, c.sweep_iou
         self.prior_pairs, self.fit_iterations = c.prior_pairs, c.fit_iterations
+        self.settle = (c.settle_rad, c.settle_m)
         self.rebackground_px = c.rebackground_px
         self._nearest = None  # (hand masks, their nearest-hand-pixel maps) of the frame last fitted
 
@@ -124,12 +128,13 @@ class ToolTracker:
             views.append(SilhouetteView(K, X_TC, colour & roi, occluder, contrast))
         prior = 0.0 if anchor is None else self.prior_pairs
         if self.held is None:
-            return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, prior_pairs=prior, anchor=anchor))
+            return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, prior_pairs=prior, anchor=anchor,
+                                         settle=self.settle))
         # the hand's nearest-pixel map, once per hand mask (a frame's fits all share it)
         if self._nearest is None or any(a is not b for a, b in zip(self._nearest[0], hands)):
             self._nearest = (list(hands), [nearest_occluder_pixel(SilhouetteView(K, X_TC, hand, hand))
                                            for K, X_TC, hand in zip(Ks, X_TaskCameras, hands)])
-        return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, grip=self.held[0],
+        return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, grip=self.held[0], settle=self.settle,
                                      nearest=self._nearest[1], prior_pairs=prior, anchor=anchor))
 
     # -- global initialisation ----------------------------------------------------------------
@@ -151,31 +156,20 @@ class ToolTracker:
         near = found.p_Task[np.linalg.norm(found.p_Task - p[0], axis=1) < self.model.radius]
         return np.median(near, axis=0) if len(near) >= 8 else p[0]
 
-    def _placed(self, R, centre, Ks, X_TaskCameras, targets, hidden, shape, scale):
-        """The pose with rotation R whose silhouettes' centroids fall on `targets` (one pixel per view),
-        found by moving `centre` once: render, measure the offset per view, triangulate the corrected
-        centroids."""
-        X = np.eye(4)
-        X[:3, :3], X[:3, 3] = R, centre - R @ self.model.centroid
-        sils = self._silhouettes(X, Ks, X_TaskCameras, shape, scale, supersample=2)  # a coarse score is enough
-        corrected = []
-        for sil, K, X_TC, target, occluded in zip(sils, Ks, X_TaskCameras, targets, hidden):
-            m = cv2.moments((sil & ~occluded).astype(np.uint8), binaryImage=True)
-            if m["m00"] == 0:
-                return X, sils
-            uv = project(np.diag([scale, scale, 1.0]) @ K, transform(np.linalg.inv(X_TC), centre[None]))[0]
-            corrected.append([(uv + target - [m["m10"] / m["m00"], m["m01"] / m["m00"]]) / scale])
-        P = [projection_matrix(K, X_TC) for K, X_TC in zip(Ks, X_TaskCameras)]
-        p, _ = triangulate(P[0], P[1], corrected[0], corrected[1])
-        X[:3, 3] = p[0] - R @ self.model.centroid
-        # the moved silhouettes, as the first ones shifted in each image (the move is small)
-        moved = []
-        for sil, K, X_TC in zip(sils, Ks, X_TaskCameras):
-            Ks_ = np.diag([scale, scale, 1.0]) @ K
-            before, after = (project(Ks_, transform(np.linalg.inv(X_TC), q[None]))[0] for q in (centre, p[0]))
-            shift = np.float32([[1, 0, after[0] - before[0]], [0, 1, after[1] - before[1]]])
-            moved.append(cv2.warpAffine(sil.astype(np.uint8), shift, sil.shape[::-1], flags=cv2.INTER_NEAREST) > 0)
-        return X, moved
+    def _placed(self, rotations, centre, Ks, X_TaskCameras, targets, evidence, hidden, scale):
+        """Per rotation [N, 3, 3], the pose whose silhouettes' centroids fall on `targets` (one pixel per view
+        of the `scale`d `evidence` and `hidden` masks), found by moving `centre` once, and the mean two-view
+        IoU of its silhouettes there with the evidence: (scores [N], poses [N, 4, 4])."""
+        m = self.model
+        K_small = np.stack([np.diag([scale, scale, 1.0]) @ K for K in Ks])
+        scores, translations = place_candidates(
+            np.ascontiguousarray(rotations, float), np.asarray(centre, float), m.centroid, m.vertices, m.faces,
+            m.face_normals, m.face_centres, np.stack([np.linalg.inv(X) for X in X_TaskCameras]), K_small,
+            np.stack([projection_matrix(K, X) for K, X in zip(Ks, X_TaskCameras)]), np.asarray(targets, float),
+            np.stack(evidence), np.stack(hidden), scale, 2, DRAWN_GROW)  # a coarse score is enough
+        poses = np.tile(np.eye(4), (len(rotations), 1, 1))
+        poses[:, :3, :3], poses[:, :3, 3] = rotations, translations
+        return scores, poses
 
     def _axis(self, evidence, Ks, X_TaskCameras) -> np.ndarray | None:
         """The tool's long axis in the task frame: each view's principal line of the tool's pixels spans a
@@ -253,11 +247,7 @@ class ToolTracker:
                 group = np.concatenate([priors, group])
             if not len(group):
                 continue
-            scores, placed = np.zeros(len(group)), []
-            for i, R in enumerate(group):
-                X, sils = self._placed(R, centre, Ks, X_TaskCameras, targets, hidden, small, scale)
-                placed.append(X)
-                scores[i] = np.mean([_iou(s, e, o) for s, e, o in zip(sils, shrink, hidden)])
+            scores, placed = self._placed(group, centre, Ks, X_TaskCameras, targets, shrink, hidden, scale)
             chosen = list(np.argsort(-scores)[:keep]) + ([0] if g == 0 and len(priors) else [])
             fits += [self._fit(placed[i], contrasts, hands, seen, Ks, X_TaskCameras) for i in dict.fromkeys(chosen)]
             if max(f[1] for f in fits) >= self.good_iou:  # the axis-guided search did it; no need for the random set
