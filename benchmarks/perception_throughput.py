@@ -31,6 +31,7 @@ def main() -> None:
     parser.add_argument("--segmenter", default=str(SEGMENTER))
     args = parser.parse_args()
     stages: dict[str, list[float]] = {"decode": [], "task frame": [], "hand masks": [], "tool pose": []}
+    searches, frames_tracked = 0, 0
     for folder in episode_folders(args.demos)[: args.episodes]:
         start = time.perf_counter()
         episode = open_episode(folder)
@@ -44,8 +45,9 @@ def main() -> None:
         marks.append(time.perf_counter())
         model, texture = tool_source(folder, None)
         tracker = ToolTracker(load_tool_model(model, texture=texture))
-        tracker.track(frames, [v.K for v in episode.views], np.stack([t.X_TaskCamera for t in tracks]), hands)
+        track = tracker.track(frames, [v.K for v in episode.views], np.stack([t.X_TaskCamera for t in tracks]), hands)
         marks.append(time.perf_counter())
+        searches, frames_tracked = searches + track.searches, frames_tracked + pairs
         for name, a, b in zip(stages, [start] + marks[:-1], marks):
             stages[name].append(1000.0 * (b - a) / pairs)
     total = 0.0
@@ -55,6 +57,7 @@ def main() -> None:
         print(f"{name:12} {statistics.median(values):16.1f}")
     rate = 1000.0 / total
     print(f"{'all':12} {total:16.1f}   -> {rate:.2f} frame pairs/s (goal {GOAL:g}; ratio {rate / GOAL:.3f})")
+    print(f"global searches: {100.0 * searches / max(frames_tracked, 1):.1f} per 100 frames ({searches} in {frames_tracked})")
 
 
 if __name__ == "__main__":

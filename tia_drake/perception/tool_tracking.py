@@ -32,7 +32,7 @@ from tia_drake.perception.evidence import CHANGED_LEVELS, ToolEvidence
 from tia_drake.perception.poses import pose_error, smooth
 from tia_drake.perception.segmentation import background, lookup, seldom_free
 from tia_drake.perception.kernels import place_candidates
-from tia_drake.perception.silhouette import DRAWN_GROW, MeshModel, render_silhouette, transform
+from tia_drake.perception.silhouette import DRAWN_GROW, MeshModel, project, render_silhouette, transform
 from tia_drake.perception.stereo import FeatureStereo, StereoBackend, projection_matrix, triangulate
 from tia_drake.perception.tool_model import ToolModel
 
@@ -59,9 +59,11 @@ class TrackerConfig:
 
     rotations: int = 1500  # seeded random rotations of the global search, for a view where no axis is seen
     roi_px: int = 24  # a fit looks this far round its start's silhouette
+    window_px: int = 48  # the evidence is worked out this far round that, where a start is known
     lost_iou: float = 0.55  # a fit under this is lost: the global search runs
     good_iou: float = 0.7  # a fit this good anchors its neighbour and ends the global search early
-    sweep_iou: float = 0.8  # the sweeps refit frames under this from their neighbours
+    sweep_iou: float = 0.8  # the sweeps refit frames under this from their neighbours ...
+    sweep_gain: float | None = None  # ... that fitted better by this much (None: from any neighbour)
     seed: int = 0
     flip_tie: float = 0.03  # IoUs this close cannot tell a half turn about the handle
     grip_decisive_m: float = 0.04  # the hand says which half turn by this much or more ...
@@ -72,8 +74,8 @@ class TrackerConfig:
     prior_pairs: float = 0.5  # the pull of a fit back to its neighbour's pose, as that many outline pairs
     rebackground_px: int = 200  # 0: one background; else tracked again where it moved this many pixels
     fit_iterations: int = 12  # point-to-point pairings of a fit before its point-to-line ones
-    settle_rad: float = 1e-5  # a fit's phase ends where three steps turn the tool less than this ...
-    settle_m: float = 5e-6  # ... and move it less than this
+    settle_rad: float = 2e-4  # a fit's phase ends where three steps turn the tool less than this ...
+    settle_m: float = 2e-5  # ... and move it less than this
 
 
 class ToolTracker:
@@ -110,6 +112,29 @@ class ToolTracker:
             Ks_ = np.diag([scale, scale, 1.0]) @ K
             out.append(render_silhouette(self.model, np.linalg.inv(X_TC) @ X_TaskTool, Ks_, shape,
                                          supersample).astype(bool))
+        return out
+
+    def _better_neighbour(self, ious, status, t, step) -> bool:
+        """Whether frame t's neighbour before it in a sweep (t - step) fitted better than t by `sweep_gain`
+        (None: any neighbour will do)."""
+        if self.config.sweep_gain is None:
+            return True
+        n = t - step
+        return 0 <= n < len(ious) and status[n] != LOST and ious[n] > ious[t] + self.config.sweep_gain
+
+    def _windows(self, poses, Ks, X_TaskCameras, shape) -> list[tuple[int, int, int, int]]:
+        """Per view (x0, y0, x1, y1): the box about the projections of the tool at `poses`, grown by the fit's
+        reach and `window_px`; the whole image where no pose is given."""
+        h, w = shape
+        if not len(poses):
+            return [(0, 0, w, h)] * len(Ks)
+        grow = self.config.roi_px + self.config.window_px
+        out = []
+        for K, X_TC in zip(Ks, X_TaskCameras):
+            uv = np.concatenate([project(K, transform(np.linalg.inv(X_TC) @ X, self.model.vertices)) for X in poses])
+            x0, y0 = np.clip(np.floor(uv.min(axis=0)).astype(int) - grow, 0, [w, h])
+            x1, y1 = np.clip(np.ceil(uv.max(axis=0)).astype(int) + grow + 1, 0, [w, h])
+            out.append((int(x0), int(y0), int(max(x1, x0)), int(max(y1, y0))))
         return out
 
     def _fit(self, X0, contrasts, hands, colours, Ks, X_TaskCameras, others=None, anchor=None):
@@ -409,20 +434,27 @@ class ToolTracker:
         status = np.full(T, LOST)
         ious = np.zeros(T)
 
-        def observe(t, step):
+        def observe(t, step, around=()):
             """Images, hands, evidence near a pose, contrasts, and what hides the tool but the hand (the unknown
             background, foreign colours and, by the neighbour's pose, what cannot be the tool), which is out of
-            the evidence."""
+            the evidence; worked out only in the window about the poses `around` where given (outside it, no
+            evidence), else in the whole image."""
             images, hands = [f[t] for f in frames], [m[t] for m in hand_masks]
-            contrasts = [np.abs(im.astype(np.int16) - st).max(axis=-1).astype(np.float32)
-                         for im, st in zip(images, stills)]
-            near, contrasts, others = self.evidence.observed(images, hands, contrasts, unknown, own)
+            cams = list(X_TaskCamera[:, t])
+            boxes = self._windows(around, Ks, cams, images[0].shape[:2])
+            cut = [(slice(b[1], b[3]), slice(b[0], b[2])) for b in boxes]
+            contrasts = [np.abs(im[c].astype(np.int16) - st[c]).max(axis=-1).astype(np.float32)
+                         for im, st, c in zip(images, stills, cut)]
+            near, contrasts, others = self.evidence.observed([im[c] for im, c in zip(images, cut)],
+                                                             [h[c] for h, c in zip(hands, cut)], contrasts,
+                                                             [u[c] for u, c in zip(unknown, cut)], own)
             if 0 <= t - step < T and status[t - step] != LOST:
-                sils = self._silhouettes(poses[t - step], Ks, list(X_TaskCamera[:, t]), near[0].shape)
-                big = self.evidence.not_the_tool(images, near, sils)
+                sils = self._silhouettes(poses[t - step], Ks, cams, images[0].shape[:2])
+                big = self.evidence.not_the_tool([im[c] for im, c in zip(images, cut)], near,
+                                                 [sil[c] for sil, c in zip(sils, cut)])
                 near = [n & ~b for n, b in zip(near, big)]
                 others = [o | b for o, b in zip(others, big)]
-            return images, hands, near, contrasts, others
+            return images, hands, *(_pasted(parts, cut, images[0].shape[:2]) for parts in (near, contrasts, others))
 
         def starts(t, step):
             """The neighbour's pose, and a constant-velocity prediction from the two before it."""
@@ -457,18 +489,20 @@ class ToolTracker:
                 if progress is not None:
                     progress()
                 continue
-            images, hands, near, contrasts, others = observe(t, 1)
             cams = [X_TaskCamera[v, t] for v in range(V)]
             best, best_iou, how = None, -1.0, TRACKED
             tries = [(X0, trusted(t - 1)) for X0 in starts(t, 1)]
             if hints is not None and hints.status[t] != LOST and hints.iou[t] >= self.good_iou:
                 tries.append((hints.X_TaskTool[t], hints.X_TaskTool[t]))  # anchored to itself: a neighbour a strike
+            images, hands, near, contrasts, others = observe(t, 1, [X0 for X0, _ in tries])
             for X0, anchor in tries:  # away would drag it back (a hammer 70 degrees on: IoU 0.99 -> 0.70)
                 X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=anchor)
                 if iou > best_iou:
                     best, best_iou = X, iou
             if best_iou < self.lost_iou:  # lost (or nothing to start from): search afresh
                 searches += 1
+                if tries:  # the search looks at the whole image
+                    images, hands, near, contrasts, others = observe(t, 1)
                 colours = [self.evidence.initial(im, hm, st) for im, hm, st in zip(images, hands, stills)]
                 last = poses[t - 1] if t > 0 and status[t - 1] != LOST else None
                 X, iou = self.initialise(images, hands, colours, Ks, cams, near, previous=last, contrasts=contrasts)
@@ -488,17 +522,28 @@ class ToolTracker:
                 progress()
         for step in (-1, 1):  # sweeps: refit poor frames from the neighbour that came out better
             for t in (reversed(seen) if step < 0 else seen):
-                if ious[t] >= self.sweep_iou:
+                if ious[t] >= self.sweep_iou or not self._better_neighbour(ious, status, t, step):
                     continue
-                images, hands, near, contrasts, others = observe(t, step)
+                around = starts(t, step)
+                images, hands, near, contrasts, others = observe(t, step, around + ([poses[t]] if status[t] != LOST else []))
                 cams = [X_TaskCamera[v, t] for v in range(V)]
-                for X0 in starts(t, step):
+                for X0 in around:
                     X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=trusted(t - step))
                     if self.against_hand(X, hands, Ks, cams) and not self.against_hand(poses[t], hands, Ks, cams):
                         continue  # a neighbour's half-turned pose does not spread to a frame the hand holds right
                     if iou > ious[t] and iou >= self.lost_iou * 0.75:
                         accept(t, X, iou, TRACKED if status[t] == LOST else status[t], step)
         return ToolTrack(smooth(poses, status != LOST), status, ious, searches, poses)
+
+
+def _pasted(parts: list[np.ndarray], cuts, shape) -> list[np.ndarray]:
+    """Per view, the window's array `parts[v]` placed at `cuts[v]` in a zero image of `shape`."""
+    out = []
+    for part, cut in zip(parts, cuts):
+        full = np.zeros(shape, part.dtype)
+        full[cut] = part
+        out.append(full)
+    return out
 
 
 def _as_pair(fit) -> tuple[np.ndarray, float]:

@@ -1,0 +1,138 @@
+"""The tracker's compiled kernels against independent computations: OpenCV's polygon fill, scipy's KD-tree,
+a finite-difference Jacobian, and the silhouette IoU the tracker scores with."""
+
+import cv2
+import numpy as np
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+from tia_drake import MODELS_DIR
+from tia_drake.perception.kernels import nearest_within, normal_equations, place_candidates
+from tia_drake.perception.silhouette import DRAWN_GROW, MeshModel, project, render_silhouette, transform
+from tia_drake.perception.stereo import projection_matrix
+from tia_drake.perception.tool_model import load_tool_mesh
+
+K = np.array([[520.0, 0, 320], [0, 520.0, 240], [0, 0, 1]])
+
+
+def _camera(yaw_deg: float) -> np.ndarray:
+    """X_TaskCamera 0.9 m from the origin, looking at it from 30 degrees above, turned `yaw_deg` about z."""
+    R = Rotation.from_euler("xyz", [150.0, 0.0, yaw_deg], degrees=True).as_matrix()
+    X = np.eye(4)
+    X[:3, :3], X[:3, 3] = R, R @ np.array([0.0, 0.0, -0.9])
+    return X
+
+
+def _pose(seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    X = np.eye(4)
+    X[:3, :3], X[:3, 3] = Rotation.random(random_state=seed).as_matrix(), rng.normal(0.0, 0.05, 3)
+    return X
+
+
+def _filled(model: MeshModel, X_CameraTool: np.ndarray, n: int) -> np.ndarray:
+    """The silhouette as OpenCV draws it: each front triangle filled n times finer, area-averaged, >= 128."""
+    uv = project(K, transform(X_CameraTool, model.vertices))
+    eye = np.linalg.inv(X_CameraTool)[:3, 3]
+    front = np.einsum("ij,ij->i", model.face_normals, eye - model.face_centres) > 0
+    fine = np.zeros((480 * n, 640 * n), np.uint8)
+    for triangle in np.round(((uv + 0.5) * n - 0.5) * 4)[model.faces[front]].astype(np.int32):
+        cv2.fillConvexPoly(fine, triangle, 255, lineType=cv2.LINE_8, shift=2)
+    return cv2.resize(fine, (640, 480), interpolation=cv2.INTER_AREA) >= 128
+
+
+def test_the_silhouette_raster_covers_what_opencvs_polygon_fill_covers():
+    model = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hammer"))
+    for seed in range(12):
+        X_CameraTool = np.linalg.inv(_camera(0.0)) @ _pose(seed)
+        for n in (1, 4):
+            ours = render_silhouette(model, X_CameraTool, K, (480, 640), n).astype(bool)
+            drawn = _filled(model, X_CameraTool, n)
+            assert drawn.sum() > 200
+            assert (ours & drawn).sum() / (ours | drawn).sum() > (0.95 if n == 1 else 0.98)
+            assert abs(ours.sum() / drawn.sum() - 1.0) < 0.04
+
+
+def test_nearest_within_is_the_kd_trees_nearest_neighbour():
+    rng = np.random.default_rng(0)
+    points = rng.uniform(0, 200, (700, 2))
+    queries = rng.uniform(-20, 220, (900, 2))
+    tree = cKDTree(points)
+    for reach in (3.0, 7.5, 20.0):
+        index, distance = nearest_within(queries, points, reach)
+        d, k = tree.query(queries, distance_upper_bound=reach)
+        found = np.isfinite(d)
+        np.testing.assert_array_equal(index >= 0, found)
+        np.testing.assert_array_equal(index[found], k[found])
+        np.testing.assert_allclose(distance[found], d[found])
+    assert (nearest_within(queries, points[:0], 5.0)[0] == -1).all()
+
+
+def test_the_normal_equations_are_those_of_the_residuals_finite_differences():
+    """H = J^T W J and g = J^T W r, with J the residuals' derivative in the pose update [rotation vector about
+    the centre, translation], taken numerically here."""
+    rng = np.random.default_rng(1)
+    cameras = [_camera(0.0), _camera(50.0)]
+    X_CameraTask = np.stack([np.linalg.inv(c) for c in cameras])
+    Ks = np.stack([K, K])
+    X = _pose(3)
+    points = rng.normal(0.0, 0.05, (60, 3))
+    view = np.repeat([0, 1], 30)
+    pixels = np.array([project(K, transform(X_CameraTask[v] @ X, p[None]))[0] for v, p in zip(view, points)])
+    targets = pixels + rng.normal(0.0, 2.0, pixels.shape)
+    normals = rng.normal(size=(60, 2))
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    centre = transform(X, np.array([[0.01, 0.0, 0.02]]))[0]
+    scale, slide = 0.7, 0.5
+
+    def residuals(x):
+        R = Rotation.from_rotvec(x[:3]).as_matrix()
+        moved = (transform(X, points) - centre) @ R.T + centre + x[3:]
+        uv = np.array([project(K, transform(X_CameraTask[v], p[None]))[0] for v, p in zip(view, moved)])
+        d = uv - targets
+        across = (normals * d).sum(1)
+        along = slide * (normals[:, 0] * d[:, 1] - normals[:, 1] * d[:, 0])
+        return across, along
+
+    across, along = residuals(np.zeros(6))
+    J = np.zeros((120, 6))
+    for i in range(6):
+        e = np.zeros(6)
+        e[i] = 1e-6
+        plus, minus = residuals(e), residuals(-e)
+        J[:, i] = np.concatenate([(plus[0] - minus[0]), (plus[1] - minus[1])]) / 2e-6
+    w = np.tile(1.0 / np.sqrt(1.0 + (across**2 + along**2) / scale**2), 2)
+    r = np.concatenate([across, along])
+    H, g, got = normal_equations(points, targets, normals, view, X, X_CameraTask, Ks, centre, scale, slide)
+    np.testing.assert_allclose(got, across, atol=1e-9)
+    np.testing.assert_allclose(H, (J * w[:, None]).T @ J, rtol=1e-4, atol=1e-3)
+    np.testing.assert_allclose(g, (J * w[:, None]).T @ r, rtol=1e-4, atol=1e-3)
+
+
+def test_a_placed_candidate_scores_the_iou_of_its_silhouettes_and_the_true_rotation_wins():
+    model = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hammer"))
+    cameras = [_camera(0.0), _camera(60.0)]
+    scale, small = 0.5, (240, 320)
+    Ks = np.stack([np.diag([scale, scale, 1.0]) @ K] * 2)
+    X_true = _pose(5)
+    evidence = np.stack([render_silhouette(model, np.linalg.inv(c) @ X_true, Ks[0], small).astype(bool)
+                         for c in cameras])
+    hidden = np.zeros_like(evidence)
+    hidden[0, 100:120, 150:170] = True
+    targets = np.array([[np.nonzero(e & ~h)[1].mean(), np.nonzero(e & ~h)[0].mean()] for e, h in zip(evidence, hidden)])
+    centre = transform(X_true, model.centroid[None])[0]
+    rotations = np.concatenate([Rotation.random(40, random_state=2).as_matrix(), [X_true[:3, :3]]])
+    scores, translations = place_candidates(
+        rotations, centre, model.centroid, model.vertices, model.faces, model.face_normals, model.face_centres,
+        np.stack([np.linalg.inv(c) for c in cameras]), Ks, np.stack([projection_matrix(K, c) for c in cameras]),
+        targets, evidence, hidden, scale, 2, DRAWN_GROW)
+    assert np.argmax(scores) == len(rotations) - 1 and scores[-1] > 0.9
+    np.testing.assert_allclose(translations[-1], X_true[:3, 3], atol=0.002)
+    for i in (0, 7, 19):  # a candidate's score: the IoU of its silhouettes where it was placed, shift aside
+        X = np.eye(4)
+        X[:3, :3], X[:3, 3] = rotations[i], translations[i]
+        ious = []
+        for c, e, h, Ks_ in zip(cameras, evidence, hidden, Ks):
+            sil = render_silhouette(model, np.linalg.inv(c) @ X, Ks_, small, 2).astype(bool)
+            ious.append(((sil & e) & ~h).sum() / ((sil | e) & ~h).sum())
+        assert abs(scores[i] - np.mean(ious)) < 0.08, (i, scores[i], ious)
