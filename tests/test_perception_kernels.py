@@ -136,3 +136,32 @@ def test_a_placed_candidate_scores_the_iou_of_its_silhouettes_and_the_true_rotat
             sil = render_silhouette(model, np.linalg.inv(c) @ X, Ks_, small, 2).astype(bool)
             ious.append(((sil & e) & ~h).sum() / ((sil | e) & ~h).sum())
         assert abs(scores[i] - np.mean(ious)) < 0.08, (i, scores[i], ious)
+
+
+def test_unplaced_candidates_score_exactly_the_iou_of_their_silhouettes_where_they_are():
+    model = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hammer"))
+    cameras = [_camera(0.0), _camera(60.0)]
+    scale, small = 0.5, (240, 320)
+    Ks = np.stack([np.diag([scale, scale, 1.0]) @ K] * 2)
+    X_true = _pose(8)
+    evidence = np.stack([render_silhouette(model, np.linalg.inv(c) @ X_true, Ks[0], small).astype(bool)
+                         for c in cameras])
+    hidden = np.zeros_like(evidence)
+    hidden[1, 60:140, 100:180] = True
+    centre = transform(X_true, model.centroid[None])[0]
+    rotations = Rotation.from_rotvec(np.radians(np.linspace(-40, 40, 9))[:, None] * [[0.0, 0.6, 0.8]]).as_matrix()
+    rotations = rotations @ X_true[:3, :3]
+    scores, translations = place_candidates(
+        rotations, centre, model.centroid, model.vertices, model.faces, model.face_normals, model.face_centres,
+        np.stack([np.linalg.inv(c) for c in cameras]), Ks, np.stack([projection_matrix(K, c) for c in cameras]),
+        np.zeros((2, 2)), evidence, hidden, scale, 2, DRAWN_GROW, False)
+    for R, t, score in zip(rotations, translations, scores):
+        X = np.eye(4)
+        X[:3, :3], X[:3, 3] = R, t
+        np.testing.assert_allclose(transform(X, model.centroid[None])[0], centre, atol=1e-12)
+        ious = []
+        for c, e, h in zip(cameras, evidence, hidden):
+            sil = render_silhouette(model, np.linalg.inv(c) @ X, Ks[0], small, 2).astype(bool)
+            ious.append(((sil & e) & ~h).sum() / ((sil | e) & ~h).sum())
+        assert score == np.mean(ious)
+    assert np.argmax(scores) == 4

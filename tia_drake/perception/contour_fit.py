@@ -79,12 +79,22 @@ def _outline(view: SilhouetteView, margin: int = 2, pad: int = 8) -> tuple[np.nd
 
 def _pose(x: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:
     """X0 moved by a rotation vector x[:3] about the tool point `centre_T` and a translation x[3:] (task frame)."""
-    R = Rotation.from_rotvec(x[:3]).as_matrix()
+    R = _rotation(x[:3])
     X = X0.copy()
     c = transform(X0, centre_T[None])[0]
     X[:3, :3] = R @ X0[:3, :3]
     X[:3, 3] = R @ (X0[:3, 3] - c) + c + x[3:]
     return X
+
+
+def _rotation(r: np.ndarray) -> np.ndarray:
+    """The rotation matrix of rotation vector r (Rodrigues)."""
+    angle = float(np.sqrt(r @ r))
+    if angle < 1e-12:
+        return np.eye(3)
+    k = r / angle
+    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * cross + (1.0 - np.cos(angle)) * (cross @ cross)
 
 
 class _Cameras:
@@ -102,9 +112,8 @@ def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: flo
     outline normals): a pair's residual is its pixel offset across the outline and `slide` times its offset
     along it (0: point to line, a point may slide along the outline; 1: point to point). `prior`, None or
     (weights [6], the pose's offset from the start [6]): a pull back to the start. Returns the step and the
-    offsets across the outline [n] in pixels."""
-    index = np.concatenate([np.full(len(p[1]), p[0]) for p in pairs])
-    points, targets, normals = (np.ascontiguousarray(np.concatenate([p[j] for p in pairs]), float) for j in (1, 2, 3))
+    offsets across the outline [n] in pixels. `pairs`: _packed."""
+    index, points, targets, normals = pairs
     H, g, residuals = normal_equations(points, targets, normals, index, X, cameras.X_CameraTask, cameras.K,
                                        transform(X, centre_T[None])[0], float(scale_px), float(slide))
     if prior is not None:
@@ -113,6 +122,12 @@ def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: flo
         g += weights * offset
     delta = -np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(6), g)
     return delta, residuals
+
+
+def _packed(pairs) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per-view pairs (view index, model points, outline points, normals) as the kernel's four arrays."""
+    index = np.concatenate([np.full(len(p[1]), p[0]) for p in pairs])
+    return (index, *(np.ascontiguousarray(np.concatenate([p[j] for p in pairs]), float) for j in (1, 2, 3)))
 
 
 def _offset(X: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:
@@ -211,12 +226,12 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
         inliers = matched / max(total, 1)
         if not pairs or sum(len(p[1]) for p in pairs) < 12:
             break
-        step = np.zeros(6)
+        step, packed = np.zeros(6), _packed(pairs)
         for _ in range(3):  # Gauss-Newton steps with these pairs
             # the pull back to the start acts in the point-to-line steps only, once the fit is in its basin: a
             # pull from the first step on held a golf club's kick back out of it (soccer episode 0: 0.3 -> 3.4 deg)
             prior = None if weights is None or slide else (weights, _offset(X, X0, model.centroid))
-            delta, r = _gauss_newton_step(pairs, X, model.centroid, scale_px, slide, prior, cameras)
+            delta, r = _gauss_newton_step(packed, X, model.centroid, scale_px, slide, prior, cameras)
             X = _pose(delta, X, model.centroid)
             step += np.abs(delta)
         good = np.abs(r) < 3 * scale_px

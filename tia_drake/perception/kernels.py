@@ -136,13 +136,13 @@ def _dlt(P: np.ndarray, uv: np.ndarray) -> np.ndarray:
 def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.ndarray, vertices: np.ndarray,
                      faces: np.ndarray, face_normals: np.ndarray, face_centres: np.ndarray, X_CameraTask: np.ndarray,
                      K_small: np.ndarray, P: np.ndarray, targets: np.ndarray, evidence: np.ndarray,
-                     hidden: np.ndarray, scale: float, n: int, grow: float):
+                     hidden: np.ndarray, scale: float, n: int, grow: float, place: bool = True):
     """The global search's first score of each rotation [N, 3, 3] (tool in task frame): the tool with its
     centroid at `centre` is moved once so that each view's visible silhouette centroid falls on `targets`
     [2, 2] (pixels of the `scale`d images evidence / hidden [2, h, w]), and scored by the mean two-view IoU
     of its silhouettes, so moved, with the evidence (hidden pixels left out). Returns (scores [N],
     translations [N, 3] of the moved poses). K_small: the scaled intrinsics; P [2, 3, 4]: full-size
-    projection matrices."""
+    projection matrices. `place` False: scored where they are, with the centroid at `centre`."""
     count = rotations.shape[0]
     h, w = evidence.shape[1], evidence.shape[2]
     seen_evidence = np.zeros(2)
@@ -202,7 +202,7 @@ def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.nda
                 corrected[v, 0] = (centre_px[v, 0] + targets[v, 0] - m10 / m00) / scale
                 corrected[v, 1] = (centre_px[v, 1] + targets[v, 1] - m01 / m00) / scale
         shifts = np.zeros((2, 2), np.int64)
-        if not empty:
+        if place and not empty:
             p = _dlt(P, corrected)
             translations[c] = p - R @ centroid
             for v in range(2):

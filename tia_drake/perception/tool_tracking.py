@@ -63,7 +63,7 @@ class TrackerConfig:
     lost_iou: float = 0.55  # a fit under this is lost: the global search runs
     good_iou: float = 0.7  # a fit this good anchors its neighbour and ends the global search early
     sweep_iou: float = 0.8  # the sweeps refit frames under this from their neighbours ...
-    sweep_gain: float | None = None  # ... that fitted better by this much (None: from any neighbour)
+    sweep_gain: float = 0.0  # ... that fitted better by this much (-inf: from any neighbour)
     seed: int = 0
     flip_tie: float = 0.03  # IoUs this close cannot tell a half turn about the handle
     grip_decisive_m: float = 0.04  # the hand says which half turn by this much or more ...
@@ -115,10 +115,7 @@ class ToolTracker:
         return out
 
     def _better_neighbour(self, ious, status, t, step) -> bool:
-        """Whether frame t's neighbour before it in a sweep (t - step) fitted better than t by `sweep_gain`
-        (None: any neighbour will do)."""
-        if self.config.sweep_gain is None:
-            return True
+        """Whether frame t's neighbour before it in a sweep (t - step) fitted better than t by `sweep_gain`."""
         n = t - step
         return 0 <= n < len(ious) and status[n] != LOST and ious[n] > ious[t] + self.config.sweep_gain
 
@@ -181,17 +178,19 @@ class ToolTracker:
         near = found.p_Task[np.linalg.norm(found.p_Task - p[0], axis=1) < self.model.radius]
         return np.median(near, axis=0) if len(near) >= 8 else p[0]
 
-    def _placed(self, rotations, centre, Ks, X_TaskCameras, targets, evidence, hidden, scale):
+    def _placed(self, rotations, centre, Ks, X_TaskCameras, targets, evidence, hidden, scale, place=True):
         """Per rotation [N, 3, 3], the pose whose silhouettes' centroids fall on `targets` (one pixel per view
         of the `scale`d `evidence` and `hidden` masks), found by moving `centre` once, and the mean two-view
-        IoU of its silhouettes there with the evidence: (scores [N], poses [N, 4, 4])."""
+        IoU of its silhouettes there with the evidence: (scores [N], poses [N, 4, 4]). `place` False: the
+        poses with the tool's centroid at `centre`, as they are."""
         m = self.model
         K_small = np.stack([np.diag([scale, scale, 1.0]) @ K for K in Ks])
         scores, translations = place_candidates(
             np.ascontiguousarray(rotations, float), np.asarray(centre, float), m.centroid, m.vertices, m.faces,
             m.face_normals, m.face_centres, np.stack([np.linalg.inv(X) for X in X_TaskCameras]), K_small,
-            np.stack([projection_matrix(K, X) for K, X in zip(Ks, X_TaskCameras)]), np.asarray(targets, float),
-            np.stack(evidence), np.stack(hidden), scale, 2, DRAWN_GROW)  # a coarse score is enough
+            np.stack([projection_matrix(K, X) for K, X in zip(Ks, X_TaskCameras)]),
+            np.zeros((2, 2)) if targets is None else np.asarray(targets, float), np.stack(evidence), np.stack(hidden),
+            scale, 2, DRAWN_GROW, place)  # a coarse score is enough
         poses = np.tile(np.eye(4), (len(rotations), 1, 1))
         poses[:, :3, :3], poses[:, :3, 3] = rotations, translations
         return scores, poses
@@ -303,10 +302,10 @@ class ToolTracker:
         small = tuple(int(n * scale) for n in hands[0].shape)
         shrink = [cv2.resize(e.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for e in seen]
         hidden = [cv2.resize(m.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for m in hands]
-        turned = [fit[0] @ hop for hop in self.hops]
-        overlap = [np.mean([_iou(s, e, o) for s, e, o in
-                            zip(self._silhouettes(X, Ks, X_TaskCameras, small, scale, 2), shrink, hidden)])
-                   for X in turned]
+        turned = [fit[0] @ hop for hop in self.hops]  # each turned about the tool's centroid, which stays
+        centre = transform(fit[0], self.model.centroid[None])[0]
+        overlap, _ = self._placed(np.stack([X[:3, :3] for X in turned]), centre, Ks, X_TaskCameras, None, shrink,
+                                  hidden, scale, place=False)
         for i in np.argsort(overlap)[::-1][: self.hop_refits]:
             X, iou = self._fit(turned[i], contrasts, hands, seen, Ks, X_TaskCameras)
             if iou > fit[1]:
