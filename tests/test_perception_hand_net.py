@@ -57,8 +57,8 @@ def _blob_recordings(root, episodes: int = 3, frames: int = 6, size=(96, 128)):
                 masks[v, t] = np.any(image != 120, axis=-1)
                 out.write(image[..., ::-1].copy())
             out.release()
-        (folder / "meta.json").write_text(json.dumps({"hand": {"skin_rgb": [0.78, 0.63, 0.51],
-                                                               "sleeve_rgb": [0.16, 0.35, 0.24]}}))
+        (folder / "meta.json").write_text(json.dumps({"seed": 5000 + e, "hand": {"skin_rgb": [0.78, 0.63, 0.51],
+                                                                             "sleeve_rgb": [0.16, 0.35, 0.24]}}))
         np.savez(folder / "ground_truth.npz", hand_mask=masks)
     return root
 
@@ -80,3 +80,39 @@ def test_a_fine_tune_starts_from_the_given_weights_and_says_so(tmp_path):
     saved = json.loads((tmp_path / "tuned" / "config.json").read_text())
     assert saved["init"]["folder"] == str(tmp_path / "first") and len(saved["init"]["sha256"]) == 16
     assert saved["init"]["steps"] == 3 and tuned["init"] == saved["init"]
+
+
+def test_a_segmenter_trained_at_a_smaller_scale_gives_masks_of_the_frames_size(tmp_path):
+    from tia_drake.perception.hand_net import LearnedSegmenter
+    from tia_drake.perception.segmentation import Appearance
+    from tia_drake.perception.task_frame import read_video
+    from tia_drake.perception.train_hand_net import train
+
+    demos = _blob_recordings(tmp_path / "demos")
+    summary = train([demos], tmp_path / "small", steps=2, batch=2, crop=64, quiet=True, scale=2)
+    assert json.loads((tmp_path / "small" / "config.json").read_text())["scale"] == 2
+    assert summary["train_seeds"] == [5000, 5001, 5002]
+    folder = demos / "episode_0000"
+    frames = np.stack(list(read_video(folder / "view0.mp4")))
+    masks = LearnedSegmenter(tmp_path / "small", Appearance.from_meta(folder / "meta.json")).hand_masks(frames)
+    assert masks.shape == frames.shape[:3] and masks.dtype == bool
+
+
+def test_the_segmenters_training_seeds_are_none_a_demonstration_or_an_evaluation_uses():
+    """The shipped segmenter's recordings and the seeds record_training_set.py picks lie above every seed the
+    scored demos (tia collect, from 0), the evaluations (from 0) and the pipeline's demonstrations use (from
+    PipelineRequest.demo_seed, with room for a thousand)."""
+    import importlib.util
+
+    from tia_drake import MODELS_DIR
+    from tia_drake.evaluation.end_to_end import PipelineRequest
+    from tia_drake.perception.hand_net import TRAINING_SEED
+
+    spec = importlib.util.spec_from_file_location("record", MODELS_DIR / "perception" / "record_training_set.py")
+    record = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(record)
+    picked = {seed for _, seed in record.chosen_seeds(list(record.TASKS))} | {TRAINING_SEED + k for k in range(3)}
+    shipped = set(json.loads((MODELS_DIR / "perception" / "hand_net" / "config.json").read_text())["train_seeds"])
+    used = set(range(PipelineRequest.demo_seed + 1000)) | set(PipelineRequest("hammer", "out").seeds)
+    assert picked and shipped and not (picked | shipped) & used
+    assert min(picked | shipped) >= TRAINING_SEED

@@ -298,6 +298,8 @@ def make_parser() -> argparse.ArgumentParser:
     seg.add_argument("--init", default=None, help="a trained segmenter folder to start from (a fine-tune)")
     seg.add_argument("--every", type=int, default=2,
                      help="train on every N-th frame (default: %(default)s; a frame of cues is 2 MB at 640x480)")
+    seg.add_argument("--scale", type=int, default=1,
+                     help="the network sees the frame shrunk by this factor (default: %(default)s; 4: 160x120)")
     seg.add_argument("--quiet", action="store_true", help="no progress bar")
     seg.set_defaults(func=_train_segmenter)
     tr = sub.add_parser("train", help="train the diffusion policy on a zarr dataset")
@@ -383,7 +385,7 @@ def _train_segmenter(args) -> int:
 
     try:
         summary = train(args.demos, args.out, steps=args.steps, seed=args.seed, quiet=args.quiet, init=args.init,
-                        every=args.every)
+                        every=args.every, scale=args.scale)
     except PerceptionError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

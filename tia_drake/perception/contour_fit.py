@@ -174,7 +174,7 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
                  reach_px: float = 20.0, scale_px: float = 0.7, spacing: float = 0.001, refine: int = 8,
                  grip: np.ndarray | None = None, grip_weight: int = 20, nearest=None,
                  prior_pairs: float = 0.0, anchor: np.ndarray | None = None,
-                 settle: tuple[float, float] = (1e-5, 5e-6)) -> ContourFit:
+                 settle: tuple[float, float] = (1e-5, 5e-6), coarse: tuple[float, float] = (0.0, 0.0)) -> ContourFit:
     """The fitted pose from X_TaskTool. `grip`, a tool-frame point the hand holds (the occluder): where it
     projects outside the hand mask it is pulled to the nearest hand pixel, as `grip_weight` outline pairs.
     `nearest`: per view nearest_occluder_pixel of it, where the caller has it already (the same hand mask
@@ -182,7 +182,8 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
     a pixel off where a turn moves a point at the model's radius (or a shift moves the tool) by a pixel, in the
     point-to-line steps: a turn the outline barely sees (a round rod's roll) ends near the start, one it sees
     is hardly slowed; towards `anchor` instead of the start where given. `settle` (rad, m): a round of
-    three steps that moves the pose less than this ends its phase."""
+    three steps that moves the pose less than this ends its phase; `coarse`, the same for the point-to-point
+    phase once its reach is down to MIN_REACH_PX (where the re-pairing of pixels keeps it jittering)."""
     outlines = [_outline(v) for v in views]
     if grip is None:
         nearest = [None] * len(views)
@@ -237,8 +238,9 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
         good = np.abs(r) < 3 * scale_px
         rms = float(np.sqrt(np.mean(r[good] ** 2))) if good.any() else float("nan")
         settled = np.linalg.norm(step[:3]) < settle[0] and np.linalg.norm(step[3:]) < settle[1]
+        near = reach <= MIN_REACH_PX and np.linalg.norm(step[:3]) < coarse[0] and np.linalg.norm(step[3:]) < coarse[1]
         it, refining = it + 1, refining + (slide == 0.0)
-        if slide and (settled or it >= iterations):
+        if slide and (settled or near or it >= iterations):
             slide = 0.0
         elif not slide and (settled or refining >= refine):
             break

@@ -17,6 +17,7 @@ import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 from torch import nn
@@ -30,17 +31,21 @@ NEAR_CHROMA = 0.08  # chromaticity distance at which a likeness reaches 0
 TIME_STEP = 2  # frames between the compared frames of the change-over-time cue
 CHANGE_GAIN = 4  # a difference of 64 grey levels saturates a change cue
 PROMPT = 6  # the skin and sleeve albedo, given to every pixel
+# the training recordings' seeds start here: above every seed a scored demo (0 up), an evaluation (0 up)
+# or a pipeline's demonstrations (1000 up, with room for discards) uses
+TRAINING_SEED = 5000
 
 
 @dataclass(frozen=True)
 class HandNetConfig:
-    widths: tuple[int, ...] = (16, 32, 64, 96)  # of the U-Net, which runs at half resolution
+    widths: tuple[int, ...] = (16, 32, 64, 96)  # of the U-Net, which runs at half the input's resolution
+    scale: int = 1  # the frame is area-shrunk by this factor for the network; its logits are upsampled back
 
     @staticmethod
     def load(path: Path) -> "HandNetConfig":
         try:
             data = json.loads(path.read_text())
-            return HandNetConfig(tuple(int(w) for w in data["widths"]))
+            return HandNetConfig(tuple(int(w) for w in data["widths"]), int(data.get("scale", 1)))
         except FileNotFoundError:
             raise PerceptionError(f"{path}: not found (expected the segmenter's config.json)") from None
         except (ValueError, KeyError, TypeError) as e:
@@ -120,6 +125,15 @@ def cues(frames: np.ndarray, appearance: Appearance, every: int = 1) -> np.ndarr
     return out
 
 
+def shrunk(frames: np.ndarray, scale: int) -> np.ndarray:
+    """[T, H / scale, W / scale, ...] of [T, H, W, ...] frames or masks, area-averaged (the frames as given
+    for a scale of 1)."""
+    if scale == 1:
+        return frames
+    h, w = frames.shape[1] // scale, frames.shape[2] // scale
+    return np.stack([cv2.resize(f, (w, h), interpolation=cv2.INTER_AREA) for f in frames])
+
+
 def to_tensor(x: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(np.ascontiguousarray(x)).permute(0, 3, 1, 2).float() / 255.0
 
@@ -173,14 +187,22 @@ class LearnedSegmenter:
 
     @torch.no_grad()
     def hand_masks(self, frames: np.ndarray) -> np.ndarray:
-        x = cues(frames, self.appearance)
+        """[T, H, W] bool of frames [T, H, W, 3]: the network at its config's scale, its logits upsampled to
+        the frames' size."""
+        x = cues(shrunk(frames, self.model.config.scale), self.appearance)
         h, w = x.shape[1:3]
         ph, pw = (-h) % 16, (-w) % 16
         out = []
         prompt = torch.from_numpy(prompt_vector(self.appearance))[None]
         for i in range(0, len(x), self.batch):
             chunk = np.pad(x[i:i + self.batch], ((0, 0), (0, ph), (0, pw), (0, 0)), mode="edge")
-            out.append((self.model(to_tensor(chunk), prompt.expand(len(chunk), -1))[:, 0, :h, :w] > 0).numpy())
+            logits = self.model(to_tensor(chunk), prompt.expand(len(chunk), -1))[:, :, :h, :w]
+            if (h, w) != frames.shape[1:3]:
+                logits = nn.functional.interpolate(logits, size=frames.shape[1:3], mode="bilinear", align_corners=False)
+            out.append((logits[:, 0] > 0).numpy())
         changed = x[..., 5] > CHANGE_GAIN * MOVING_LEVELS
-        return np.stack([attached_to_arm(moving_parts(m, c, self.moving_fraction))
+        size = frames.shape[2], frames.shape[1]
+        return np.stack([attached_to_arm(moving_parts(m, cv2.resize(c.astype(np.uint8), size,
+                                                                    interpolation=cv2.INTER_NEAREST) > 0,
+                                                      self.moving_fraction))
                          for m, c in zip(np.concatenate(out), changed)])

@@ -76,6 +76,8 @@ class TrackerConfig:
     fit_iterations: int = 12  # point-to-point pairings of a fit before its point-to-line ones
     settle_rad: float = 2e-4  # a fit's phase ends where three steps turn the tool less than this ...
     settle_m: float = 2e-5  # ... and move it less than this
+    coarse_rad: float = 0.0  # the point-to-point phase ends (at its least reach) on a round under this ...
+    coarse_m: float = 0.0  # ... and this
 
 
 class ToolTracker:
@@ -101,7 +103,7 @@ class ToolTracker:
         self.roi = np.ones((2 * c.roi_px + 1,) * 2, np.uint8)
         self.lost_iou, self.good_iou, self.sweep_iou = c.lost_iou, c.good_iou, c.sweep_iou
         self.prior_pairs, self.fit_iterations = c.prior_pairs, c.fit_iterations
-        self.settle = (c.settle_rad, c.settle_m)
+        self.settle, self.coarse = (c.settle_rad, c.settle_m), (c.coarse_rad, c.coarse_m)
         self.rebackground_px = c.rebackground_px
         self._nearest = None  # (hand masks, their nearest-hand-pixel maps) of the frame last fitted
 
@@ -151,12 +153,13 @@ class ToolTracker:
         prior = 0.0 if anchor is None else self.prior_pairs
         if self.held is None:
             return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, prior_pairs=prior, anchor=anchor,
-                                         settle=self.settle))
+                                         settle=self.settle, coarse=self.coarse))
         # the hand's nearest-pixel map, once per hand mask (a frame's fits all share it)
         if self._nearest is None or any(a is not b for a, b in zip(self._nearest[0], hands)):
             self._nearest = (list(hands), [nearest_occluder_pixel(SilhouetteView(K, X_TC, hand, hand))
                                            for K, X_TC, hand in zip(Ks, X_TaskCameras, hands)])
         return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, grip=self.held[0], settle=self.settle,
+                                     coarse=self.coarse,
                                      nearest=self._nearest[1], prior_pairs=prior, anchor=anchor))
 
     # -- global initialisation ----------------------------------------------------------------

@@ -11,20 +11,22 @@ folder, starts from its weights (a fine-tune on more looks) instead of a seeded 
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from tia_drake.perception.hand_net import (HandNet, HandNetConfig, cues, load_hand_net, prompt_vector, save_hand_net,
-                                          to_tensor)
+                                          shrunk, to_tensor)
 from tia_drake.perception.pipeline import episode_folders
 from tia_drake.perception.segmentation import Appearance
 from tia_drake.perception.task_frame import PerceptionError, read_video
 
 
-def load_examples(folder: Path, every: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """(cues [T, H, W, CHANNELS], hand masks [T, H, W], prompt [6]) per view of one recording."""
+def load_examples(folder: Path, every: int, scale: int = 1) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(cues [T, H, W, CHANNELS], hand masks [T, H, W], prompt [6]) per view of one recording, at 1 / `scale`
+    of its resolution (a mask pixel is the hand where most of it is)."""
     path = folder / "ground_truth.npz"
     if not path.is_file():
         raise PerceptionError(f"{path}: not found (training needs recordings with ground-truth masks)")
@@ -34,7 +36,8 @@ def load_examples(folder: Path, every: int) -> list[tuple[np.ndarray, np.ndarray
     out = []
     for v in range(masks.shape[0]):
         frames = np.stack(list(read_video(folder / f"view{v}.mp4")))
-        out.append((cues(frames, appearance, every), masks[v, ::every], prompt_vector(appearance)))
+        small = shrunk(masks[v, ::every].astype(np.float32), scale) > 0.5
+        out.append((cues(shrunk(frames, scale), appearance, every), small, prompt_vector(appearance)))
     return out
 
 
@@ -79,7 +82,7 @@ def iou(model: HandNet, examples) -> float:
 
 def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: int = 8, crop: int = 192,
           every: int = 2, val_fraction: float = 0.15, seed: int = 0, lr: float = 2e-3, quiet: bool = False,
-          init: str | Path | None = None) -> dict:
+          init: str | Path | None = None, scale: int = 1) -> dict:
     from tqdm import tqdm
 
     torch.manual_seed(seed)
@@ -89,9 +92,11 @@ def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: in
     n_val = max(1, int(round(val_fraction * len(folders)))) if len(folders) > 1 else 0
     val_folders = [folders[i] for i in order[:n_val]]
     train_folders = [folders[i] for i in order[n_val:]]
-    examples = [e for f in tqdm(train_folders, desc="load", disable=quiet) for e in load_examples(f, every)]
-    held_out = [e for f in val_folders for e in load_examples(f, every)]
-    model = HandNet(HandNetConfig()) if init is None else load_hand_net(init).train()
+    examples = [e for f in tqdm(train_folders, desc="load", disable=quiet) for e in load_examples(f, every, scale)]
+    held_out = [e for f in val_folders for e in load_examples(f, every, scale)]
+    model = HandNet(HandNetConfig(scale=scale)) if init is None else load_hand_net(init).train()
+    model.config = replace(model.config, scale=scale)  # a fine-tune may change the scale it runs at
+    crop = max(16, crop // scale // 16 * 16)
     optimiser = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=lr, total_steps=steps, pct_start=0.1)
     start = time.time()
@@ -109,11 +114,22 @@ def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: in
         bar.set_postfix(loss=f"{loss.item():.3f}")
     model.eval()
     summary = {"train_episodes": [str(f) for f in train_folders], "val_episodes": [str(f) for f in val_folders],
+               "train_seeds": sorted(_seed(f) for f in folders),
                "steps": steps, "every": every, "seed": seed, "init": None if init is None else _describe(init),
                "train_seconds": round(time.time() - start, 1),
                "val_iou": iou(model, held_out) if held_out else None}
     save_hand_net(out, model, summary)
     return summary
+
+
+def _seed(folder: Path) -> int:
+    """The seed meta.json says the recording was made with."""
+    import json
+
+    try:
+        return int(json.loads((folder / "meta.json").read_text())["seed"])
+    except (FileNotFoundError, ValueError, KeyError, TypeError):
+        raise PerceptionError(f"{folder / 'meta.json'}: no 'seed' (expected a recording from `tia collect`)") from None
 
 
 def _describe(folder: str | Path) -> dict:
