@@ -188,6 +188,12 @@ def _camera_pose(result: EpisodePerception, v: int, t: int) -> np.ndarray:
     return result.X_TaskCamera[v, seen[np.argmin(np.abs(seen - t))]]
 
 
+def step_fit(result: EpisodePerception, first: int, count: int) -> np.ndarray:
+    """[count] float32: per step from frame `first` on, the worse tool-fit IoU of its frame and the next (the
+    step's pose and its action)."""
+    return np.minimum(result.iou[first:first + count], result.iou[first + 1:first + count + 1]).astype(np.float32)
+
+
 def masked_steps(result: EpisodePerception, filled: list[np.ndarray], Ks: list[np.ndarray] | None = None,
                  policy_view: PolicyView | None = None, views: tuple[int, ...] | None = None):
     """Yields (view, first frame, images [L,128,128,3], tool_pose [L,9], action [L,9]) per run of steps of
@@ -340,13 +346,13 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
         real = {"background": filled, "none": frames}.get(hand_fill) or blacked_frames(result, frames)
         Ks = [v.K for v in recording.views]
         for view, first, images, tool_pose, action in masked_steps(result, real, Ks, policy_view, views):
-            episodes.append(Episode(images, tool_pose, action))
+            episodes.append(Episode(images, tool_pose, action, step_fit(result, first, len(action))))
             sources.append({"episode": folder.name, "view": f"view{view}", "first_frame": first, "synthetic": False})
         if novel_views:
             mesh = load_tool_mesh(model[0])
             for k, kind, X, first, images, tool_pose, action in novel_steps(result, filled, Ks, novel_views, rng,
                                                                              novel_options, mesh, policy_view):
-                episodes.append(Episode(images, tool_pose, action))
+                episodes.append(Episode(images, tool_pose, action, step_fit(result, first, len(action))))
                 sources.append({"episode": folder.name, "view": f"novel{k}", "first_frame": first, "synthetic": True,
                                 "camera": kind, "X_TaskCamera": np.round(X, 6).tolist()})
     augmentation = "none" if not novel_views else (

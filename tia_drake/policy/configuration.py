@@ -36,6 +36,8 @@ class PolicyConfig:
     # Demonstrations that all start from one pose differ there only in what the image shows (where the nail
     # is); later the motion so far already says where it goes, so those first decisions are rare in a batch
     start_weight: float = 1.0
+    # windows with a step whose tool fit scored under this two-view IoU (the dataset's fit_iou) are not trained on
+    min_fit_iou: float = 0.0
     proprio_dim: int = 9  # X_TaskTool as [xyz, rotation_6d]
     action_dim: int = 9  # X_TaskTool actions, same layout
     horizon: int = 16  # action steps predicted per inference
@@ -82,6 +84,7 @@ class PolicyConfig:
         check(self.arm_mask_max >= 1, "arm_mask_max", ">= 1 silhouette")
         check(0.0 <= self.proprio_noise_m <= 0.2, "proprio_noise_m", "in [0, 0.2] m")
         check(self.start_weight > 0, "start_weight", "> 0 (1: uniform sampling)")
+        check(0.0 <= self.min_fit_iou < 1.0, "min_fit_iou", "in [0, 1) (0: every step)")
         check(self.proprio_dim == 9 and self.action_dim == 9, "action_dim", "9 (xyz + rotation_6d), like proprio_dim")
         check(self.n_obs_steps >= 1, "n_obs_steps", ">= 1")
         check(self.horizon >= self.n_obs_steps + self.n_action_steps - 1, "horizon",

@@ -2,7 +2,9 @@
 
 Layout (Diffusion Policy's replay buffer): ``data/image`` [N, H, W, 3] uint8, ``data/tool_pose``
 [N, 9], ``data/action`` [N, 9] (X_TaskTool as xyz + rotation_6d, task frame), ``meta/episode_ends``
-[E] (exclusive end index of each episode); group attributes say where the steps came from
+[E] (exclusive end index of each episode), and from perception ``data/fit_iou`` [N] (how well the tracked
+tool fitted the two views at the step and the next: a step under a recipe's min_fit_iou is a poor label,
+left out of training); group attributes say where the steps came from
 (source, task, robot, camera, rate). Written to a temporary folder and renamed into place, so a
 reader never sees half a dataset.
 """
@@ -29,6 +31,7 @@ class Episode:
     image: np.ndarray  # [L, H, W, 3] uint8
     tool_pose: np.ndarray  # [L, 9]
     action: np.ndarray  # [L, 9]
+    fit_iou: np.ndarray | None = None  # [L] the tool fit's IoU, the worse of the step's and the next's
 
 
 def write_dataset(path: str | Path, episodes: list[Episode], attrs: dict) -> None:
@@ -45,6 +48,8 @@ def write_dataset(path: str | Path, episodes: list[Episode], attrs: dict) -> Non
             data = np.concatenate([getattr(e, key) for e in episodes])
             chunks = (min(len(data), 64),) + data.shape[1:]
             root.create_array(f"data/{key}", data=data, chunks=chunks)
+        if all(e.fit_iou is not None for e in episodes):
+            root.create_array("data/fit_iou", data=np.concatenate([e.fit_iou for e in episodes]).astype(np.float32))
         ends = np.cumsum([len(e.action) for e in episodes]).astype(np.int64)
         root.create_array("meta/episode_ends", data=ends)
         root.attrs.update(attrs)
@@ -76,7 +81,10 @@ class ReplayBuffer:
         self.action = np.asarray(root["data/action"][:], dtype=np.float32)
         self.episode_ends = np.asarray(root["meta/episode_ends"][:], dtype=np.int64)
         self.attrs = dict(root.attrs)
+        self.fit_iou = np.asarray(root["data/fit_iou"][:], dtype=np.float32) if "data/fit_iou" in root else None
         n = len(self.action)
+        if self.fit_iou is not None and self.fit_iou.shape != (n,):
+            raise DatasetError(f"{path}: data/fit_iou has shape {self.fit_iou.shape}; expected [{n}]")
         if len(self.episode_ends) == 0 or n == 0:
             raise DatasetError(f"{path}: the dataset has zero episodes")
         if self.image.ndim != 4 or self.image.shape[3] != 3 or self.image.dtype != np.uint8:
@@ -139,6 +147,16 @@ class SequenceSampler:
         now = self.windows[:, 0] + self.n_obs_steps - 1
         w = np.where(now - self.windows[:, 1] < first_steps, weight, 1.0)
         return w / w.sum()
+
+    def fit_weights(self, min_fit_iou: float) -> np.ndarray:
+        """Sampling weights: 0 for windows with a step whose fit_iou is under `min_fit_iou` (a poorly fitted
+        label), 1 for the others; all 1 for a dataset without fit_iou."""
+        if self.buffer.fit_iou is None or min_fit_iou <= 0.0:
+            return np.ones(len(self.windows))
+        good = np.array([(self.buffer.fit_iou[self.indices(k)] >= min_fit_iou).all() for k in range(len(self))])
+        if not good.any():
+            raise DatasetError(f"no training windows: every window has a step fitted under IoU {min_fit_iou}")
+        return good.astype(float)
 
     def indices(self, k: int) -> np.ndarray:
         start, s, stop = self.windows[k]

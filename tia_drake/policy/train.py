@@ -199,7 +199,7 @@ def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bo
     bar = tqdm(total=config.train_steps, initial=step, unit="step", disable=not progress, mininterval=1.0)
     wall_start, samples, loss_sum, loss_count = time.perf_counter(), 0, 0.0, 0
     last = stop_after if stop_after is not None else config.train_steps
-    weights = None if config.start_weight == 1.0 else sampler.start_weights(config.start_weight, config.n_action_steps)
+    weights = _sampling_weights(sampler, config)
     model.train()
     while step < min(last, config.train_steps):
         rng = np.random.default_rng([config.seed, step])
@@ -242,3 +242,12 @@ def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bo
     return TrainResult(step, float(final.get("train_loss") or "nan"),
                        float(final["val_loss"]) if final.get("val_loss") else None,
                        samples / wall if wall > 0 else 0.0, out)
+
+
+def _sampling_weights(sampler: SequenceSampler, config: PolicyConfig) -> np.ndarray | None:
+    """The windows' sampling probabilities (None: uniform, the draw the recipe has always made): start windows
+    weighted `start_weight`, windows with a poorly fitted step (`min_fit_iou`) left out."""
+    if config.min_fit_iou == 0.0:
+        return None if config.start_weight == 1.0 else sampler.start_weights(config.start_weight, config.n_action_steps)
+    w = sampler.start_weights(config.start_weight, config.n_action_steps) * sampler.fit_weights(config.min_fit_iou)
+    return w / w.sum()
