@@ -62,6 +62,7 @@ class TrackerConfig:
     window_px: int = 48  # the evidence is worked out this far round that, where a start is known
     lost_iou: float = 0.55  # a fit under this is lost: the global search runs
     good_iou: float = 0.7  # a fit this good anchors its neighbour and ends the global search early
+    enough_iou: float = 1.0  # a frame's first start that fits this well is taken without trying the others
     sweep_iou: float = 0.8  # the sweeps refit frames under this from their neighbours ...
     sweep_gain: float = 0.0  # ... that fitted better by this much (-inf: from any neighbour)
     seed: int = 0
@@ -501,6 +502,8 @@ class ToolTracker:
                 X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=anchor)
                 if iou > best_iou:
                     best, best_iou = X, iou
+                if best_iou >= self.config.enough_iou:
+                    break  # the other starts would not be taken
             if best_iou < self.lost_iou:  # lost (or nothing to start from): search afresh
                 searches += 1
                 if tries:  # the search looks at the whole image

@@ -96,7 +96,7 @@ def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: in
     held_out = [e for f in val_folders for e in load_examples(f, every, scale)]
     model = HandNet(HandNetConfig(scale=scale)) if init is None else load_hand_net(init).train()
     model.config = replace(model.config, scale=scale)  # a fine-tune may change the scale it runs at
-    crop = max(16, crop // scale // 16 * 16)
+    crop = min(crop, min(examples[0][0].shape[1:3]) // 16 * 16)  # network pixels, within the (shrunk) frame
     optimiser = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=lr, total_steps=steps, pct_start=0.1)
     start = time.time()
