@@ -22,6 +22,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from tia_drake.perception.kernels import channel_difference
 from tia_drake.perception.segmentation import (MOVING_LEVELS, Appearance, ColourSegmenter, attached_to_arm, background,
                                                lookup, moving_parts)
 from tia_drake.perception.task_frame import PerceptionError
@@ -101,7 +102,7 @@ def likeness(frame: np.ndarray, albedo) -> np.ndarray:
 
 
 def _change(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    d = np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=-1)
+    d = channel_difference(a, b).astype(np.int32)
     return np.minimum(CHANGE_GAIN * d, 255).astype(np.uint8)
 
 

@@ -154,7 +154,7 @@ def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.nda
     scores = np.zeros(count)
     translations = np.empty((count, 3))
     for c in range(count):
-        R = rotations[c]
+        R = np.ascontiguousarray(rotations[c])
         t = centre - R @ centroid
         translations[c] = t
         boxes = []
@@ -163,15 +163,16 @@ def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.nda
         empty = False
         for v in range(2):
             C = X_CameraTask[v]
-            Rc = C[:3, :3] @ R
-            tc = C[:3, :3] @ t + C[:3, 3]
+            Rv, tv = np.ascontiguousarray(C[:3, :3]), np.ascontiguousarray(C[:3, 3])
+            Rc = Rv @ R
+            tc = Rv @ t + tv
             uv = np.empty((vertices.shape[0], 2))
             for k in range(vertices.shape[0]):
                 q = Rc @ vertices[k] + tc
                 z = max(q[2], 1e-6)
                 uv[k, 0] = K_small[v, 0, 0] * q[0] / z + K_small[v, 0, 2]
                 uv[k, 1] = K_small[v, 1, 1] * q[1] / z + K_small[v, 1, 2]
-            eye = R.T @ (-(C[:3, :3].T @ C[:3, 3]) - t)  # the camera's position in the tool frame
+            eye = np.ascontiguousarray(R.T) @ (-(np.ascontiguousarray(Rv.T) @ tv) - t)  # the camera, tool frame
             front = np.empty(faces.shape[0], np.bool_)
             for f in range(faces.shape[0]):
                 front[f] = (face_normals[f, 0] * (eye[0] - face_centres[f, 0]) + face_normals[f, 1]
@@ -387,4 +388,20 @@ def masked_median(frames: np.ndarray, masks: np.ndarray, need: float) -> np.ndar
                         values[s] = value
                         count += 1
                 out[i, j, c] = (values[(count - 1) // 2] + values[count // 2]) // 2
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def channel_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """uint8 [H, W]: per pixel the largest absolute difference over the channels of two [H, W, C] uint8 images."""
+    h, w, channels = a.shape
+    out = np.empty((h, w), np.uint8)
+    for i in range(h):
+        for j in range(w):
+            most = 0
+            for c in range(channels):
+                d = abs(np.int16(a[i, j, c]) - np.int16(b[i, j, c]))
+                if d > most:
+                    most = d
+            out[i, j] = most
     return out

@@ -22,7 +22,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-from tia_drake.perception.kernels import masked_median
+from tia_drake.perception.kernels import channel_difference, masked_median
 
 from tia_drake.perception.task_frame import PerceptionError
 
@@ -160,7 +160,7 @@ MOVING_LEVELS = 20  # a pixel differs from its background by more than this many
 
 
 def moving(image: np.ndarray, still: np.ndarray, threshold: int = MOVING_LEVELS) -> np.ndarray:
-    return np.abs(image.astype(np.int16) - still).max(axis=-1) > threshold
+    return channel_difference(image, still) > threshold
 
 
 class SegmentationBackend(Protocol):

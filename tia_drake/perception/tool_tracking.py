@@ -28,10 +28,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from tia_drake.perception.contour_fit import SilhouetteView, nearest_occluder_pixel, fit_contours
+from tia_drake.perception.kernels import channel_difference, place_candidates
 from tia_drake.perception.evidence import CHANGED_LEVELS, ToolEvidence
 from tia_drake.perception.poses import pose_error, smooth
 from tia_drake.perception.segmentation import background, lookup, seldom_free
-from tia_drake.perception.kernels import place_candidates
 from tia_drake.perception.silhouette import DRAWN_GROW, MeshModel, project, render_silhouette, transform
 from tia_drake.perception.stereo import FeatureStereo, StereoBackend, projection_matrix, triangulate
 from tia_drake.perception.tool_model import ToolModel
@@ -397,14 +397,14 @@ class ToolTracker:
         covered = self.covered(track, Ks, X_TaskCamera, hand_masks[0].shape[1:])
         again = [background(f, m | k, m, least=0.1) if c is None else background(f, m | k | c, m | k, m, least=0.1)
                  for f, m, k, c in zip(frames, hand_masks, covered, coloured)]
-        if max((np.abs(a.astype(np.int16) - s).max(axis=-1) > CHANGED_LEVELS).sum()
+        if max((channel_difference(a, s) > CHANGED_LEVELS).sum()
                for a, s in zip(again, stills)) < self.rebackground_px:
             return track
         before = unknown
         unknown = [u | (cv2.dilate(seldom_free(m | k, 0.1).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0)
                    for u, m, k in zip(unknown, hand_masks, covered)]
         # a frame whose evidence near its pose is as before keeps its fit (only the background moved)
-        moved = [(np.abs(a.astype(np.int16) - s).max(axis=-1) > CHANGED_LEVELS) | (u != b)
+        moved = [(channel_difference(a, s) > CHANGED_LEVELS) | (u != b)
                  for a, s, u, b in zip(again, stills, unknown, before)]
         again = self._track(frames, Ks, X_TaskCamera, hand_masks, again, unknown, hints=track, own=own, moved=moved)
         return ToolTrack(again.X_TaskTool, again.status, again.iou, track.searches + again.searches)
@@ -446,7 +446,7 @@ class ToolTracker:
             cams = list(X_TaskCamera[:, t])
             boxes = self._windows(around, Ks, cams, images[0].shape[:2])
             cut = [(slice(b[1], b[3]), slice(b[0], b[2])) for b in boxes]
-            contrasts = [np.abs(im[c].astype(np.int16) - st[c]).max(axis=-1).astype(np.float32)
+            contrasts = [channel_difference(im[c], st[c]).astype(np.float32)
                          for im, st, c in zip(images, stills, cut)]
             near, contrasts, others = self.evidence.observed([im[c] for im, c in zip(images, cut)],
                                                              [h[c] for h, c in zip(hands, cut)], contrasts,
