@@ -32,7 +32,7 @@ from tia_drake.perception.task_frame import PerceptionError, read_video, track_f
 from tia_drake.perception.tool_model import load_tool_mesh, load_tool_model
 from tia_drake.perception.tool_tracking import LOST, ToolTracker
 
-CACHE_VERSION = 18  # 18: hand masks less the regions that show the background (without_still_regions)
+CACHE_VERSION = 19  # bump whenever what perception returns for a recording changes (docs/decisions.md)
 IMAGE_SIDE = 128
 TOOLS = MODELS_DIR / "tools"
 SEGMENTER = MODELS_DIR / "perception" / "hand_net"  # trained by `tia train-segmenter`; "colour" for the colour model
