@@ -194,7 +194,7 @@ def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.nda
                         m00 += 1.0
                         m10 += x0 + j
                         m01 += y0 + i
-            q = C[:3, :3] @ centre + C[:3, 3]
+            q = Rv @ centre + tv
             centre_px[v, 0] = K_small[v, 0, 0] * q[0] / q[2] + K_small[v, 0, 2]
             centre_px[v, 1] = K_small[v, 1, 1] * q[1] / q[2] + K_small[v, 1, 2]
             if m00 == 0.0:
@@ -207,8 +207,7 @@ def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.nda
             p = _dlt(P, corrected)
             translations[c] = p - R @ centroid
             for v in range(2):
-                C = X_CameraTask[v]
-                q = C[:3, :3] @ p + C[:3, 3]
+                q = np.ascontiguousarray(X_CameraTask[v, :3, :3]) @ p + X_CameraTask[v, :3, 3]
                 shifts[v, 0] = int(np.round(K_small[v, 0, 0] * q[0] / q[2] + K_small[v, 0, 2] - centre_px[v, 0]))
                 shifts[v, 1] = int(np.round(K_small[v, 1, 1] * q[1] / q[2] + K_small[v, 1, 2] - centre_px[v, 1]))
         total = 0.0
