@@ -109,6 +109,18 @@ def test_the_normal_equations_are_those_of_the_residuals_finite_differences():
     np.testing.assert_allclose(g, (J * w[:, None]).T @ r, rtol=1e-4, atol=1e-3)
 
 
+def _mean_iou(model, R, t, cameras, evidence, hidden, K_small, shape) -> float:
+    """The two views' mean IoU of the tool's silhouettes (drawn 2x finer) at [R, t] with the evidence, hidden
+    pixels left out."""
+    X = np.eye(4)
+    X[:3, :3], X[:3, 3] = R, t
+    ious = []
+    for c, e, h in zip(cameras, evidence, hidden):
+        sil = render_silhouette(model, np.linalg.inv(c) @ X, K_small, shape, 2).astype(bool)
+        ious.append(((sil & e) & ~h).sum() / ((sil | e) & ~h).sum())
+    return float(np.mean(ious))
+
+
 def test_a_placed_candidate_scores_the_iou_of_its_silhouettes_and_the_true_rotation_wins():
     model = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hammer"))
     cameras = [_camera(0.0), _camera(60.0)]
@@ -129,13 +141,8 @@ def test_a_placed_candidate_scores_the_iou_of_its_silhouettes_and_the_true_rotat
     assert np.argmax(scores) == len(rotations) - 1 and scores[-1] > 0.9
     np.testing.assert_allclose(translations[-1], X_true[:3, 3], atol=0.002)
     for i in (0, 7, 19):  # a candidate's score: the IoU of its silhouettes where it was placed, shift aside
-        X = np.eye(4)
-        X[:3, :3], X[:3, 3] = rotations[i], translations[i]
-        ious = []
-        for c, e, h, Ks_ in zip(cameras, evidence, hidden, Ks):
-            sil = render_silhouette(model, np.linalg.inv(c) @ X, Ks_, small, 2).astype(bool)
-            ious.append(((sil & e) & ~h).sum() / ((sil | e) & ~h).sum())
-        assert abs(scores[i] - np.mean(ious)) < 0.08, (i, scores[i], ious)
+        iou = _mean_iou(model, rotations[i], translations[i], cameras, evidence, hidden, Ks[0], small)
+        assert abs(scores[i] - iou) < 0.08, (i, scores[i], iou)
 
 
 def test_unplaced_candidates_score_exactly_the_iou_of_their_silhouettes_where_they_are():
@@ -156,12 +163,6 @@ def test_unplaced_candidates_score_exactly_the_iou_of_their_silhouettes_where_th
         np.stack([np.linalg.inv(c) for c in cameras]), Ks, np.stack([projection_matrix(K, c) for c in cameras]),
         np.zeros((2, 2)), evidence, hidden, scale, 2, DRAWN_GROW, False)
     for R, t, score in zip(rotations, translations, scores):
-        X = np.eye(4)
-        X[:3, :3], X[:3, 3] = R, t
-        np.testing.assert_allclose(transform(X, model.centroid[None])[0], centre, atol=1e-12)
-        ious = []
-        for c, e, h in zip(cameras, evidence, hidden):
-            sil = render_silhouette(model, np.linalg.inv(c) @ X, Ks[0], small, 2).astype(bool)
-            ious.append(((sil & e) & ~h).sum() / ((sil | e) & ~h).sum())
-        assert score == np.mean(ious)
+        np.testing.assert_allclose(R @ model.centroid + t, centre, atol=1e-12)
+        assert score == _mean_iou(model, R, t, cameras, evidence, hidden, Ks[0], small)
     assert np.argmax(scores) == 4

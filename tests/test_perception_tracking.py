@@ -1,0 +1,67 @@
+"""The tracker over whole rendered sequences: a fast swing, and a frame the hand hides the tool in."""
+
+import cv2
+import numpy as np
+
+from tests.test_perception_tool_pose import CAMERAS, K, pose
+from tia_drake.perception.silhouette import render_silhouette
+from tia_drake.perception.tool_model import load_tool_model
+from tia_drake.perception.tool_tracking import LOST, ToolTracker, TrackerConfig, pose_error
+from tia_drake.scenario import MODELS_DIR
+
+
+def _filmed(tracker, truth, hidden_frames=()):
+    """Two views of a textured scene with the tool at `truth` [T, 4, 4] in its own colour; in `hidden_frames`
+    a hand-coloured blob covers it in both views (and the hand masks say so)."""
+    tool = tracker.model
+    T = len(truth)
+    scene = cv2.GaussianBlur(np.random.default_rng(2).integers(60, 200, (480, 640, 3)).astype(np.uint8), (0, 0), 5)
+    frames, hands = [], []
+    for X_TC in CAMERAS:
+        view, hand = np.repeat(scene[None], T, 0), np.zeros((T, 480, 640), bool)
+        for t in range(T):
+            sil = render_silhouette(tool, np.linalg.inv(X_TC) @ truth[t], K, (480, 640)).astype(bool)
+            view[t][sil] = (150, 152, 158)
+            if t in hidden_frames:
+                hand[t] = cv2.dilate(sil.astype(np.uint8), np.ones((31, 31), np.uint8)) > 0
+                view[t][hand[t]] = (200, 160, 130)
+        frames.append(view)
+        hands.append(hand)
+    return frames, np.stack([np.stack([X_TC] * T) for X_TC in CAMERAS]), hands
+
+
+def _strike(T: int) -> np.ndarray:
+    """A hammer swung down through 100 degrees and 12 cm in T frames, most of it in the middle frames."""
+    s = 0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, T))
+    return np.stack([pose([10.0, -100.0 * a + 40.0, 30.0], [0.02 + 0.04 * a, -0.02, 0.22 - 0.12 * a]) for a in s])
+
+
+def test_the_tracker_follows_a_rendered_tool_through_a_fast_swing():
+    """Frame to frame the head moves up to 3 cm and the handle turns up to 17 degrees (a strike at 10 Hz):
+    every frame is tracked within 3 mm and 2 degrees, and the global search runs no more than at the start."""
+    tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), TrackerConfig(rotations=200))
+    truth = _strike(10)
+    steps = [pose_error(a, b) for a, b in zip(truth[1:], truth[:-1])]
+    assert max(s[1] for s in steps) > 15.0 and max(s[0] for s in steps) > 0.02  # fast indeed
+    frames, X_TaskCamera, hands = _filmed(tracker, truth)
+    track = tracker.track(frames, [K, K], X_TaskCamera, hands)
+    assert not (track.status == LOST).any()
+    for t in range(len(truth)):
+        mm, deg = pose_error(track.X_TaskTool[t], truth[t], tracker.model.symmetries)
+        assert mm < 0.003 and deg < 2.0, (t, mm, deg)
+    assert track.searches <= 2, track.searches
+
+
+def test_the_tracker_recovers_after_a_frame_where_the_hand_hides_the_tool():
+    """The hand covers the whole tool in frame 4 of a swing: that frame is lost or guessed from its
+    neighbours, never fitted to nothing, and frames 5 on are found again within 3 mm and 2 degrees."""
+    tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), TrackerConfig(rotations=200))
+    truth = _strike(9)
+    frames, X_TaskCamera, hands = _filmed(tracker, truth, hidden_frames=(4,))
+    track = tracker.track(frames, [K, K], X_TaskCamera, hands)
+    if track.status[4] != LOST:
+        assert pose_error(track.X_TaskTool[4], truth[4], tracker.model.symmetries)[0] < 0.03
+    for t in [0, 1, 2, 3, 5, 6, 7, 8]:
+        assert track.status[t] != LOST
+        mm, deg = pose_error(track.X_TaskTool[t], truth[t], tracker.model.symmetries)
+        assert mm < 0.003 and deg < 2.0, (t, mm, deg)
