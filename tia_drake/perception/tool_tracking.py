@@ -15,8 +15,8 @@ outline weak: a pan spun about its rim's axis fits nearly as well). Where the fi
 handle score alike (a spoon bowl up or down), the one with the hand on the side the tool model says a person
 holds it from. Later frames start from the last pose and a constant-velocity prediction (`prior_pairs` > 0 pulls
 each such fit back to its start, so what the outline cannot tell keeps the neighbour's value), look only near it,
-and search afresh where the fit got worse; a backward and a second forward sweep refit fair frames from their
-neighbours. A frame still without a good fit is flagged lost, never guessed. The camera poses come in per
+and search afresh where the fit is lost (global_search.py); a backward and a second forward sweep refit fair
+frames from a neighbour that fitted better. A frame still without a good fit is flagged lost, never guessed. The camera poses come in per
 frame (X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool holds even for a moving camera.
 """
 from __future__ import annotations
