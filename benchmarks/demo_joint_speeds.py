@@ -65,7 +65,8 @@ def main() -> None:
             peak, limits, span = peak_joint_speeds(task, robot, args.seed)
             ratio = peak / limits
             print(f"{task:10} {robot:5} plan {span:4.1f} s  peak rad/s {np.array2string(peak, precision=2)}  "
-                  f"limits {np.array2string(limits, precision=2)}  worst ratio {ratio.max():.2f} (joint {ratio.argmax() + 1})")
+                  f"limits {np.array2string(limits, precision=2)}  "
+                  f"worst ratio {ratio.max():.2f} (joint {ratio.argmax() + 1})")
 
 
 if __name__ == "__main__":

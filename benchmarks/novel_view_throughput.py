@@ -20,8 +20,8 @@ import numpy as np
 from tia_drake.perception import novel_views as nv
 from tia_drake.perception.episode import open_episode
 from tia_drake.perception.pipeline import episode_folders, read_frames, tool_source
-from tia_drake.perception.tool_model import load_tool_mesh
 from tia_drake.perception.task_frame import track_frames
+from tia_drake.perception.tool_model import load_tool_mesh
 
 GOAL = 20.0
 

@@ -14,8 +14,14 @@ import time
 import numpy as np
 
 from tia_drake.perception.episode import open_episode
-from tia_drake.perception.pipeline import (SEGMENTER, episode_folders, hand_masks, make_segmenter, read_frames,
-                                          tool_source)
+from tia_drake.perception.pipeline import (
+    SEGMENTER,
+    episode_folders,
+    hand_masks,
+    make_segmenter,
+    read_frames,
+    tool_source,
+)
 from tia_drake.perception.segmentation import Appearance
 from tia_drake.perception.task_frame import track_frames
 from tia_drake.perception.tool_model import load_tool_model
@@ -57,7 +63,8 @@ def main() -> None:
         print(f"{name:12} {statistics.median(values):16.1f}")
     rate = 1000.0 / total
     print(f"{'all':12} {total:16.1f}   -> {rate:.2f} frame pairs/s (goal {GOAL:g}; ratio {rate / GOAL:.3f})")
-    print(f"global searches: {100.0 * searches / max(frames_tracked, 1):.1f} per 100 frames ({searches} in {frames_tracked})")
+    print(f"global searches: {100.0 * searches / max(frames_tracked, 1):.1f} per 100 frames "
+          f"({searches} in {frames_tracked})")
 
 
 if __name__ == "__main__":

@@ -7,8 +7,8 @@ contact on, scripted figure-eight, no meshcat. Prints the median over repeated r
 import argparse
 import statistics
 
-from tia_drake.scenario import CameraScenario, load_scenario
 from tia_drake import DIAGRAMS_DIR
+from tia_drake.scenario import CameraScenario, load_scenario
 from tia_drake.simulate import run_scenario
 
 TARGET = 2.0

@@ -15,8 +15,14 @@ from pathlib import Path
 import numpy as np
 
 from tia_drake.perception.episode import open_episode
-from tia_drake.perception.pipeline import (SEGMENTER, episode_folders, hand_masks, make_segmenter, read_frames,
-                                          tool_source)
+from tia_drake.perception.pipeline import (
+    SEGMENTER,
+    episode_folders,
+    hand_masks,
+    make_segmenter,
+    read_frames,
+    tool_source,
+)
 from tia_drake.perception.poses import pose_error
 from tia_drake.perception.segmentation import Appearance
 from tia_drake.perception.task_frame import track_frames

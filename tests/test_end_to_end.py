@@ -70,7 +70,8 @@ def test_finished_stages_are_not_redone(tmp_path, monkeypatch):
     end_to_end.run_pipeline(dataclasses.replace(request, policy_view="centre"), log=lambda line: None)
     assert calls == ["collect", "evaluate", "evaluate", "evaluate"]
     text = report.read_text()
-    assert "2 kept" in text and "| nominal | 1/2 (50 %)" in text and "The paper's human-video policy on this task: 13/13" in text
+    assert "2 kept" in text and "| nominal | 1/2 (50 %)" in text
+    assert "The paper's human-video policy on this task: 13/13" in text
     assert (tmp_path / "run" / "scenario.yaml").is_file()
     with pytest.raises(Exception, match="no scenario for task"):
         end_to_end.run_pipeline(PipelineRequest("juggling", str(tmp_path / "bad")), log=lambda line: None)

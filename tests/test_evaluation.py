@@ -8,8 +8,15 @@ import pytest
 
 from tia_drake import DIAGRAMS_DIR
 from tia_drake.evaluation.conditions import Conditions, parse_eye_target, parse_offset, parse_shake
-from tia_drake.evaluation.evaluate import (EvaluationError, check_policy, evaluate, parse_seeds, run_all,
-                                          summarise, wilson_interval)
+from tia_drake.evaluation.evaluate import (
+    EvaluationError,
+    check_policy,
+    evaluate,
+    parse_seeds,
+    run_all,
+    summarise,
+    wilson_interval,
+)
 from tia_drake.scenario import ConfigError, load_scenario
 
 HAMMER = DIAGRAMS_DIR / "hammer_ur5e.yaml"

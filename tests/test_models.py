@@ -11,7 +11,7 @@ from tia_drake import MODELS_DIR
 from tia_drake.robots import ROBOTS
 from tia_drake.scenario import available_tools
 from tia_drake.station import MakeControlPlant, MakeParser
-from tia_drake.tools import get_tool, X_ToolEef_for
+from tia_drake.tools import X_ToolEef_for, get_tool
 
 REFERENCE_GEN3 = Path(__file__).resolve().parents[2] / "shared" / "reference" / "kinova_gen3" / "kinova_gen3_7dof.urdf"
 
@@ -43,11 +43,13 @@ def test_gen3_forward_kinematics_matches_kinova_reference():
         q = rng.uniform(lower, upper)
         ours.SetPositions(ours_context, q)
         ref.SetPositions(ref_context, q)
-        X_ours = ours.CalcRelativeTransform(ours_context, ours.GetFrameByName("base_link"), ours.GetFrameByName("tool0"))
+        X_ours = ours.CalcRelativeTransform(ours_context, ours.GetFrameByName("base_link"),
+                                            ours.GetFrameByName("tool0"))
         X_ref = ref.CalcRelativeTransform(ref_context, ref.GetFrameByName("Base_Link"),
                                           ref.GetFrameByName("EndEffector_Link"))
         worst_mm = max(worst_mm, 1000 * np.linalg.norm(X_ours.translation() - X_ref.translation()))
-        worst_deg = max(worst_deg, np.degrees(X_ours.rotation().InvertAndCompose(X_ref.rotation()).ToAngleAxis().angle()))
+        angle = X_ours.rotation().InvertAndCompose(X_ref.rotation()).ToAngleAxis().angle()
+        worst_deg = max(worst_deg, np.degrees(angle))
     assert worst_mm < 0.5 and worst_deg < 0.05, (worst_mm, worst_deg)
 
 

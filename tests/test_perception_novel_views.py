@@ -4,9 +4,9 @@ import cv2
 import numpy as np
 import pytest
 
+from tests.test_perception_tool_pose import look_at
 from tia_drake.perception import novel_views as nv
 from tia_drake.perception.task_frame import PerceptionError
-from tests.test_perception_tool_pose import look_at
 
 K = np.array([[503.17, 0.0, 319.5], [0.0, 503.17, 239.5], [0.0, 0.0, 1.0]])
 

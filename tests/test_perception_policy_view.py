@@ -108,5 +108,6 @@ def test_the_robot_camera_renders_as_soft_as_the_policy_view_cut_from_the_tripod
     assert soft.shape == sharp.shape == cut.shape == (128, 128, 3)
     # pixels off by more than 30 grey levels (summed over RGB): the edges; the rest differs by the ~4 levels of
     # shading that the renderer's camera-fixed light gives a camera looking elsewhere (the tripod's target)
-    soft_edges, sharp_edges = ((np.abs(im.astype(int) - cut.astype(int)).sum(axis=-1) > 30).sum() for im in (soft, sharp))
+    soft_edges, sharp_edges = ((np.abs(im.astype(int) - cut.astype(int)).sum(axis=-1) > 30).sum()
+                               for im in (soft, sharp))
     assert soft_edges < 0.5 * sharp_edges, (soft_edges, sharp_edges)  # 296 against 839

@@ -6,8 +6,14 @@ import numpy as np
 import pytest
 
 from tia_drake.perception.pipeline import crop_resize, episode_folders
-from tia_drake.perception.segmentation import (Appearance, ColourSegmenter, background, moving_parts, seldom_free,
-                                               without_still_regions)
+from tia_drake.perception.segmentation import (
+    Appearance,
+    ColourSegmenter,
+    background,
+    moving_parts,
+    seldom_free,
+    without_still_regions,
+)
 from tia_drake.perception.task_frame import PerceptionError
 
 SKIN, SLEEVE, TABLE = (0.80, 0.60, 0.45), (0.15, 0.25, 0.55), (0.47, 0.44, 0.38)
@@ -120,10 +126,11 @@ def test_crop_then_resize_keeps_the_centre_square():
 def test_dataset_steps_pair_each_pose_with_the_next_and_skip_lost_frames():
     from pathlib import Path
 
+    from pydrake.math import RigidTransform
+
     from tia_drake.frames import pose_to_vector9
     from tia_drake.perception.pipeline import EpisodePerception, blacked_frames, filled_frames, masked_steps
     from tia_drake.perception.tool_tracking import LOST, TRACKED
-    from pydrake.math import RigidTransform
 
     T, h, w = 6, 48, 64
     poses = np.stack([np.eye(4)] * T)

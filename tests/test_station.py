@@ -115,7 +115,8 @@ def test_a_stabilised_camera_shows_the_still_view_while_it_turns():
     assert changed(masked["still"], masked["turning"]) > 0.1
     assert changed(masked["still"], masked["stabilised"]) < 0.25 * changed(masked["still"], masked["turning"])
     # a still camera asked to stabilise has nothing to undo: no warp, the same image
-    _, _, _, _, still_stabilised = _render(replace(still, cameras=[replace_camera(still.cameras[0], stabilise=True)]), 0.3)
+    stabilised = replace(still, cameras=[replace_camera(still.cameras[0], stabilise=True)])
+    _, _, _, _, still_stabilised = _render(stabilised, 0.3)
     np.testing.assert_array_equal(still_stabilised, masked["still"])
 
 

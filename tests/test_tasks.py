@@ -13,7 +13,7 @@ from tia_drake.scenario import ConfigError, Scenario, replace
 from tia_drake.simulate import run_scenario
 from tia_drake.station import MakeStation
 from tia_drake.tasks import TASKS, get_task
-from tia_drake.tasks.base import KeyframeTrajectory, Keyframe, SceneView
+from tia_drake.tasks.base import Keyframe, KeyframeTrajectory, SceneView
 
 logging.getLogger("drake").setLevel(logging.ERROR)
 WORKING = ["hammer", "soccer", "scoop"]
@@ -85,7 +85,8 @@ def test_demonstrator_sees_only_visible_object_poses():
     X_tool = task.start_pose(task.sample(0))
     shifted = dict(objects, nail=RigidTransform(objects["nail"].translation() + [0.03, 0.0, 0.0]))
     plans = [source.plan(Observation(0.0, X_tool, None, o), source.initial_state())[1].plan for o in (objects, shifted)]
-    lowest = [min(plan.keyframes, key=lambda k: k.X_TaskTool.translation()[2]).X_TaskTool.translation() for plan in plans]
+    lowest = [min(plan.keyframes, key=lambda k: k.X_TaskTool.translation()[2]).X_TaskTool.translation()
+              for plan in plans]
     np.testing.assert_allclose(lowest[1][:2] - lowest[0][:2], [0.03, 0.0], atol=1e-9)
 
 

@@ -69,9 +69,9 @@ def _oracle(args) -> int:
 
     from tqdm import tqdm
 
+    from tia_drake.files import write_atomic
     from tia_drake.oracle import sweep, table
     from tia_drake.robots import ROBOTS
-    from tia_drake.files import write_atomic
     from tia_drake.tasks import TASKS
 
     args.tasks = args.tasks or list(TASKS)
@@ -167,8 +167,8 @@ def _collect(args) -> int:
         except PerceptionError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
-        print(f"{args.tool_visual}: laid into the {get_task(args.task).tool}'s frame, {1000 * tool_visual.rms_m:.1f} mm "
-              f"rms between the two surfaces")
+        print(f"{args.tool_visual}: laid into the {get_task(args.task).tool}'s frame, "
+              f"{1000 * tool_visual.rms_m:.1f} mm rms between the two surfaces")
     bar, progress = _episode_bar(args.episodes, args.quiet)
     try:
         stats = collect(args.task, args.episodes, Path(args.out), args.seed, False, not args.no_playback,
@@ -193,7 +193,7 @@ def _train(args) -> int:
         import dataclasses
 
         config = dataclasses.replace(config, train_steps=args.steps)
-    result = train(args.dataset, args.out, config, resume=args.resume, progress=not args.quiet)
+    result = train(args.dataset, args.out, config, resume=args.resume, progress=not args.quiet, device=args.device)
     val = f"{result.val_loss:.4f}" if result.val_loss is not None else "-"
     print(f"trained {result.steps} steps: train loss {result.train_loss:.4f}, validation loss {val}, "
           f"{result.samples_per_s:.1f} samples/s")
@@ -308,6 +308,8 @@ def make_parser() -> argparse.ArgumentParser:
     tr.add_argument("--config", default=None, help="a PolicyConfig JSON (default: the built-in defaults)")
     tr.add_argument("--steps", type=int, default=None, help="override train_steps")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    tr.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"),
+                    help="train on the CPU (default), a CUDA GPU, or a GPU where torch sees one (auto)")
     tr.add_argument("--quiet", action="store_true", help="no progress bar")
     tr.set_defaults(func=_train)
     oracle = sub.add_parser("oracle", help="sweep seeds of each task's demonstrator executed by each robot")
@@ -396,10 +398,10 @@ def _train_segmenter(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
+    from tia_drake.human.record import CollectError
     from tia_drake.policy.checkpoint import CheckpointError
     from tia_drake.policy.configuration import PolicyConfigError
     from tia_drake.policy.dataset import DatasetError
-    from tia_drake.human.record import CollectError
     from tia_drake.scenario import ConfigError
 
     try:

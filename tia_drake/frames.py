@@ -8,8 +8,8 @@ owns both directions of that conversion, plus the small pose helpers the rest of
 from __future__ import annotations
 
 import numpy as np
-from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RigidTransform, RotationMatrix
 
 POSE9_SIZE = 9
 

@@ -127,6 +127,7 @@ ACTION_FRAMES = ("task", "base", "camera")
 class PolicyScenario:
     source: str = "scripted"  # scripted (a task-frame trajectory) | demonstrator (the task's oracle) | checkpoint
     checkpoint: str = ""  # for source: checkpoint — a trained policy's folder (model.safetensors, config.json)
+    device: str = "cpu"  # for source: checkpoint — where it infers: cpu | cuda | auto (cuda where torch sees one)
     trajectory: TrajectoryScenario = field(default_factory=TrajectoryScenario)  # for source: scripted
     rate: float = 10.0  # replans per second (Hz)
     chunk_steps: int = 8  # action steps executed per replan
@@ -137,6 +138,7 @@ class PolicyScenario:
         self.trajectory.validate(f"{where}.trajectory")
         _check(self.source != "checkpoint" or bool(self.checkpoint), f"{where}.checkpoint",
                "a checkpoint folder for source: checkpoint", self.checkpoint)
+        _check(self.device in ("cpu", "cuda", "auto"), f"{where}.device", "cpu | cuda | auto", self.device)
         _check(self.rate > 0, f"{where}.rate", "> 0 Hz", self.rate)
         _check(self.chunk_steps >= 1, f"{where}.chunk_steps", ">= 1", self.chunk_steps)
         _check(self.chunk_dt > 0, f"{where}.chunk_dt", "> 0 s", self.chunk_dt)

@@ -16,6 +16,7 @@ sees), and then the policy's proprio comes through that frame too (ToolPoseInBel
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
     ClippingRange,
     CollisionFilterDeclaration,
@@ -23,15 +24,15 @@ from pydrake.geometry import (
     DepthRange,
     DepthRenderCamera,
     MakeRenderEngineVtk,
+    Mesh,
     Meshcat,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
-    Mesh,
     PerceptionProperties,
-    RenderLabel,
-    Rgba,
     RenderCameraCore,
     RenderEngineVtkParams,
+    RenderLabel,
+    Rgba,
     Role,
 )
 from pydrake.math import RigidTransform
@@ -50,7 +51,6 @@ from pydrake.systems.primitives import (
     StateInterpolatorWithDiscreteDerivative,
     VectorLogSink,
 )
-from pydrake.common.value import AbstractValue
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from tia_drake import MODELS_DIR
@@ -73,10 +73,10 @@ from tia_drake.systems.scene_observer import SceneObserver
 from tia_drake.systems.task_monitor import TaskMonitor
 from tia_drake.systems.task_pose_through_camera import TaskPoseThroughCamera
 from tia_drake.systems.tool_pose_in_believed_task import ToolPoseInBelievedTask
-from tia_drake.tasks import get_task
-from tia_drake.tasks.base import Task, TaskScene
 from tia_drake.systems.tracking_error import TrackingError
 from tia_drake.systems.view_stabiliser import ViewStabiliser, padded_fov_y, stabilising_pad
+from tia_drake.tasks import get_task
+from tia_drake.tasks.base import Task, TaskScene
 from tia_drake.tools import X_ToolEef_for, tool_model_url
 
 _BASE_PLATE = (0.24, 0.24, 0.02)  # the robot stands on this plate, which slides on the table
@@ -353,7 +353,7 @@ def MakeStation(*, scenario: Scenario, meshcat: Meshcat | None = None, source=No
         source = ScriptedTrajectorySource(policy.trajectory, policy.chunk_steps, policy.chunk_dt)
     if source is None and policy.source == "checkpoint":
         player = builder.AddNamedSystem("action_chunk_player", DiffusionPolicySystem(
-            policy.checkpoint, 1.0 / policy.rate, seed=scenario.seed))
+            policy.checkpoint, 1.0 / policy.rate, seed=scenario.seed, device=policy.device))
     else:
         player = builder.AddNamedSystem("action_chunk_player", ActionChunkPlayer(source, 1.0 / policy.rate))
     builder.Connect(policy_proprio.GetOutputPort("X_TaskTool"), player.GetInputPort("X_TaskTool_measured"))
@@ -388,7 +388,8 @@ def MakeStation(*, scenario: Scenario, meshcat: Meshcat | None = None, source=No
         if chain.axes:
             shake = builder.AddNamedSystem(f"{camera.name}_disturbance", DisturbanceSource(profile))
             builder.Connect(shake.get_output_port(), plant.get_desired_state_input_port(chain.instance))
-            zero = builder.AddNamedSystem(f"zero_actuation_{camera.name}", ConstantVectorSource(np.zeros(len(chain.axes))))
+            zero = builder.AddNamedSystem(f"zero_actuation_{camera.name}",
+                                          ConstantVectorSource(np.zeros(len(chain.axes))))
             builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(chain.instance))
         X_TaskView = X_WTask.InvertAndCompose(X_WCamera)
         pad = stabilising_pad(camera.width, camera.height, camera.fov_y, X_TaskView.rotation(), profile.bounds()) \

@@ -237,7 +237,7 @@ def _write_atomic(path: Path, text: str) -> None:
 def write_tool(tool: Tool) -> None:
     folder = _HERE / tool.name
     folder.mkdir(exist_ok=True)
-    mass, com, I = _inertial(tool.parts)
+    mass, com, inertia = _inertial(tool.parts)
     elements = []
     for part in tool.parts:
         obj = folder / f"{part.name}.obj"
@@ -247,7 +247,8 @@ def write_tool(tool: Tool) -> None:
         if kind == "box":
             geometry, pose = f"<box><size>{' '.join(f'{s:g}' for s in part.collision[1])}</size></box>", _rpy(part.X)
         elif kind == "cylinder":
-            geometry = f"<cylinder><radius>{part.collision[1]:g}</radius><length>{part.collision[2]:g}</length></cylinder>"
+            radius, length = part.collision[1], part.collision[2]
+            geometry = f"<cylinder><radius>{radius:g}</radius><length>{length:g}</length></cylinder>"
             pose = _rpy(part.X)
         else:  # concave shapes (bowl, pan, hook bend): rigid hydroelastic sees the true surface,
             # point contact would see only the convex hull
@@ -273,8 +274,8 @@ def write_tool(tool: Tool) -> None:
         <pose>{com[0]:.6g} {com[1]:.6g} {com[2]:.6g} 0 0 0</pose>
         <mass>{mass:.6g}</mass>
         <inertia>
-          <ixx>{I[0, 0]:.6g}</ixx><ixy>{I[0, 1]:.6g}</ixy><ixz>{I[0, 2]:.6g}</ixz>
-          <iyy>{I[1, 1]:.6g}</iyy><iyz>{I[1, 2]:.6g}</iyz><izz>{I[2, 2]:.6g}</izz>
+          <ixx>{inertia[0, 0]:.6g}</ixx><ixy>{inertia[0, 1]:.6g}</ixy><ixz>{inertia[0, 2]:.6g}</ixz>
+          <iyy>{inertia[1, 1]:.6g}</iyy><iyz>{inertia[1, 2]:.6g}</iyz><izz>{inertia[2, 2]:.6g}</izz>
         </inertia>
       </inertial>
 {chr(10).join(elements)}

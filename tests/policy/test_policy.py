@@ -1,5 +1,6 @@
 """The diffusion policy: config, model shapes, overfit, exact save/load, sampler, normaliser, bad input, resume."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -110,7 +111,8 @@ def test_model_overfits_two_episodes(tmp_path):
     rng = np.random.default_rng(0)
     path = tmp_path / "two.zarr"
     write_dataset(path, [_episode(rng, length=12, size=16), _episode(rng, length=12, size=16)], {"source": "test"})
-    config = PolicyConfig(**{**TINY, "image_size": 16, "crop_fraction": 1.0, "encoder_channels": [8], "encoder_strides": [1],
+    config = PolicyConfig(**{**TINY, "image_size": 16, "crop_fraction": 1.0, "encoder_channels": [8],
+                             "encoder_strides": [1],
                              "image_feature_dim": 8, "down_dims": [32, 64], "train_steps": 600,
                              "checkpoint_every": 300, "learning_rate": 3e-3, "warmup_steps": 20, "ema_decay": 0.9})
     buffer = ReplayBuffer(path, 16)
@@ -127,10 +129,17 @@ def test_model_overfits_two_episodes(tmp_path):
     before, after = loss(untrained), loss(load_policy(tmp_path / "run" / "checkpoint"))
     assert after <= before / 10.0, (before, after)
     assert result.steps == 600 and (tmp_path / "run" / "loss.png").stat().st_size > 1000
-    # ... and sampling reproduces the demonstrated positions (DDIM from noise)
-    actions = load_policy(tmp_path / "run" / "checkpoint").predict_action(batch["image"], batch["tool_pose"],
-                                                                         torch.Generator().manual_seed(0))
-    assert float(((actions[..., :3] - batch["action"][..., :3]) ** 2).mean().sqrt()) < 0.01  # metres
+    # ... and sampling reproduces the demonstrated positions (DDIM from noise), with every step count the
+    # deployment might use: on a learned set, 2-4 steps plan what 10 plan, 4 within 3 mm (x0 prediction)
+    trained = load_policy(tmp_path / "run" / "checkpoint")
+    plans = {}
+    for steps in (2, 4, 10):
+        model = DiffusionPolicy(dataclasses.replace(config, num_inference_steps=steps)).eval()
+        model.load_state_dict(trained.state_dict())
+        plans[steps] = model.predict_action(batch["image"], batch["tool_pose"], torch.Generator().manual_seed(0))
+        rms = float(((plans[steps][..., :3] - batch["action"][..., :3]) ** 2).mean().sqrt())
+        assert rms < 0.01, (steps, rms)  # metres
+    assert float((plans[4][..., :3] - plans[10][..., :3]).norm(dim=-1).max()) < 0.003
 
 
 def test_save_load_gives_bit_identical_actions(tmp_path):

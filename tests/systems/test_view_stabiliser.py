@@ -16,7 +16,8 @@ def _project(K, X_TaskCamera: RigidTransform, p_Task) -> np.ndarray:
 
 
 def _turned(R_TaskView: RotationMatrix, roll: float, pitch: float, yaw: float) -> RotationMatrix:
-    R_chain = RotationMatrix.MakeXRotation(roll) @ RotationMatrix.MakeYRotation(pitch) @ RotationMatrix.MakeZRotation(yaw)
+    R_chain = (RotationMatrix.MakeXRotation(roll) @ RotationMatrix.MakeYRotation(pitch)
+               @ RotationMatrix.MakeZRotation(yaw))
     return R_chain @ R_TaskView  # the mount turns about the task axes through the optical centre
 
 
@@ -25,7 +26,8 @@ def test_points_seen_by_a_turned_camera_land_where_the_still_view_sees_them():
     bounds = {"roll": np.radians(3.0), "pitch": np.radians(3.0), "yaw": np.radians(3.0)}
     pad = stabilising_pad(W, H, FOV, X_TaskView.rotation(), bounds)
     assert 10 <= pad <= 40, pad
-    X_TaskCamera = RigidTransform(_turned(X_TaskView.rotation(), *np.radians([2.5, -2.0, 3.0])), X_TaskView.translation())
+    R_TaskCamera = _turned(X_TaskView.rotation(), *np.radians([2.5, -2.0, 3.0]))
+    X_TaskCamera = RigidTransform(R_TaskCamera, X_TaskView.translation())
     K_image = intrinsics(W + 2 * pad, H + 2 * pad, padded_fov_y(H, FOV, pad))
     K_view = intrinsics(W, H, FOV)
     np.testing.assert_allclose(K_image[0, 0], K_view[0, 0])  # the same focal length, a wider image

@@ -97,7 +97,8 @@ def _policy_view(text: str | None):
             raise ValueError
         return xyz, float(fov)
     except ValueError:
-        raise EvaluationError(f"--policy-view {text!r}: expected TX,TY,TZ:FOV (task frame m, degrees) or centre") from None
+        raise EvaluationError(f"--policy-view {text!r}: expected TX,TY,TZ:FOV (task frame m, degrees) "
+                              "or centre") from None
 
 
 def pipeline_command(args) -> int:

@@ -311,11 +311,12 @@ def run_pipeline(request: PipelineRequest, log=print) -> Path:
     if "evaluate" in request.stages:
         rows = _evaluate(request, out, log)
         paper = TASKS[request.task].paper
+        completion = f", {paper['completion_time_s']:g} s mean completion time" if paper['completion_time_s'] else ""
         sections.append(f"## Evaluation on {request.robot} (unseen seeds)\n\n{summary_table(rows)}\n\n"
                         f"The paper's human-video policy on this task: {paper['success']} successes"
-                        + (f", {paper['completion_time_s']:g} s mean completion time" if paper['completion_time_s'] else "")
+                        + completion
                         + ".\n\n"
-                        f"![paths](eval/paths.png) ![success](eval/success.png)\n")
+                        "![paths](eval/paths.png) ![success](eval/success.png)\n")
     report = out / "report.md"
     write_atomic(report, "\n".join(sections))
     return report

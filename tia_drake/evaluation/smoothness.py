@@ -79,7 +79,8 @@ def smoothness_rows(folders: dict[str, Path], tolerance: float = TOLERANCE_M) ->
             values = [m[key] for m in metrics if m[key] is not None]
             return round(statistics.median(values), 4) if values else None
 
-        rows.append({"policy": label, "episodes": len(results), "successes": sum(bool(r.get("success")) for r in results),
+        rows.append({"policy": label, "episodes": len(results),
+                     "successes": sum(bool(r.get("success")) for r in results),
                      "waypoints_median": median("waypoints"), "rms_jerk_median": median("rms_jerk"),
                      "length_m_median": median("length_m")})
     return rows

@@ -112,9 +112,10 @@ def pipeline_command(task: str, robot: str, variant: Variant, runs: Path, change
                                "collect,process,train"]) + note
 
 
-def run_variant_experiment(name: str, robot: str, seeds: list[int], out: str | Path, tasks: tuple[str, ...] | None = None,
-                           workers: int = 2, ray_address: str | None = None, runs: str | Path = Path("runs") / "pipeline",
-                           run_missing: bool = False, progress=None) -> str:
+def run_variant_experiment(name: str, robot: str, seeds: list[int], out: str | Path,
+                           tasks: tuple[str, ...] | None = None, workers: int = 2, ray_address: str | None = None,
+                           runs: str | Path = Path("runs") / "pipeline", run_missing: bool = False,
+                           progress=None) -> str:
     """Evaluates every row whose run is trained (and, with `run_missing`, trains the others first); writes
     out/NAME/table.md and table.json, listing the commands of the rows still to run; returns the table."""
     from pydrake.common.yaml import yaml_dump_typed
@@ -152,7 +153,8 @@ def run_variant_experiment(name: str, robot: str, seeds: list[int], out: str | P
 def variant_table(experiment: VariantExperiment, robot: str, seeds: list[int], rows: list[dict],
                   missing: list[str]) -> str:
     lines = [f"# {experiment.name}: {experiment.what}\n", f"robot {robot}, seeds {seeds[0]}-{seeds[-1]}\n",
-             "| task | policy | condition | success | 95 % CI | completion time mean (s) |", "|---|---|---|---|---|---|"]
+             "| task | policy | condition | success | 95 % CI | completion time mean (s) |",
+             "|---|---|---|---|---|---|"]
     for r in rows:
         mean = "-" if r["completion_time_mean_s"] is None else f"{r['completion_time_mean_s']:.2f}"
         lines.append(f"| {r['task']} | {r['policy']} | {r['condition']} | {r['successes']}/{r['episodes']} | "

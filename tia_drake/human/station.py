@@ -17,9 +17,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera, MakeRenderEngineVtk,
-                              Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, RenderCameraCore,
-                              RenderEngineVtkParams, Role)
+from pydrake.geometry import (
+    ClippingRange,
+    ColorRenderCamera,
+    DepthRange,
+    DepthRenderCamera,
+    MakeRenderEngineVtk,
+    Meshcat,
+    MeshcatVisualizer,
+    MeshcatVisualizerParams,
+    RenderCameraCore,
+    RenderEngineVtkParams,
+    Role,
+)
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
@@ -30,13 +40,13 @@ from tia_drake.frames import camera_look_at
 from tia_drake.human.hand import HandLook, X_ToolHand, hand_sdf
 from tia_drake.oracle import scenario_for
 from tia_drake.policy.demonstrator import DemonstratorSource
-from tia_drake.scene_data import BOARD
 from tia_drake.scenario import AxisMotion, Disturbance
+from tia_drake.scene_data import BOARD
 from tia_drake.shaking import AddShakingChain, SetChainPositions
-from tia_drake.systems.disturbance_source import DisturbanceProfile, DisturbanceSource
 from tia_drake.station import MakeParser
 from tia_drake.systems.action_chunk_player import ActionChunkPlayer
 from tia_drake.systems.camera_image import CameraImage
+from tia_drake.systems.disturbance_source import DisturbanceProfile, DisturbanceSource
 from tia_drake.systems.hand_targets import HandTargets
 from tia_drake.systems.relative_pose import ToolPoseInTask
 from tia_drake.systems.scene_observer import SceneObserver

@@ -22,7 +22,6 @@ from scipy.spatial.transform import Rotation
 from tia_drake.perception.kernels import nearest_within, normal_equations, visible_contour
 from tia_drake.perception.silhouette import DRAWN_GROW, MeshModel, project, render_silhouette, transform
 
-
 HALF_PIXEL = 0.5  # a binary mask's edge lies this far outside the centres of its outermost pixels
 INNER_PX = 2.0  # a pixel's cover is its contrast over that of the pixel this far inside the outline
 MIN_REACH_PX = 3.0

@@ -23,8 +23,15 @@ import torch
 from torch import nn
 
 from tia_drake.perception.kernels import channel_difference
-from tia_drake.perception.segmentation import (MOVING_LEVELS, Appearance, ColourSegmenter, attached_to_arm, background,
-                                               lookup, moving_parts)
+from tia_drake.perception.segmentation import (
+    MOVING_LEVELS,
+    Appearance,
+    ColourSegmenter,
+    attached_to_arm,
+    background,
+    lookup,
+    moving_parts,
+)
 from tia_drake.perception.task_frame import PerceptionError
 
 CHANNELS = 7  # RGB, skin and sleeve likeness, changed against the background, changed over time
@@ -50,7 +57,8 @@ class HandNetConfig:
         except FileNotFoundError:
             raise PerceptionError(f"{path}: not found (expected the segmenter's config.json)") from None
         except (ValueError, KeyError, TypeError) as e:
-            raise PerceptionError(f"{path}: malformed segmenter config ({e}); expected {{'widths': [16, 32, ...]}}") from None
+            raise PerceptionError(f"{path}: malformed segmenter config ({e}); "
+                                  "expected {'widths': [16, 32, ...]}") from None
 
 
 def _block(cin: int, cout: int) -> nn.Sequential:
@@ -67,7 +75,8 @@ class HandNet(nn.Module):
         super().__init__()
         self.config = config
         w = config.widths
-        self.down = nn.ModuleList([_block(CHANNELS + PROMPT, w[0])] + [_block(w[i], w[i + 1]) for i in range(len(w) - 1)])
+        self.down = nn.ModuleList([_block(CHANNELS + PROMPT, w[0])]
+                                  + [_block(w[i], w[i + 1]) for i in range(len(w) - 1)])
         self.up = nn.ModuleList([nn.ConvTranspose2d(w[i + 1], w[i], 2, stride=2) for i in range(len(w) - 1)])
         self.merge = nn.ModuleList([_block(2 * w[i], w[i]) for i in range(len(w) - 1)])
         self.head = nn.Conv2d(w[0], 1, 1)

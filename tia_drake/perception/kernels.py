@@ -290,7 +290,8 @@ def visible_contour(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, 
     eye = -(R.T @ t)  # the camera in the tool frame
     front = np.empty(faces.shape[0], np.bool_)
     for f in range(faces.shape[0]):
-        front[f] = (face_normals[f, 0] * (eye[0] - face_centres[f, 0]) + face_normals[f, 1] * (eye[1] - face_centres[f, 1])
+        front[f] = (face_normals[f, 0] * (eye[0] - face_centres[f, 0])
+                    + face_normals[f, 1] * (eye[1] - face_centres[f, 1])
                     + face_normals[f, 2] * (eye[2] - face_centres[f, 2])) > 0
     uv_v = np.empty((vertices.shape[0], 2))
     for k in range(vertices.shape[0]):

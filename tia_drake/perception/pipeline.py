@@ -52,7 +52,8 @@ class EpisodePerception:
 def episode_folders(demos: str | Path) -> list[Path]:
     demos = Path(demos)
     if not demos.is_dir():
-        raise PerceptionError(f"{demos}: not a folder of recordings (expected episode_NNNN/ folders from `tia collect`)")
+        raise PerceptionError(f"{demos}: not a folder of recordings "
+                              "(expected episode_NNNN/ folders from `tia collect`)")
     folders = sorted(p for p in demos.iterdir() if p.is_dir() and p.name.startswith("episode_"))
     if not folders:
         raise PerceptionError(f"{demos}: no episode_NNNN/ folders in it")
@@ -299,8 +300,9 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     writes the replay buffer `out`, with `novel_views` synthetic cameras per run of steps beside the two
     real ones (seeded by `novel_seed`; where they go: novel_views.NovelViewOptions). The hand's pixels
     in the real views: `hand_fill` "background" (the static background behind them), "black" (as the
-    robot's arm at deployment) or "none" (left in: the no-masking ablation); novel views are rendered from the background-filled frames. `views`: the
-    real views whose steps the buffer holds (both by default; (0,) where view0 stood at the robot's camera).
+    robot's arm at deployment) or "none" (left in: the no-masking ablation); novel views are rendered from the
+    background-filled frames. `views`: the real views whose steps the buffer holds (both by default; (0,) where
+    view0 stood at the robot's camera).
     `policy_view`: the images are that camera's view (policy_view.py) instead of the centred crops."""
     if hand_fill not in HAND_FILLS:
         raise PerceptionError(f"--hand-fill {hand_fill!r}: expected one of {', '.join(HAND_FILLS)}")

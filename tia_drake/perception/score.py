@@ -61,7 +61,8 @@ def score_episode(result: EpisodePerception, model: MeshModel) -> dict:
     adds = np.full(len(found), np.inf)
     adds[found] = [add_s(model, result.X_TaskTool[t], tool_true[t]) for t in np.nonzero(found)[0]]
     ious = []
-    for est, true in zip(result.hand_masks.reshape(-1, *result.hand_masks.shape[2:]), hand_true.reshape(-1, *hand_true.shape[2:])):
+    estimated = result.hand_masks.reshape(-1, *result.hand_masks.shape[2:])
+    for est, true in zip(estimated, hand_true.reshape(-1, *hand_true.shape[2:])):
         union = (est | true).sum()
         ious.append((est & true).sum() / union if union else 1.0)
     cam = np.array(cam) if cam else np.full((1, 3), np.nan)

@@ -2,8 +2,8 @@
 
 Behind `SegmentationBackend` (the pipeline's default is the learned hand_net, a SAM-style model can
 replace it); this module holds the protocol and the colour model with morphology, whose lookup
-table the learned backend also takes as a cue. It is prompted, as a SAM model is prompted with a click, by the colours of what it
-looks for: the person's skin and sleeve (`Appearance`: `meta.json`'s "hand" entry, which
+table the learned backend also takes as a cue. It is prompted, as a SAM model is prompted with a click, by
+the colours of what it looks for: the person's skin and sleeve (`Appearance`: `meta.json`'s "hand" entry, which
 `tia collect` writes and a user of a real recording writes by sampling one pixel of each) and the
 tool's own colours (from the tool model). A colour matches a prompt when its chromaticity is
 close and its brightness is what shading can make of the albedo — a lookup table over the RGB
@@ -23,7 +23,6 @@ import cv2
 import numpy as np
 
 from tia_drake.perception.kernels import channel_difference, masked_median
-
 from tia_drake.perception.task_frame import PerceptionError
 
 RGB = tuple[float, float, float]
@@ -50,7 +49,8 @@ class Appearance:
                                   f"{{'hand': {{'skin_rgb': [r, g, b], 'sleeve_rgb': [r, g, b]}}}} in [0, 1]") from None
 
 
-def colour_table(albedos: list[RGB], chroma_tol: float = 0.035, shade: tuple[float, float] = (0.15, 1.15)) -> np.ndarray:
+def colour_table(albedos: list[RGB], chroma_tol: float = 0.035,
+                 shade: tuple[float, float] = (0.15, 1.15)) -> np.ndarray:
     """[LEVELS]^3 bool: the RGB bins whose colour a lit surface of one of `albedos` can show."""
     q = (np.arange(LEVELS) * (256 // LEVELS) + (128 // LEVELS)) / 255.0
     c = np.stack(np.meshgrid(q, q, q, indexing="ij"), -1).reshape(-1, 3)

@@ -171,7 +171,8 @@ def _carry_still(images, poses: np.ndarray, seen: np.ndarray, corners: np.ndarra
     def g(t):
         if t not in grey:
             image = images[t]
-            grey[t] = np.float32(image if image.ndim == 2 else cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY))
+            grey[t] = np.float32(image if image.ndim == 2
+                                 else cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY))
         return grey[t]
 
     window = None

@@ -16,8 +16,9 @@ handle score alike (a spoon bowl up or down), the one with the hand on the side 
 holds it from. Later frames start from the last pose and a constant-velocity prediction (`prior_pairs` > 0 pulls
 each such fit back to its start, so what the outline cannot tell keeps the neighbour's value), look only near it,
 and search afresh where the fit is lost (global_search.py); a backward and a second forward sweep refit fair
-frames from a neighbour that fitted better. A frame still without a good fit is flagged lost, never guessed. The camera poses come in per
-frame (X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool holds even for a moving camera.
+frames from a neighbour that fitted better. A frame still without a good fit is flagged lost, never guessed.
+The camera poses come in per frame (X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool holds even for a
+moving camera.
 """
 from __future__ import annotations
 
@@ -27,10 +28,10 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from tia_drake.perception.contour_fit import SilhouetteView, nearest_occluder_pixel, fit_contours
-from tia_drake.perception.kernels import channel_difference
-from tia_drake.perception.global_search import GlobalSearch
+from tia_drake.perception.contour_fit import SilhouetteView, fit_contours, nearest_occluder_pixel
 from tia_drake.perception.evidence import CHANGED_LEVELS, ToolEvidence
+from tia_drake.perception.global_search import GlobalSearch
+from tia_drake.perception.kernels import channel_difference
 from tia_drake.perception.poses import pose_error, smooth
 from tia_drake.perception.segmentation import background, lookup, seldom_free
 from tia_drake.perception.silhouette import MeshModel, project, render_silhouette, transform
@@ -376,7 +377,8 @@ class ToolTracker(GlobalSearch):
                 if ious[t] >= self.sweep_iou or not self._better_neighbour(ious, status, t, step):
                     continue
                 around = starts(t, step)
-                images, hands, near, contrasts, others = observe(t, step, around + ([poses[t]] if status[t] != LOST else []))
+                starts = around + ([poses[t]] if status[t] != LOST else [])
+                images, hands, near, contrasts, others = observe(t, step, starts)
                 cams = [X_TaskCamera[v, t] for v in range(V)]
                 for X0 in around:
                     X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=trusted(t - step))

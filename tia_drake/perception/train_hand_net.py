@@ -17,8 +17,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tia_drake.perception.hand_net import (HandNet, HandNetConfig, cues, load_hand_net, prompt_vector, save_hand_net,
-                                          shrunk, to_tensor)
+from tia_drake.perception.hand_net import (
+    HandNet,
+    HandNetConfig,
+    cues,
+    load_hand_net,
+    prompt_vector,
+    save_hand_net,
+    shrunk,
+    to_tensor,
+)
 from tia_drake.perception.pipeline import episode_folders
 from tia_drake.perception.segmentation import Appearance
 from tia_drake.perception.task_frame import PerceptionError, read_video

@@ -29,7 +29,7 @@ class CheckpointError(ValueError):
 
 
 def _state(model: DiffusionPolicy) -> dict[str, torch.Tensor]:
-    return {k: v.detach().contiguous().clone() for k, v in model.state_dict().items()}
+    return {k: v.detach().cpu().contiguous().clone() for k, v in model.state_dict().items()}
 
 
 def save_checkpoint(folder: str | Path, model: DiffusionPolicy, metadata: dict | None = None) -> Path:

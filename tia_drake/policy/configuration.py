@@ -49,6 +49,8 @@ class PolicyConfig:
     # softmax resolves a 6-pixel nail head (an 8x8 map with 128 channels trained slower and localised worse)
     encoder_channels: list[int] = field(default_factory=lambda: [32, 64, 64, 64])
     encoder_strides: list[int] = field(default_factory=lambda: [2, 2, 1, 1])
+    # the encoder sees the crop average-pooled by this factor: 2 quarters its share of a training step
+    encoder_downsample: int = 1
     image_feature_dim: int = 64  # keypoints of the spatial softmax (2 numbers each) are projected to this
     down_dims: list[int] = field(default_factory=lambda: [64, 128, 256])  # 1-D U-Net channel widths
     kernel_size: int = 3  # 1-D convolution kernel (3, not Chi's 5: 30% faster here, inside the 40 ms budget)
@@ -96,8 +98,11 @@ class PolicyConfig:
               f"two or more widths divisible by n_groups={self.n_groups}")
         check(len(self.encoder_channels) >= 1 and all(c % 8 == 0 for c in self.encoder_channels), "encoder_channels",
               "widths divisible by 8 (GroupNorm)")
-        check(len(self.encoder_strides) == len(self.encoder_channels) and all(v in (1, 2) for v in self.encoder_strides),
+        check(len(self.encoder_strides) == len(self.encoder_channels)
+              and all(v in (1, 2) for v in self.encoder_strides),
               "encoder_strides", f"one stride (1 or 2) per encoder stage ({len(self.encoder_channels)})")
+        check(self.encoder_downsample in (1, 2, 4) and self.crop_size // self.encoder_downsample >= 8,
+              "encoder_downsample", "1, 2 or 4, leaving the encoder at least 8 pixels")
         check(self.kernel_size % 2 == 1, "kernel_size", "an odd number")
         check(self.beta_schedule in ("squaredcos_cap_v2", "linear", "scaled_linear"), "beta_schedule",
               "squaredcos_cap_v2 | linear | scaled_linear")

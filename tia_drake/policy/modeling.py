@@ -18,7 +18,6 @@ Shapes: B batch, To observation steps, T horizon, H = W image side, D = 9 (xyz +
 from __future__ import annotations
 
 import math
-import warnings
 
 import torch
 import torch.nn.functional as F
@@ -26,6 +25,7 @@ from diffusers import DDIMScheduler, DDPMScheduler
 from torch import nn
 
 from tia_drake.policy.configuration import PolicyConfig
+from tia_drake.policy.onnx_sampler import OnnxSampler
 
 
 def _group_norm(channels: int, groups: int = 8) -> nn.GroupNorm:
@@ -163,18 +163,6 @@ class ConditionalUnet1D(nn.Module):
         return self.denoise(sample, self.films(timestep, global_cond))
 
 
-class _Denoiser(nn.Module):
-    """The U-Net with the FiLM terms given: what a sampling step runs (the terms depend only on the step and the
-    observation, so predict_action computes them for every step in one batch before the loop)."""
-
-    def __init__(self, unet: ConditionalUnet1D):
-        super().__init__()
-        self.unet = unet
-
-    def forward(self, sample, films):
-        return self.unet.denoise(sample, films)
-
-
 class DiffusionPolicy(nn.Module):
     """Masked image + tool pose history -> a horizon of X_TaskTool actions.
 
@@ -197,28 +185,15 @@ class DiffusionPolicy(nn.Module):
                       clip_sample=True, prediction_type=config.prediction_type)
         self.train_scheduler = DDPMScheduler(**kwargs)
         self.sample_scheduler = DDIMScheduler(**kwargs)
-        self._sampling_unet = None  # a traced, frozen copy for deployment (prepare_inference)
+        self._sampler = None  # the onnxruntime sampler for deployment (prepare_inference)
         self._plan = None  # DDIM timesteps and alphas (ddim_plan), computed on first use
 
     def prepare_inference(self) -> "DiffusionPolicy":
-        """Eval mode, and a TorchScript-traced, frozen U-Net for sampling (about 25% faster here).
-
-        The traced copy computes the same function; results agree with eager mode to float
-        rounding, and a traced model is deterministic (same noise -> same actions).
-        """
+        """Eval mode, and the whole sampler of one observation exported to onnxruntime (policy/onnx_sampler.py),
+        which predict_action then runs for batch 1: the same function to float rounding, deterministic."""
         self.eval()
-        c = self.config
-        films = self.unet.films(torch.zeros(1, dtype=torch.long),
-                                torch.zeros(1, c.n_obs_steps * (c.image_feature_dim + c.proprio_dim)))
-        example = (torch.zeros(1, c.horizon, c.action_dim), torch.zeros_like(films))
-        with torch.no_grad(), warnings.catch_warnings():
-            # TorchScript is deprecated in favour of torch.compile, which needs a C++ toolchain and a long
-            # first call here; the trace is specialised to batch 1, the only batch it serves.
-            warnings.simplefilter("ignore")
-            self._sampling_unet = torch.jit.freeze(torch.jit.trace(_Denoiser(self.unet).eval(), example,
-                                                                   check_trace=False))
-            for _ in range(3):  # TorchScript optimises on its first calls (seconds): do that now, not mid-episode
-                self._sampling_unet(*example)
+        if self.position_low.device.type == "cpu":  # on a GPU, predict_action stays in torch
+            self._sampler = OnnxSampler(self, self.config.torch_threads)
         return self
 
     # ---- normaliser --------------------------------------------------------------------------
@@ -250,17 +225,23 @@ class DiffusionPolicy(nn.Module):
         top, left = (h - c) // 2, (w - c) // 2
         return x[:, :, top:top + c, left:left + c]
 
+    def encode(self, x):  # [N, 3, c, c] in [-1, 1] -> [N, F]
+        k = self.config.encoder_downsample
+        return self.encoder(F.avg_pool2d(x, k) if k > 1 else x)
+
     def condition(self, image, tool_pose, generator=None):  # -> [B, To * (F + 9)]
         b, to = tool_pose.shape[:2]
-        features = self.encoder(self._images(image, generator)).reshape(b, to, -1)
+        features = self.encode(self._images(image, generator)).reshape(b, to, -1)
         return torch.cat([features, self.normalize(tool_pose)], dim=-1).reshape(b, -1)
 
     # ---- training and inference --------------------------------------------------------------
     def compute_loss(self, batch: dict, generator=None):
         cond = self.condition(batch["image"], batch["tool_pose"], generator)
         actions = self.normalize(batch["action"])
-        noise = torch.randn(actions.shape, generator=generator)
+        # drawn on the CPU (the generators are CPU ones), so a seed gives the same draws on any device
+        noise = torch.randn(actions.shape, generator=generator).to(actions.device)
         t = torch.randint(0, self.config.num_train_timesteps, (actions.shape[0],), generator=generator)
+        t = t.to(actions.device)
         noisy = self.train_scheduler.add_noise(actions, noise, t)
         target = noise if self.config.prediction_type == "epsilon" else actions
         return F.mse_loss(self.unet(noisy, t, cond), target)
@@ -293,14 +274,18 @@ class DiffusionPolicy(nn.Module):
     @torch.no_grad()
     def predict_action(self, image, tool_pose, generator=None):
         """[B, To, H, W, 3], [B, To, 9] -> [B, T, 9] unnormalised; steps To-1 .. To-2+n_action are the ones to run."""
-        cond = self.condition(image, tool_pose)
         b = tool_pose.shape[0]
-        x = torch.randn((b, self.config.horizon, self.config.action_dim), generator=generator)
+        if self._sampler is not None and b == 1:
+            noise = torch.randn((1, self.config.horizon, self.config.action_dim), generator=generator)
+            return self._sampler(image, tool_pose, noise)
+        device = self.position_low.device
+        cond = self.condition(image.to(device), tool_pose.to(device))
+        x = torch.randn((b, self.config.horizon, self.config.action_dim), generator=generator).to(device)
         if self._plan is None:
             self._plan = self.ddim_plan()
         steps, alpha, alpha_prev = self._plan
-        films = self.unet.films(steps.repeat_interleave(b), cond.repeat(len(steps), 1)).reshape(len(steps), b, -1)
-        denoise = self._sampling_unet if self._sampling_unet is not None and b == 1 else self.unet.denoise
+        films = self.unet.films(steps.to(device).repeat_interleave(b), cond.repeat(len(steps), 1))
+        films = films.reshape(len(steps), b, -1)
         for k in range(len(steps)):
-            x = self.ddim_step(denoise(x, films[k]), x, alpha[k], alpha_prev[k])
-        return self.unnormalize(x)
+            x = self.ddim_step(self.unet.denoise(x, films[k]), x, alpha[k], alpha_prev[k])
+        return self.unnormalize(x).cpu()

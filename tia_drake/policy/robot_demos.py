@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from tia_drake.frames import pose_to_vector9
 from tia_drake.policy.dataset import Episode, write_dataset
 from tia_drake.scenario import ConfigError, replace

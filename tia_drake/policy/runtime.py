@@ -4,6 +4,22 @@ from __future__ import annotations
 
 import torch
 
+from tia_drake.policy.configuration import PolicyConfigError
+
+DEVICES = ("cpu", "cuda", "auto")
+
+
+def resolve_device(name: str) -> torch.device:
+    """'cpu', 'cuda' or 'auto' (cuda where torch sees a GPU, else cpu) as a torch device; one error otherwise."""
+    if name not in DEVICES:
+        raise PolicyConfigError(f"device {name!r}: expected one of {', '.join(DEVICES)}")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise PolicyConfigError("device 'cuda': torch sees no CUDA GPU here (this torch is "
+                                f"{torch.__version__}); use --device cpu or auto")
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    return torch.device(name)
+
 
 def configure_torch(threads: int) -> None:
     """``torch.set_num_threads(threads)`` and glibc heap reuse (below); call before building models."""

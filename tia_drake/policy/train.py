@@ -34,7 +34,7 @@ from tia_drake.policy.checkpoint import CheckpointError, load_weights, save_chec
 from tia_drake.policy.configuration import PolicyConfig
 from tia_drake.policy.dataset import ReplayBuffer, SequenceSampler
 from tia_drake.policy.modeling import DiffusionPolicy
-from tia_drake.policy.runtime import configure_torch
+from tia_drake.policy.runtime import configure_torch, resolve_device
 
 _FIELDS = ["step", "train_loss", "val_loss", "val_action_mm", "lr", "samples_per_s", "wall_s"]
 
@@ -63,9 +63,10 @@ def split_episodes(num_episodes: int, config: PolicyConfig) -> tuple[list[int], 
     return sorted(order[n_val:].tolist()), sorted(order[:n_val].tolist())
 
 
-def _batch(sampler: SequenceSampler, ks, config: PolicyConfig | None = None, step: int = 0) -> dict[str, torch.Tensor]:
-    """The windows `ks` as tensors; given the config, training step `step`'s arm silhouettes pasted in and
-    noise on the observed tool positions (both seeded by (seed, step))."""
+def _batch(sampler: SequenceSampler, ks, config: PolicyConfig | None = None, step: int = 0,
+           device: torch.device | None = None) -> dict[str, torch.Tensor]:
+    """The windows `ks` as tensors (on `device`); given the config, training step `step`'s arm silhouettes pasted
+    in and noise on the observed tool positions (both seeded by (seed, step))."""
     batch = sampler.sample(ks)
     if config is not None and config.arm_mask_probability > 0:
         rng = np.random.default_rng([config.seed, step, 5])
@@ -75,15 +76,15 @@ def _batch(sampler: SequenceSampler, ks, config: PolicyConfig | None = None, ste
         pose = batch["tool_pose"].copy()
         pose[..., :3] += rng.normal(0.0, config.proprio_noise_m, pose[..., :3].shape).astype(pose.dtype)
         batch["tool_pose"] = pose
-    return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in batch.items()}
+    return {k: torch.from_numpy(np.ascontiguousarray(v)).to(device or "cpu") for k, v in batch.items()}
 
 
 def _save_state(folder: Path, step: int, model, ema, optimizer) -> None:
     tmp = temporary_folder(folder)
-    save_file({k: v.contiguous() for k, v in model.state_dict().items()}, str(tmp / "model.safetensors"))
-    save_file({k: v.contiguous() for k, v in ema.state_dict().items()}, str(tmp / "ema.safetensors"))
+    save_file({k: v.cpu().contiguous() for k, v in model.state_dict().items()}, str(tmp / "model.safetensors"))
+    save_file({k: v.cpu().contiguous() for k, v in ema.state_dict().items()}, str(tmp / "ema.safetensors"))
     opt = optimizer.state_dict()
-    tensors = {f"{i}.{name}": torch.as_tensor(value).contiguous()
+    tensors = {f"{i}.{name}": torch.as_tensor(value).cpu().contiguous()
                for i, s in opt["state"].items() for name, value in s.items()}
     save_file(tensors, str(tmp / "optimizer.safetensors"))
     (tmp / "train_state.json").write_text(json.dumps({"step": step, "param_groups": opt["param_groups"]}) + "\n")
@@ -119,7 +120,8 @@ def _loss_plot(rows: list[dict]) -> bytes:
         hi = hi if hi > lo else lo + 1.0
         steps = [int(r["step"]) for r in rows]
         for key, colour in series:
-            pts = [(m + (w - 10 - m) * s / max(steps[-1], 1), 10 + (h - m - 10) * (hi - np.log10(float(r[key]))) / (hi - lo))
+            pts = [(m + (w - 10 - m) * s / max(steps[-1], 1),
+                    10 + (h - m - 10) * (hi - np.log10(float(r[key]))) / (hi - lo))
                    for s, r in zip(steps, rows) if r.get(key) not in ("", None)]
             if len(pts) > 1:
                 cv2.polylines(img, [np.array(pts, np.int32)], False, colour, 2)
@@ -148,7 +150,8 @@ def _write_metrics(path: Path, rows: list[dict]) -> None:
 
 
 @torch.no_grad()
-def _validation(ema, sampler: SequenceSampler | None, config: PolicyConfig) -> tuple[float | None, float | None]:
+def _validation(ema, sampler: SequenceSampler | None, config: PolicyConfig,
+                device: torch.device) -> tuple[float | None, float | None]:
     """(validation loss, mean executed-step position error in mm) on a fixed set of held-out samples."""
     if sampler is None:
         return None, None
@@ -157,7 +160,7 @@ def _validation(ema, sampler: SequenceSampler | None, config: PolicyConfig) -> t
     losses = []
     for chunk in np.array_split(ks, max(1, len(ks) // config.batch_size)):
         g = torch.Generator().manual_seed(config.seed + 99)
-        losses.append(float(ema.compute_loss(_batch(sampler, chunk), g)))
+        losses.append(float(ema.compute_loss(_batch(sampler, chunk, device=device), g)))
     batch = _batch(sampler, ks[:64])
     predicted = ema.predict_action(batch["image"], batch["tool_pose"], torch.Generator().manual_seed(config.seed + 98))
     executed = slice(config.n_obs_steps - 1, config.n_obs_steps - 1 + config.n_action_steps)
@@ -166,11 +169,13 @@ def _validation(ema, sampler: SequenceSampler | None, config: PolicyConfig) -> t
 
 
 def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bool = False,
-          progress: bool = True, stop_after: int | None = None) -> TrainResult:
-    """Trains on `dataset` into `out`. `stop_after` ends early at that step (tests use it to 'kill' a run)."""
+          progress: bool = True, stop_after: int | None = None, device: str = "cpu") -> TrainResult:
+    """Trains on `dataset` into `out` on `device` (cpu | cuda | auto). `stop_after` ends early at that step (tests
+    use it to stop a run at a checkpoint)."""
     from tqdm import tqdm
 
     out = Path(out)
+    where = resolve_device(device)
     configure_torch(config.torch_threads)
     torch.manual_seed(config.seed)
     buffer = ReplayBuffer(dataset, config.image_size)
@@ -180,6 +185,7 @@ def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bo
                    if val_eps else None)
     model = DiffusionPolicy(config)
     model.set_normalizer(*buffer.position_bounds(train_eps))
+    model.to(where)
     ema = copy.deepcopy(model)
     for p in ema.parameters():
         p.requires_grad_(False)
@@ -192,7 +198,8 @@ def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bo
             raise CheckpointError(f"{out}/state: nothing to resume (no training state written there yet)")
         step = _load_state(out / "state", model, ema, optimizer)
     elif (out / "state").exists() or (out / "checkpoint").exists():
-        raise CheckpointError(f"{out}: already holds a training run; pass --resume to continue it or pick another --out")
+        raise CheckpointError(f"{out}: already holds a training run; pass --resume to continue it "
+                              "or pick another --out")
     rows = _read_metrics(out / "metrics.csv", step)
     metadata = {"dataset": str(dataset), "train_episodes": train_eps, "val_episodes": val_eps,
                 "dataset_attrs": buffer.attrs}
@@ -209,7 +216,7 @@ def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bo
         lr = learning_rate(config, step)
         for group in optimizer.param_groups:
             group["lr"] = lr
-        loss = model.compute_loss(_batch(sampler, ks, config, step), g)
+        loss = model.compute_loss(_batch(sampler, ks, config, step, where), g)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
@@ -226,7 +233,7 @@ def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bo
         bar.set_postfix(loss=f"{float(loss.detach()):.4f}", lr=f"{lr:.1e}")
         if step % config.checkpoint_every == 0 or step == config.train_steps:
             wall = time.perf_counter() - wall_start
-            val, val_mm = _validation(ema, val_sampler, config)
+            val, val_mm = _validation(ema, val_sampler, config, where)
             rows.append({"step": step, "train_loss": f"{loss_sum / loss_count:.6g}",
                          "val_loss": "" if val is None else f"{val:.6g}",
                          "val_action_mm": "" if val_mm is None else f"{val_mm:.4g}", "lr": f"{lr:.6g}",

@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from tia_drake.frames import pose_to_vector9
 from tia_drake.policy.checkpoint import load_policy
-from tia_drake.policy.runtime import configure_torch
+from tia_drake.policy.runtime import configure_torch, resolve_device
 from tia_drake.policy.source import ActionChunk, Observation
 from tia_drake.systems.action_chunk_player import ActionChunkPlayer
-from tia_drake.frames import pose_to_vector9
 
 
 @dataclass(frozen=True)
@@ -38,10 +38,10 @@ class DiffusionPolicySource:
     uses_image = True
     uses_objects = False
 
-    def __init__(self, checkpoint: str | Path, seed: int = 0):
-        self.model = load_policy(checkpoint)
+    def __init__(self, checkpoint: str | Path, seed: int = 0, device: str = "cpu"):
+        self.model = load_policy(checkpoint).to(resolve_device(device))
         self.config = self.model.config
-        configure_torch(self.config.torch_threads)  # before tracing and warming up
+        configure_torch(self.config.torch_threads)  # before the sampler's session is made
         self.model.prepare_inference()
         self.seed = int(seed)
 
@@ -88,8 +88,8 @@ class DiffusionPolicySystem(ActionChunkPlayer):
     An ActionChunkPlayer running a DiffusionPolicySource at the policy rate.
     """
 
-    def __init__(self, checkpoint: str | Path, period: float, seed: int = 0):
-        source = DiffusionPolicySource(checkpoint, seed)
+    def __init__(self, checkpoint: str | Path, period: float, seed: int = 0, device: str = "cpu"):
+        source = DiffusionPolicySource(checkpoint, seed, device)
         size = source.config.image_size
         super().__init__(source, period, image_shape=(size, size, 3))
         self.source = source

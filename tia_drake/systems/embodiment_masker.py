@@ -44,7 +44,8 @@ class EmbodimentMasker(LeafSystem):
             raise ValueError(f"fill_rgb must be 3 values in 0..255; got {fill_rgb!r}")
         rgb0 = np.zeros((height, width, 3), np.uint8)
         self._rgb_port = self.DeclareAbstractInputPort("rgb", AbstractValue.Make(rgb0))
-        self._label_port = self.DeclareAbstractInputPort("label", AbstractValue.Make(np.zeros((height, width), np.int16)))
+        self._label_port = self.DeclareAbstractInputPort("label",
+                                                         AbstractValue.Make(np.zeros((height, width), np.int16)))
         self._mask_port = self.DeclareAbstractOutputPort(
             "mask", lambda: AbstractValue.Make(np.zeros((height, width), bool)), self._CalcMask)
         self.DeclareAbstractOutputPort("masked_rgb", lambda: AbstractValue.Make(rgb0), self._CalcMaskedRgb)

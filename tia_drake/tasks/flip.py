@@ -33,7 +33,16 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from tia_drake import scene_data
-from tia_drake.tasks.base import LayeredMotion, ObjectState, PlanBuilder, SceneView, Step, Task, TaskScene, frame_from_axes
+from tia_drake.tasks.base import (
+    LayeredMotion,
+    ObjectState,
+    PlanBuilder,
+    SceneView,
+    Step,
+    Task,
+    TaskScene,
+    frame_from_axes,
+)
 from tia_drake.tools import tool_part_vertices
 
 PANS = ("pan_large", "pan_medium", "pan_small", "pan_tiny", "pan_square")

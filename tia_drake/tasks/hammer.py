@@ -4,8 +4,8 @@ Scene (models/scenes/nail_board.sdf): a 240 x 240 x 40 mm board welded on the ta
 nail whose head (15.5 mm across) stands 30 mm proud. The nail rides on ``nail_x`` / ``nail_y``
 (heavily damped slides that place it on the board) and ``nail_drive``, a prismatic joint with
 1000 N·s/m damping: it resists insertion (a blow drives it about a third of the
-way) and creeps under 0.2 mm/s under its own weight (shared/DRAKE_NOTES.md: 200 lets it creep). Point contact between the hammer's cylinder face
-and the head's cylinder is stable at the 2 ms SAP step.
+way) and creeps under 0.2 mm/s under its own weight (a fifth of that damping lets it sink). Point contact
+between the hammer's cylinder face and the head's cylinder is stable at the 2 ms SAP step.
 
 Variation: the nail's position over the board (±60 mm each way). Success: the nail driven at
 least 22 mm (head within 8 mm of the board). Completion time: the first instant that holds.

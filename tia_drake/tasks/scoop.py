@@ -27,8 +27,8 @@ import functools
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
-from tia_drake.tools import tool_part_vertices
 from tia_drake.tasks.base import ObjectState, PlanBuilder, SceneView, Task, TaskScene, frame_from_axes
+from tia_drake.tools import tool_part_vertices
 
 PAN_XY, PAN_RADIUS, PAN_FLOOR = np.array([0.0, -0.09]), 0.13, 0.006
 BOWL_XY, BOWL_RADIUS, BOWL_WALL = np.array([0.02, 0.17]), 0.07, 0.05

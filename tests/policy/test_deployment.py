@@ -1,0 +1,98 @@
+"""The deployed policy: the onnxruntime sampler against torch, checkpoints byte for byte, a kill -9 resumed, devices."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+
+from tests.policy.test_policy import TINY, dataset  # noqa: F401  (the fixture)
+from tia_drake.policy.checkpoint import load_policy, save_checkpoint
+from tia_drake.policy.configuration import PolicyConfig, PolicyConfigError
+from tia_drake.policy.modeling import DiffusionPolicy
+from tia_drake.policy.runtime import resolve_device
+from tia_drake.policy.train import train
+
+
+def _observation(size: int = 32, seed: int = 0):
+    g = torch.Generator().manual_seed(seed)
+    image = torch.randint(0, 255, (1, 2, size, size, 3), dtype=torch.uint8, generator=g)
+    return image, torch.rand((1, 2, 9), generator=g)
+
+
+@pytest.mark.parametrize("fields", [{}, {"crop_fraction": 1.0, "encoder_downsample": 2, "num_inference_steps": 3}])
+def test_onnx_sampler_computes_what_torch_computes(fields):
+    """The whole sampler in onnxruntime gives torch's actions from the same noise (TINY crops off-centre sizes)."""
+    model = DiffusionPolicy(PolicyConfig(**{**TINY, **fields})).eval()
+    model.set_normalizer([-0.3, -0.2, 0.0], [0.4, 0.3, 0.5])
+    image, pose = _observation()
+    expected = model.predict_action(image, pose, torch.Generator().manual_seed(3))
+    got = model.prepare_inference().predict_action(image, pose, torch.Generator().manual_seed(3))
+    assert model._sampler is not None
+    torch.testing.assert_close(got, expected, atol=2e-5, rtol=0)
+    assert not torch.equal(got, model.predict_action(image, pose, torch.Generator().manual_seed(4)))  # noise matters
+
+
+def test_a_saved_checkpoint_deploys_identical_actions(tmp_path):
+    model = DiffusionPolicy(PolicyConfig(**{**TINY, "num_inference_steps": 4})).eval()
+    model.set_normalizer([-1, -1, 0], [1, 1, 1])
+    save_checkpoint(tmp_path / "ck", model)
+    image, pose = _observation(seed=1)
+    runs = [load_policy(tmp_path / "ck").prepare_inference().predict_action(image, pose,
+                                                                          torch.Generator().manual_seed(7))
+            for _ in range(2)]
+    assert torch.equal(runs[0], runs[1])
+    torch.testing.assert_close(runs[0], model.predict_action(image, pose, torch.Generator().manual_seed(7)),
+                               atol=2e-5, rtol=0)
+
+
+def test_the_same_recipe_and_seed_give_byte_identical_checkpoints(dataset, tmp_path):  # noqa: F811
+    config = PolicyConfig(**{**TINY, "train_steps": 30, "checkpoint_every": 15, "arm_mask_probability": 0.5,
+                             "proprio_noise_m": 0.01, "encoder_downsample": 2})
+    for name in ("a", "b"):
+        train(dataset, tmp_path / name, config, progress=False)
+    for f in ("checkpoint/model.safetensors", "state/optimizer.safetensors", "checkpoint/normalizer.json"):
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
+
+
+def _tia(*args) -> list[str]:
+    return [sys.executable, "-c", "import sys; from tia_drake.cli import main; sys.exit(main(sys.argv[1:]))", *args]
+
+
+def test_a_run_killed_by_sigkill_resumes_exactly(dataset, tmp_path):  # noqa: F811
+    """`tia train` killed with SIGKILL after a checkpoint, then --resume: the same final bytes as a run never
+    stopped."""
+    config = PolicyConfig(**{**TINY, "train_steps": 300, "checkpoint_every": 20})
+    (tmp_path / "recipe.json").write_text(config.to_json())
+    common = ["train", str(dataset), "--config", str(tmp_path / "recipe.json"), "--quiet"]
+    subprocess.run(_tia(*common, "--out", str(tmp_path / "straight")), check=True, capture_output=True)
+    run = subprocess.Popen(_tia(*common, "--out", str(tmp_path / "killed")), stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL)
+    state = tmp_path / "killed" / "state" / "train_state.json"
+    deadline = time.monotonic() + 120
+    while not state.exists() and run.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    os.kill(run.pid, signal.SIGKILL)
+    run.wait()
+    assert run.returncode == -signal.SIGKILL, "the run ended before it could be killed"
+    killed_at = int(json.loads(state.read_text())["step"])
+    assert killed_at < config.train_steps
+    done = subprocess.run(_tia(*common, "--out", str(tmp_path / "killed"), "--resume"), capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    for f in ("checkpoint/model.safetensors", "state/model.safetensors", "state/optimizer.safetensors"):
+        assert (tmp_path / "killed" / f).read_bytes() == (tmp_path / "straight" / f).read_bytes(), f
+
+
+def test_devices_resolve_or_name_the_problem():
+    assert resolve_device("cpu") == torch.device("cpu")
+    assert resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
+    with pytest.raises(PolicyConfigError, match="expected one of cpu, cuda, auto"):
+        resolve_device("tpu")
+    if not torch.cuda.is_available():
+        with pytest.raises(PolicyConfigError, match="no CUDA GPU"):
+            resolve_device("cuda")
+
