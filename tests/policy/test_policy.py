@@ -65,13 +65,16 @@ def test_model_shapes_and_default_size():
     assert 3e6 < sum(p.numel() for p in DiffusionPolicy(PolicyConfig()).parameters()) < 1e7
 
 
-@pytest.mark.parametrize("prediction_type", ["sample", "epsilon"])
-def test_sampling_update_is_diffusers_ddim_step(prediction_type):
-    model = DiffusionPolicy(PolicyConfig(**{**TINY, "prediction_type": prediction_type}))
+@pytest.mark.parametrize("prediction_type, spacing, steps", [("sample", "leading", 10), ("epsilon", "leading", 10),
+                                                            ("sample", "trailing", 2), ("sample", "trailing", 1)])
+def test_sampling_update_is_diffusers_ddim_step(prediction_type, spacing, steps):
+    model = DiffusionPolicy(PolicyConfig(**{**TINY, "prediction_type": prediction_type,
+                                            "timestep_spacing": spacing, "num_inference_steps": steps}))
     steps, alpha, alpha_prev = model.ddim_plan()
     scheduler = model.sample_scheduler
     scheduler.set_timesteps(model.config.num_inference_steps)
     assert torch.equal(steps, scheduler.timesteps)
+    assert steps[0] == (99 if spacing == "trailing" else 90)  # TINY trains 100 timesteps
     g = torch.Generator().manual_seed(0)
     for k, t in enumerate(scheduler.timesteps):
         x, output = torch.randn((3, 8, 9), generator=g), 1.5 * torch.randn((3, 8, 9), generator=g)  # some x0 clip
@@ -130,16 +133,18 @@ def test_model_overfits_two_episodes(tmp_path):
     assert after <= before / 10.0, (before, after)
     assert result.steps == 600 and (tmp_path / "run" / "loss.png").stat().st_size > 1000
     # ... and sampling reproduces the demonstrated positions (DDIM from noise), with every step count the
-    # deployment might use: on a learned set, 2-4 steps plan what 10 plan, 4 within 3 mm (x0 prediction)
+    # deployment might use: on a learned set, 1-4 trailing steps plan what 10 leading steps plan (x0 prediction)
     trained = load_policy(tmp_path / "run" / "checkpoint")
     plans = {}
-    for steps in (2, 4, 10):
-        model = DiffusionPolicy(dataclasses.replace(config, num_inference_steps=steps)).eval()
+    for steps, spacing in ((10, "leading"), (4, "leading"), (2, "leading"), (2, "trailing"), (1, "trailing")):
+        model = DiffusionPolicy(dataclasses.replace(config, num_inference_steps=steps, timestep_spacing=spacing))
         model.load_state_dict(trained.state_dict())
-        plans[steps] = model.predict_action(batch["image"], batch["tool_pose"], torch.Generator().manual_seed(0))
-        rms = float(((plans[steps][..., :3] - batch["action"][..., :3]) ** 2).mean().sqrt())
-        assert rms < 0.01, (steps, rms)  # metres
-    assert float((plans[4][..., :3] - plans[10][..., :3]).norm(dim=-1).max()) < 0.003
+        plans[steps, spacing] = model.eval().predict_action(batch["image"], batch["tool_pose"],
+                                                            torch.Generator().manual_seed(0))
+        rms = float(((plans[steps, spacing][..., :3] - batch["action"][..., :3]) ** 2).mean().sqrt())
+        assert rms < 0.01, (steps, spacing, rms)  # metres
+    for few in ((4, "leading"), (2, "trailing"), (1, "trailing")):
+        assert float((plans[few][..., :3] - plans[10, "leading"][..., :3]).norm(dim=-1).max()) < 0.003, few
 
 
 def test_save_load_gives_bit_identical_actions(tmp_path):

@@ -60,6 +60,9 @@ class PolicyConfig:
     num_train_timesteps: int = 100  # DDPM steps in training
     beta_schedule: str = "squaredcos_cap_v2"  # DDPM / DDIM beta schedule
     num_inference_steps: int = 10  # DDIM steps at inference
+    # where those steps sit in the training timesteps (diffusers): leading starts at T - T/n (1 step: t = 0, a
+    # network asked to clean pure noise as if it were clean), trailing at T - 1, which few steps need
+    timestep_spacing: str = "leading"
     # what the U-Net predicts: sample (the clean actions) | epsilon (the noise, Chi's default). On this CPU
     # budget sample learns far faster: 600 steps of the overfit test give 2.3 mm action error vs 90 mm.
     prediction_type: str = "sample"
@@ -106,6 +109,7 @@ class PolicyConfig:
         check(self.kernel_size % 2 == 1, "kernel_size", "an odd number")
         check(self.beta_schedule in ("squaredcos_cap_v2", "linear", "scaled_linear"), "beta_schedule",
               "squaredcos_cap_v2 | linear | scaled_linear")
+        check(self.timestep_spacing in ("leading", "trailing"), "timestep_spacing", "leading | trailing")
         check(self.prediction_type in ("epsilon", "sample"), "prediction_type", "epsilon | sample")
         check(1 <= self.num_inference_steps <= self.num_train_timesteps, "num_inference_steps",
               f"1..num_train_timesteps ({self.num_train_timesteps})")

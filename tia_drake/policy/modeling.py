@@ -184,7 +184,7 @@ class DiffusionPolicy(nn.Module):
         kwargs = dict(num_train_timesteps=config.num_train_timesteps, beta_schedule=config.beta_schedule,
                       clip_sample=True, prediction_type=config.prediction_type)
         self.train_scheduler = DDPMScheduler(**kwargs)
-        self.sample_scheduler = DDIMScheduler(**kwargs)
+        self.sample_scheduler = DDIMScheduler(**kwargs, timestep_spacing=config.timestep_spacing)
         self._sampler = None  # the onnxruntime sampler for deployment (prepare_inference)
         self._plan = None  # DDIM timesteps and alphas (ddim_plan), computed on first use
 
