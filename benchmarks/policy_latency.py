@@ -5,7 +5,7 @@ samples per second, with torch threads from the config (2).
 
 "after" is the checkpoint (default: a fresh model of the hammer recipe) on its deployment path
 (`prepare_inference`: the whole sampler in onnxruntime). "before" is the same config with the --before fields
-(default: the recipe before the fast loop, full-resolution encoder and 10 DDIM steps) on the deployment
+(default: the recipe before the fast loop, full-resolution encoder and 10 leading DDIM steps) on the deployment
 path of then, a TorchScript-traced U-Net called once per DDIM step from Python. Latency does not depend on
 the weights, so "before" runs a fresh model of its config.
 """
@@ -26,7 +26,7 @@ from tia_drake.policy.modeling import DiffusionPolicy
 from tia_drake.policy.runtime import configure_torch
 
 GOAL_MS, LIMIT_MS = 10.0, 20.0
-BEFORE = {"encoder_downsample": 1, "num_inference_steps": 10}
+BEFORE = {"encoder_downsample": 1, "num_inference_steps": 10, "timestep_spacing": "leading"}
 
 
 def traced_predict(model: DiffusionPolicy):

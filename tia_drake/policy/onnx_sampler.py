@@ -8,13 +8,50 @@ operators of the 1-D U-Net do not each pay torch's per-call cost.
 
 from __future__ import annotations
 
+import copy
 import io
 import warnings
 
 import numpy as np
 import onnxruntime
 import torch
+import torch.nn.functional as F
 from torch import nn
+
+
+class _ExpMish(nn.Module):
+    """Mish as x tanh(log(1 + e^x)): onnxruntime's Softplus kernel costs ten times its Exp, Add and Log here."""
+
+    def forward(self, x):
+        return x * torch.tanh(torch.log(torch.exp(x) + 1.0))  # e^x -> inf gives tanh(inf) = 1: x, as Mish
+
+
+class _Conv1dAs2d(nn.Module):
+    """A 1-D (transposed) convolution as a 2-D one of height 1, which onnxruntime runs in its blocked
+    (NCHWc) kernels, two to three times faster than its 1-D path for the U-Net's widths."""
+
+    def __init__(self, conv: nn.Conv1d | nn.ConvTranspose1d):
+        super().__init__()
+        self.transposed = isinstance(conv, nn.ConvTranspose1d)
+        self.weight = nn.Parameter(conv.weight.detach().unsqueeze(2))
+        self.bias = conv.bias
+        self.stride, self.padding, self.out_channels = (1, conv.stride[0]), (0, conv.padding[0]), conv.out_channels
+
+    def forward(self, x):
+        conv = F.conv_transpose2d if self.transposed else F.conv2d
+        return conv(x.unsqueeze(2), self.weight, self.bias, self.stride, self.padding).squeeze(2)
+
+
+def _for_export(module: nn.Module) -> nn.Module:
+    """A copy computing the same function with the operators above in place of Mish and 1-D convolutions."""
+    module = copy.deepcopy(module)
+    for parent in list(module.modules()):
+        for name, child in parent.named_children():
+            if isinstance(child, nn.Mish):
+                setattr(parent, name, _ExpMish())
+            elif isinstance(child, (nn.Conv1d, nn.ConvTranspose1d)):
+                setattr(parent, name, _Conv1dAs2d(child))
+    return module
 
 
 class _Sampler(nn.Module):
@@ -50,7 +87,7 @@ def export_sampler(model) -> bytes:
         # the TorchScript-based exporter: deprecated for the dynamo one, which needs seconds more and gives the
         # same graph speed here
         warnings.simplefilter("ignore")
-        torch.onnx.export(_Sampler(model).eval(), example, f, dynamo=False, input_names=["image", "tool_pose", "noise"],
+        torch.onnx.export(_Sampler(_for_export(model)).eval(), example, f, dynamo=False, input_names=["image", "tool_pose", "noise"],
                           output_names=["action"], opset_version=17)
     return f.getvalue()
 
