@@ -87,8 +87,8 @@ def export_sampler(model) -> bytes:
         # the TorchScript-based exporter: deprecated for the dynamo one, which needs seconds more and gives the
         # same graph speed here
         warnings.simplefilter("ignore")
-        torch.onnx.export(_Sampler(_for_export(model)).eval(), example, f, dynamo=False, input_names=["image", "tool_pose", "noise"],
-                          output_names=["action"], opset_version=17)
+        torch.onnx.export(_Sampler(_for_export(model)).eval(), example, f, dynamo=False,
+                          input_names=["image", "tool_pose", "noise"], output_names=["action"], opset_version=17)
     return f.getvalue()
 
 
