@@ -377,8 +377,8 @@ class ToolTracker(GlobalSearch):
                 if ious[t] >= self.sweep_iou or not self._better_neighbour(ious, status, t, step):
                     continue
                 around = starts(t, step)
-                starts = around + ([poses[t]] if status[t] != LOST else [])
-                images, hands, near, contrasts, others = observe(t, step, starts)
+                candidates = around + ([poses[t]] if status[t] != LOST else [])
+                images, hands, near, contrasts, others = observe(t, step, candidates)
                 cams = [X_TaskCamera[v, t] for v in range(V)]
                 for X0 in around:
                     X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=trusted(t - step))

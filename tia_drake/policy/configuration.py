@@ -45,15 +45,14 @@ class PolicyConfig:
     n_action_steps: int = 8  # predicted steps executed before the next inference
     step_dt: float = 0.1  # seconds between steps (10 Hz)
     # model
-    # ResNet stages (GroupNorm) after a stride-2 stem; the strides leave a 16x16 map at 128 px, so the spatial
-    # softmax resolves a 6-pixel nail head (an 8x8 map with 128 channels trained slower and localised worse)
+    # ResNet stages (GroupNorm) after a stride-2 stem, then a spatial softmax over the last map's keypoints
     encoder_channels: list[int] = field(default_factory=lambda: [32, 64, 64, 64])
     encoder_strides: list[int] = field(default_factory=lambda: [2, 2, 1, 1])
-    # the encoder sees the crop average-pooled by this factor: 2 quarters its share of a training step
+    # the encoder sees the crop average-pooled by this factor (a quarter of the pixels at 2)
     encoder_downsample: int = 1
     image_feature_dim: int = 64  # keypoints of the spatial softmax (2 numbers each) are projected to this
     down_dims: list[int] = field(default_factory=lambda: [64, 128, 256])  # 1-D U-Net channel widths
-    kernel_size: int = 3  # 1-D convolution kernel (3, not Chi's 5: 30% faster here, inside the 40 ms budget)
+    kernel_size: int = 3  # 1-D convolution kernel (Chi's is 5; 3 is cheaper on a CPU)
     n_groups: int = 8  # GroupNorm groups in the U-Net
     diffusion_step_embed_dim: int = 128  # sinusoidal timestep embedding size
     # noise schedule (diffusers)
@@ -63,15 +62,15 @@ class PolicyConfig:
     # where those steps sit in the training timesteps (diffusers): leading starts at T - T/n (1 step: t = 0, a
     # network asked to clean pure noise as if it were clean), trailing at T - 1, which few steps need
     timestep_spacing: str = "leading"
-    # what the U-Net predicts: sample (the clean actions) | epsilon (the noise, Chi's default). On this CPU
-    # budget sample learns far faster: 600 steps of the overfit test give 2.3 mm action error vs 90 mm.
+    # what the U-Net predicts: sample (the clean actions) | epsilon (the noise, Chi's default); sample learns
+    # usable actions in far fewer steps
     prediction_type: str = "sample"
     # training
     batch_size: int = 64  # samples per optimiser step
     learning_rate: float = 1.0e-4  # AdamW peak learning rate
     weight_decay: float = 1.0e-6  # AdamW weight decay
     warmup_steps: int = 200  # linear warm-up before the cosine decay
-    train_steps: int = 2000  # optimiser steps in total (about 30 min at 75 samples/s on 2 cores)
+    train_steps: int = 2000  # optimiser steps in total
     ema_decay: float = 0.995  # EMA of the weights used for evaluation and checkpoints
     val_fraction: float = 0.1  # episodes held out for validation
     checkpoint_every: int = 250  # optimiser steps between checkpoints
