@@ -24,7 +24,8 @@ def _observation(size: int = 32, seed: int = 0):
     return image, torch.rand((1, 2, 9), generator=g)
 
 
-@pytest.mark.parametrize("fields", [{}, {"crop_fraction": 1.0, "encoder_downsample": 2, "num_inference_steps": 3}])
+@pytest.mark.parametrize("fields", [{}, {"crop_fraction": 1.0, "encoder_downsample": 2, "num_inference_steps": 3},
+                                    {"num_inference_steps": 1, "timestep_spacing": "trailing"}])
 def test_onnx_sampler_computes_what_torch_computes(fields):
     """The whole sampler in onnxruntime gives torch's actions from the same noise (TINY crops off-centre sizes)."""
     model = DiffusionPolicy(PolicyConfig(**{**TINY, **fields})).eval()
@@ -37,8 +38,10 @@ def test_onnx_sampler_computes_what_torch_computes(fields):
     assert not torch.equal(got, model.predict_action(image, pose, torch.Generator().manual_seed(4)))  # noise matters
 
 
-def test_a_saved_checkpoint_deploys_identical_actions(tmp_path):
-    model = DiffusionPolicy(PolicyConfig(**{**TINY, "num_inference_steps": 4})).eval()
+@pytest.mark.parametrize("fields", [{"num_inference_steps": 4},
+                                    {"num_inference_steps": 1, "timestep_spacing": "trailing"}])
+def test_a_saved_checkpoint_deploys_identical_actions(tmp_path, fields):
+    model = DiffusionPolicy(PolicyConfig(**{**TINY, **fields})).eval()
     model.set_normalizer([-1, -1, 0], [1, 1, 1])
     save_checkpoint(tmp_path / "ck", model)
     image, pose = _observation(seed=1)
