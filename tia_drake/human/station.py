@@ -31,13 +31,14 @@ from pydrake.geometry import (
     Role,
 )
 from pydrake.math import RigidTransform
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, StateInterpolatorWithDiscreteDerivative
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from tia_drake.frames import camera_look_at
 from tia_drake.human.hand import HandLook, X_ToolHand, hand_sdf
+from tia_drake.human.scanned_tool import add_scanned_visual, tool_sdf_without_visuals
 from tia_drake.oracle import scenario_for
 from tia_drake.policy.demonstrator import DemonstratorSource
 from tia_drake.scenario import AxisMotion, Disturbance
@@ -202,7 +203,6 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
         task_obj = task_obj.with_tool(tool)
     tool = task_obj.tool
     cameras = tripod_cameras(seed, wobble_deg=wobble_deg, view0=view0) if cameras is None else cameras
-    robot_scenario = scenario_for(task, "ur5e")  # the task's action chunking (a flip needs 20 ms actions)
     builder = DiagramBuilder()
     plant_config = MultibodyPlantConfig(time_step=0.002, discrete_contact_approximation="lagged")  # as the robots'
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
@@ -210,17 +210,7 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
     for name, X in (("table", RigidTransform()), ("charuco_board", X_WTASK)):
         parser.AddModels(url=f"package://tia_drake/scenes/{name}.sdf")
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(name), X)
-    if tool_visual is None:
-        (tool_instance,) = parser.AddModels(url=tool_model_url(tool))
-    else:  # a scanned tool (human/scanned_tool.py): the scan is what cameras see, the collisions stay
-        from tia_drake.human.scanned_tool import tool_sdf_without_visuals
-
-        (tool_instance,) = parser.AddModelsFromString(tool_sdf_without_visuals(tool), "sdf")
-    tool_body = plant.GetBodyByName(tool, tool_instance)
-    if tool_visual is not None:
-        from tia_drake.human.scanned_tool import add_scanned_visual
-
-        add_scanned_visual(plant, tool_body, tool_visual)
+    tool_body = _AddTool(plant, parser, tool, tool_visual)
     episode = {**task_obj.sample(seed), "perturbation": False}
     task_scene = task_obj.add_scene(plant, parser, X_WTASK, episode)
 
@@ -229,7 +219,7 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
     chain = AddShakingChain(plant, "human_arm", plant.world_frame(), X_WHand0, HAND_AXES, list(HAND_KP),
                             list(HAND_KD), link_mass=0.1, end_mass=0.05)
     look = HandLook.from_seed(seed)
-    # Camera mounts: welded (a tripod) or swaying on six PD joints (held in a hand).
+    # camera mounts: welded (a tripod) or swaying on six PD joints (held in a hand)
     mounts = [AddShakingChain(plant, f"{c.name}_mount", plant.world_frame(), X_WTASK @ c.X_TaskCamera,
                               WOBBLE_AXES if c.wobble_deg > 0 else (), [5e4] * 6, [200.0] * 6, 0.05, 0.05)
               for c in cameras]
@@ -240,12 +230,50 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
     plant.Finalize()
     task_obj.set_default_state(plant, task_scene, X_WTASK, episode)
 
+    targets = _AddHandControl(builder, plant, chain, X_WHand0, X_ToolHand_)
+    _AddCameraWobble(builder, plant, cameras, mounts, seed)
+    player, proprio, monitor = _AddDemonstrator(builder, plant, task, task_obj, task_scene, tool_body, seed, rate,
+                                                speed)
+    builder.Connect(player.get_output_port(), targets.get_input_port())
+    builder.ExportOutput(proprio.get_output_port(), "X_TaskTool")
+    builder.ExportOutput(player.get_output_port(), "X_TaskTool_commanded")
+    images = _AddHumanCameras(builder, plant, scene_graph, cameras, mounts, rate)
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
+                                                    MeshcatVisualizerParams(role=Role.kIllustration))
+    diagram = builder.Build()
+    return HumanStation(diagram=diagram, plant=plant, task=task_obj, episode=episode, task_scene=task_scene,
+                        monitor=monitor, tool_body=tool_body, hand_body=hand_body, cameras=cameras, images=images,
+                        camera_bodies=[m.end_body for m in mounts], X_WTask=X_WTASK, X_ToolHand=X_ToolHand_,
+                        look=look, visualizer=visualizer, hand_chain=chain)
+
+
+def _AddTool(plant: MultibodyPlant, parser, tool: str, tool_visual):
+    """The free tool body: its own model, or with `tool_visual` a scanned mesh as what cameras see (the model's
+    collisions stay)."""
+    if tool_visual is None:
+        (tool_instance,) = parser.AddModels(url=tool_model_url(tool))
+        return plant.GetBodyByName(tool, tool_instance)
+    (tool_instance,) = parser.AddModelsFromString(tool_sdf_without_visuals(tool), "sdf")
+    tool_body = plant.GetBodyByName(tool, tool_instance)
+    add_scanned_visual(plant, tool_body, tool_visual)
+    return tool_body
+
+
+def _AddHandControl(builder: DiagramBuilder, plant: MultibodyPlant, chain, X_WHand0, X_ToolHand_):
+    """Hand targets from the demonstrator's X_TaskTool -> PD set points of the arm chain; returns the targets."""
     targets = builder.AddNamedSystem("hand_targets", HandTargets(X_WHand0, X_WTASK, X_ToolHand_))
     interpolator = builder.AddNamedSystem("hand_set_points", StateInterpolatorWithDiscreteDerivative(6, 0.002, True))
     builder.Connect(targets.get_output_port(), interpolator.get_input_port())
     builder.Connect(interpolator.get_output_port(), plant.get_desired_state_input_port(chain.instance))
     zero = builder.AddNamedSystem("hand_zero_actuation", ConstantVectorSource(np.zeros(6)))
     builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(chain.instance))
+    return targets
+
+
+def _AddCameraWobble(builder: DiagramBuilder, plant: MultibodyPlant, cameras, mounts, seed: int) -> None:
+    """A hand-held camera's mount sways with band-limited noise (amplitude wobble_deg; 5 mm per degree)."""
     for camera, mount in zip(cameras, mounts):
         if not mount.axes:
             continue
@@ -257,6 +285,12 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
         still = builder.AddNamedSystem(f"{camera.name}_zero_actuation", ConstantVectorSource(np.zeros(6)))
         builder.Connect(still.get_output_port(), plant.get_actuation_input_port(mount.instance))
 
+
+def _AddDemonstrator(builder: DiagramBuilder, plant: MultibodyPlant, task: str, task_obj, task_scene, tool_body,
+                     seed: int, rate: float, speed: float):
+    """The task's oracle as the person's intent, closed on the tool's measured pose, and the success monitor.
+    Returns (player, proprio, monitor)."""
+    robot_scenario = scenario_for(task, "ur5e")  # the task's action chunking (a flip needs 20 ms actions)
     source = DemonstratorSource(task_obj, seed, robot_scenario.policy.chunk_steps, robot_scenario.policy.chunk_dt,
                                 speed)
     player = builder.AddNamedSystem("action_chunk_player", ActionChunkPlayer(source, 1.0 / rate))
@@ -266,13 +300,14 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
     observer = builder.AddNamedSystem("scene_observer", SceneObserver(task_scene.bodies, X_WTASK))
     builder.Connect(plant.get_body_poses_output_port(), observer.get_input_port())
     builder.Connect(observer.get_output_port(), player.GetInputPort("objects"))
-    builder.Connect(player.get_output_port(), targets.get_input_port())
     monitor = builder.AddNamedSystem("task_monitor", TaskMonitor(task_obj, task_scene.bodies, X_WTASK))
     builder.Connect(plant.get_body_poses_output_port(), monitor.GetInputPort("body_poses"))
     builder.Connect(plant.get_body_spatial_velocities_output_port(), monitor.GetInputPort("body_spatial_velocities"))
-    builder.ExportOutput(proprio.get_output_port(), "X_TaskTool")
-    builder.ExportOutput(player.get_output_port(), "X_TaskTool_commanded")
+    return player, proprio, monitor
 
+
+def _AddHumanCameras(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph, cameras, mounts, rate: float):
+    """Each camera's colour and label renders sampled together at `rate`; returns the CameraImage systems."""
     images = []
     if cameras:
         scene_graph.AddRenderer(_RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
@@ -287,10 +322,4 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
             builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
             builder.Connect(sensor.GetOutputPort(port), image.GetInputPort(port))
         images.append(image)
-    visualizer = None
-    if meshcat is not None:
-        visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
-                                                    MeshcatVisualizerParams(role=Role.kIllustration))
-    diagram = builder.Build()
-    return HumanStation(diagram, plant, task_obj, episode, task_scene, monitor, tool_body, hand_body, cameras, images,
-                        [m.end_body for m in mounts], X_WTASK, X_ToolHand_, look, visualizer, chain)
+    return images
