@@ -11,6 +11,7 @@ import pytest
 from tia_drake import DIAGRAMS_DIR
 
 TIA = [sys.executable, "-m", "tia_drake.cli"]
+PLAYBACK_HEAD = "<!DOCTYPE html>\n<html>\n<head>\n  <meta charset=utf-8>\n  <title>Drake MeshCat</title>\n</head>\n"
 
 
 def tia(*args, timeout=300):
@@ -32,14 +33,14 @@ def test_simulate_writes_playback_and_result(tmp_path):
 
 def test_playback_serves_the_file_on_localhost(tmp_path):
     page = tmp_path / "playback.html"
-    page.write_text("<html>recorded</html>")
+    page.write_text(PLAYBACK_HEAD + "recorded</html>")
     server = subprocess.Popen([*TIA, "playback", str(page)], stdout=subprocess.PIPE, text=True)
     try:
         line = server.stdout.readline()
         url = line.split(" at ")[1].split()[0]
         assert url.startswith("http://127.0.0.1:")
         with urllib.request.urlopen(url, timeout=10) as response:
-            assert response.read().decode() == "<html>recorded</html>"
+            assert response.read().decode() == PLAYBACK_HEAD + "recorded</html>"
     finally:
         server.terminate()
         server.wait(timeout=10)
@@ -148,7 +149,7 @@ def _blank_episode(demos, frames=(3, 3)):
     return folder
 
 
-@pytest.mark.parametrize("case, needle", [  # (videos of different lengths or sizes: test_perception_episode)
+@pytest.mark.parametrize("case, needle", [  # (videos of different lengths or sizes: tests/perception/test_episode.py)
     ("no board", "board (8x6 DICT_4X4_50) is not seen in any of its 3 frames"),
     ("lengths", "videos differ in length"),
     ("millimetres", "in millimetres"),
@@ -173,3 +174,69 @@ def test_process_fails_in_one_line_and_leaves_the_earlier_dataset_alone(tmp_path
     assert len(lines) == 1 and needle in lines[0], proc.stderr
     assert sorted(p.name for p in out.iterdir()) == ["earlier"]
     assert (out / "earlier").read_text() == "an earlier run's dataset"
+
+
+def _one_line(proc, needle):
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("tia: error:") and needle in lines[0], proc.stderr
+
+
+@pytest.mark.parametrize("case, args, needle", [
+    ("nan scenario", ["simulate", "{tmp}/bad.yaml", "--out", "{out}"], "bad.yaml: duration: expected a finite number"),
+    ("inf transform", ["simulate", "{tmp}/inf.yaml", "--out", "{out}"], "X_WTask.translation[1]: expected a finite"),
+    ("negative seed", ["simulate", str(DIAGRAMS_DIR / "default.yaml"), "--seed", "-1", "--out", "{out}"],
+     "seed: expected 0 <= seed < 2^32, got -1"),
+    ("collect seed", ["collect", "--task", "hammer", "--episodes", "1", "--seed", "-4", "--out", "{out}",
+                      "--overwrite"], "--seed -4: expected a seed"),
+    ("robot demo seed", ["record-demos", "--task", "hammer", "--episodes", "1", "--seed-start", "-1", "--out", "{out}",
+                         "--overwrite"], "--seed-start -1: expected a seed"),
+    ("pipeline seed", ["pipeline", "--task", "hammer", "--demo-seed", "-2", "--out", "{out}"],
+     "--demo-seed -2: expected a seed"),
+    ("nan recipe", ["train", "{tmp}/missing.zarr", "--config", "{tmp}/nan.json", "--out", "{out}"],
+     "nan.json: learning_rate: expected a finite number, got nan"),
+    ("shake too fast", ["simulate", "{tmp}/shake.yaml", "--out", "{out}"], "base.disturbance"),
+    ("not a playback", ["playback", "{out}/result.json"], "result.json: not a playback"),
+])
+def test_bad_input_is_one_line_and_leaves_earlier_output(tmp_path, case, args, needle):
+    """Each bad input of the house issue: exit 2, one stderr line naming the thing and what was expected, and
+    the files an earlier run left in the output folder untouched."""
+    (tmp_path / "bad.yaml").write_text("duration: .nan\n")
+    (tmp_path / "inf.yaml").write_text("X_WTask: {translation: [0.45, .inf, 0.0]}\n")
+    (tmp_path / "nan.json").write_text('{"learning_rate": NaN}\n')
+    (tmp_path / "shake.yaml").write_text(
+        "task: hammer\nbase:\n  disturbance:\n    kind: sinusoid\n    axes: {x: {amplitude: 0.3, frequency: 3.0}}\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "result.json").write_text("an earlier result")
+    proc = tia(*[a.replace("{tmp}", str(tmp_path)).replace("{out}", str(out)) for a in args])
+    _one_line(proc, needle)
+    assert sorted(p.name for p in out.iterdir()) == ["result.json"]
+    assert (out / "result.json").read_text() == "an earlier result"
+
+
+def test_a_full_disk_is_one_line_and_keeps_the_earlier_result(tmp_path, monkeypatch, capsys):
+    """Every write behind `tia simulate`'s outputs goes through a temporary file opened on /dev/full, so the
+    kernel itself answers ENOSPC, as on a full disk: one line naming the file, exit 2, the earlier result kept."""
+    import os
+
+    import tia_drake.files as files
+    from tia_drake.cli import main
+
+    real_mkstemp = files.tempfile.mkstemp
+
+    def full_mkstemp(*a, **k):
+        fd, name = real_mkstemp(*a, **k)
+        os.close(fd)
+        return os.open("/dev/full", os.O_WRONLY), name
+
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "result.json").write_text("an earlier result")
+    monkeypatch.setattr(files.tempfile, "mkstemp", full_mkstemp)
+    code = main(["simulate", str(DIAGRAMS_DIR / "default.yaml"), "--duration", "0.2", "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith("tia: error:") and "No space left on device" in err[0] and str(out) in err[0]
+    assert sorted(p.name for p in out.iterdir()) == ["result.json"]
+    assert (out / "result.json").read_text() == "an earlier result"

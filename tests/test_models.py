@@ -9,9 +9,8 @@ from pydrake.multibody.plant import MultibodyPlant
 
 from tia_drake import MODELS_DIR
 from tia_drake.robots import ROBOTS
-from tia_drake.scenario import available_tools
 from tia_drake.station import MakeControlPlant, MakeParser
-from tia_drake.tools import X_ToolEef_for, get_tool
+from tia_drake.tools import X_ToolEef_for, available_tools, get_tool
 
 REFERENCE_GEN3 = Path(__file__).resolve().parents[2] / "shared" / "reference" / "kinova_gen3" / "kinova_gen3_7dof.urdf"
 

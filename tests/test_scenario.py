@@ -2,8 +2,9 @@
 import pytest
 
 from tia_drake import DIAGRAMS_DIR
+from tia_drake.config import ConfigError, load_config
 from tia_drake.robots import get_robot
-from tia_drake.scenario import ConfigError, Scenario, load_config, load_scenario, replace
+from tia_drake.scenario import Scenario, load_scenario, replace
 
 
 @pytest.mark.parametrize("path", sorted(DIAGRAMS_DIR.glob("*.yaml")), ids=lambda p: p.name)

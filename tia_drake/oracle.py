@@ -13,6 +13,10 @@ import statistics
 from dataclasses import dataclass
 
 from tia_drake import DIAGRAMS_DIR
+from tia_drake.config import ConfigError
+from tia_drake.scenario import load_scenario, replace
+from tia_drake.simulate import run_scenario
+from tia_drake.tasks import get_task
 
 
 @dataclass(frozen=True)
@@ -29,8 +33,6 @@ class Episode:
 
 
 def scenario_for(task: str, robot: str):
-    from tia_drake.scenario import ConfigError, load_scenario
-
     path = DIAGRAMS_DIR / f"{task}_{robot}.yaml"
     if not path.is_file():
         raise ConfigError(f"{path}: no scenario for task {task!r} on robot {robot!r}")
@@ -40,8 +42,6 @@ def scenario_for(task: str, robot: str):
 def run_episode(job: tuple) -> Episode:
     task, robot, tool, seed, checkpoint = job
     logging.getLogger("drake").setLevel(logging.ERROR)  # DiffIK "stuck" notices are expected at contact
-    from tia_drake.scenario import replace
-    from tia_drake.simulate import run_scenario
 
     base = scenario_for(task, robot)
     scenario = replace(base, seed=seed, tool=tool or base.tool)
@@ -59,7 +59,6 @@ def run_episode(job: tuple) -> Episode:
 def sweep(tasks: list[str], robots: list[str], seeds: int, jobs: int = 2, progress=None,
           checkpoint: str | None = None, tools: list[str] | None = None) -> list[Episode]:
     """Seeds 0..seeds-1 of every task x robot (x tool: `tools` replaces each scenario's tool, e.g. the pans)."""
-    from tia_drake.scenario import replace
 
     for task in tasks:  # fail before starting workers if a scenario or a tool is wrong
         for robot in robots:
@@ -82,8 +81,6 @@ def sweep(tasks: list[str], robots: list[str], seeds: int, jobs: int = 2, progre
 
 
 def table(results: list[Episode]) -> str:
-    from tia_drake.tasks import get_task
-
     rows = [f"{'task':10} {'robot':6} {'tool':10} {'success':>14} {'time median':>12} {'time mean':>10} {'paper':>7} "
             f"{'paper time':>11} {'RTF':>5}"]
     groups = {}

@@ -7,11 +7,12 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
 from pydrake.solvers import Solve
 
+from tia_drake.errors import TiaError
 from tia_drake.robots import RobotSpec
 
 
-class PostureError(RuntimeError):
-    pass
+class PostureError(TiaError, RuntimeError):
+    """No joint posture holds the tool where the task begins."""
 
 
 def SolveStartPosture(control_plant: MultibodyPlant, robot: RobotSpec, tool_frame, X_BaseTool: RigidTransform,

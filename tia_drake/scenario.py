@@ -9,19 +9,16 @@ import copy
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TypeVar
 
+import numpy as np
 from pydrake.common.schema import Transform
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
-from tia_drake import MODELS_DIR
+from tia_drake.config import check, check_finite, load_config
+from tia_drake.disturbance import DisturbanceProfile
 from tia_drake.robots import ROBOTS
-
-
-class ConfigError(ValueError):
-    """A config file or value is wrong; the message names the file or field."""
-
+from tia_drake.tasks import TASKS
+from tia_drake.tools import available_tools
 
 BASE_AXES = ("x", "y", "yaw")
 CAMERA_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -43,12 +40,13 @@ class Disturbance:
     seed: int = 0  # noise seed, combined with the scenario seed
 
     def validate(self, where: str, allowed_axes: tuple[str, ...]) -> None:
-        _check(self.kind in DISTURBANCE_KINDS, f"{where}.kind", f"one of {DISTURBANCE_KINDS}", self.kind)
+        check(self.kind in DISTURBANCE_KINDS, f"{where}.kind", f"one of {DISTURBANCE_KINDS}", self.kind)
         for axis, motion in self.axes.items():
-            _check(axis in allowed_axes, f"{where}.axes", f"axis names from {allowed_axes}", axis)
-            _check(motion.amplitude >= 0, f"{where}.axes.{axis}.amplitude", ">= 0", motion.amplitude)
-            _check(motion.frequency > 0, f"{where}.axes.{axis}.frequency", "> 0 Hz", motion.frequency)
-        _check(len(self.band) == 2 and 0 < self.band[0] < self.band[1], f"{where}.band",
+            check(axis in allowed_axes, f"{where}.axes", f"axis names from {allowed_axes}", axis)
+            check(motion.amplitude >= 0, f"{where}.axes.{axis}.amplitude", ">= 0", motion.amplitude)
+            check(motion.frequency > 0, f"{where}.axes.{axis}.frequency", "> 0 Hz", motion.frequency)
+        check(0 <= self.seed < 2**32, f"{where}.seed", "0 <= seed < 2^32", self.seed)
+        check(len(self.band) == 2 and 0 < self.band[0] < self.band[1], f"{where}.band",
                "[low, high] with 0 < low < high (Hz)", self.band)
 
 
@@ -72,17 +70,17 @@ class CameraScenario:
     stabilise: bool = False
 
     def validate(self, where: str) -> None:
-        _check(len(self.eye) == 3 and len(self.target) == 3, f"{where}.eye/target", "3 numbers each",
+        check(len(self.eye) == 3 and len(self.target) == 3, f"{where}.eye/target", "3 numbers each",
                (self.eye, self.target))
-        _check(self.eye != self.target, f"{where}.eye", "a point different from target", self.eye)
-        _check(16 <= self.width <= 4096 and 16 <= self.height <= 4096, f"{where}.width/height",
+        check(self.eye != self.target, f"{where}.eye", "a point different from target", self.eye)
+        check(16 <= self.width <= 4096 and 16 <= self.height <= 4096, f"{where}.width/height",
                "16..4096 pixels", (self.width, self.height))
-        _check(1.0 < self.fov_y < 170.0, f"{where}.fov_y", "1..170 degrees", self.fov_y)
-        _check(isinstance(self.supersample, int) and 1 <= self.supersample <= 8, f"{where}.supersample",
+        check(1.0 < self.fov_y < 170.0, f"{where}.fov_y", "1..170 degrees", self.fov_y)
+        check(isinstance(self.supersample, int) and 1 <= self.supersample <= 8, f"{where}.supersample",
                "an integer 1..8", self.supersample)
-        _check(self.rate >= 0, f"{where}.rate", ">= 0 Hz", self.rate)
-        _check(isinstance(self.stabilise, bool), f"{where}.stabilise", "true or false", self.stabilise)
-        _check(len(self.mask_fill) == 3 and all(0 <= c <= 255 for c in self.mask_fill), f"{where}.mask_fill",
+        check(self.rate >= 0, f"{where}.rate", ">= 0 Hz", self.rate)
+        check(isinstance(self.stabilise, bool), f"{where}.stabilise", "true or false", self.stabilise)
+        check(len(self.mask_fill) == 3 and all(0 <= c <= 255 for c in self.mask_fill), f"{where}.mask_fill",
                "3 integers in 0..255", self.mask_fill)
         self.disturbance.validate(f"{where}.disturbance", CAMERA_AXES)
 
@@ -96,7 +94,7 @@ class BaseScenario:
 
     def validate(self, where: str) -> None:
         self.disturbance.validate(f"{where}.disturbance", BASE_AXES)
-        _check(len(self.kp) == 3 and len(self.kd) == 3 and min(self.kp + self.kd) > 0, f"{where}.kp/kd",
+        check(len(self.kp) == 3 and len(self.kd) == 3 and min(self.kp + self.kd) > 0, f"{where}.kp/kd",
                "3 positive numbers each (x, y, yaw)", (self.kp, self.kd))
 
 
@@ -112,11 +110,11 @@ class TrajectoryScenario:
     approach_time: float = 2.0  # minimum-jerk move from the first observed pose to the path (s)
 
     def validate(self, where: str) -> None:
-        _check(self.kind in TRAJECTORY_KINDS, f"{where}.kind", f"one of {TRAJECTORY_KINDS}", self.kind)
-        _check(len(self.center) == 3, f"{where}.center", "3 numbers", self.center)
-        _check(len(self.size) == 2 and min(self.size) > 0, f"{where}.size", "2 positive numbers", self.size)
-        _check(self.speed > 0, f"{where}.speed", "> 0 m/s", self.speed)
-        _check(self.approach_time > 0, f"{where}.approach_time", "> 0 s", self.approach_time)
+        check(self.kind in TRAJECTORY_KINDS, f"{where}.kind", f"one of {TRAJECTORY_KINDS}", self.kind)
+        check(len(self.center) == 3, f"{where}.center", "3 numbers", self.center)
+        check(len(self.size) == 2 and min(self.size) > 0, f"{where}.size", "2 positive numbers", self.size)
+        check(self.speed > 0, f"{where}.speed", "> 0 m/s", self.speed)
+        check(self.approach_time > 0, f"{where}.approach_time", "> 0 s", self.approach_time)
 
 
 POLICY_SOURCES = ("scripted", "demonstrator", "checkpoint")
@@ -134,15 +132,15 @@ class PolicyScenario:
     chunk_dt: float = 0.1  # time between action steps (s)
 
     def validate(self, where: str) -> None:
-        _check(self.source in POLICY_SOURCES, f"{where}.source", f"one of {POLICY_SOURCES}", self.source)
+        check(self.source in POLICY_SOURCES, f"{where}.source", f"one of {POLICY_SOURCES}", self.source)
         self.trajectory.validate(f"{where}.trajectory")
-        _check(self.source != "checkpoint" or bool(self.checkpoint), f"{where}.checkpoint",
+        check(self.source != "checkpoint" or bool(self.checkpoint), f"{where}.checkpoint",
                "a checkpoint folder for source: checkpoint", self.checkpoint)
-        _check(self.device in ("cpu", "cuda", "auto"), f"{where}.device", "cpu | cuda | auto", self.device)
-        _check(self.rate > 0, f"{where}.rate", "> 0 Hz", self.rate)
-        _check(self.chunk_steps >= 1, f"{where}.chunk_steps", ">= 1", self.chunk_steps)
-        _check(self.chunk_dt > 0, f"{where}.chunk_dt", "> 0 s", self.chunk_dt)
-        _check(self.chunk_steps * self.chunk_dt >= 1.0 / self.rate - 1e-9, f"{where}.chunk_steps",
+        check(self.device in ("cpu", "cuda", "auto"), f"{where}.device", "cpu | cuda | auto", self.device)
+        check(self.rate > 0, f"{where}.rate", "> 0 Hz", self.rate)
+        check(self.chunk_steps >= 1, f"{where}.chunk_steps", ">= 1", self.chunk_steps)
+        check(self.chunk_dt > 0, f"{where}.chunk_dt", "> 0 s", self.chunk_dt)
+        check(self.chunk_steps * self.chunk_dt >= 1.0 / self.rate - 1e-9, f"{where}.chunk_steps",
                "a chunk that lasts at least one replan period", self.chunk_steps * self.chunk_dt)
 
 
@@ -153,7 +151,7 @@ class TaskOptions:
     demo_speed: float = 1.0  # demonstrator tempo (1 = the task's robot timing; humans are faster)
 
     def validate(self, where: str) -> None:
-        _check(self.demo_speed > 0, f"{where}.demo_speed", "> 0", self.demo_speed)
+        check(self.demo_speed > 0, f"{where}.demo_speed", "> 0", self.demo_speed)
 
 
 @dataclass
@@ -170,12 +168,12 @@ class ControlScenario:
     max_tool_angular_speed: float = 6.0  # end-effector angular speed limit (rad/s)
 
     def validate(self, where: str) -> None:
-        _check(20.0 <= self.ik_rate <= 2000.0, f"{where}.ik_rate", "20..2000 Hz", self.ik_rate)
-        _check(0 < self.joint_velocity_scale <= 2.0, f"{where}.joint_velocity_scale", "in (0, 2]",
+        check(20.0 <= self.ik_rate <= 2000.0, f"{where}.ik_rate", "20..2000 Hz", self.ik_rate)
+        check(0 < self.joint_velocity_scale <= 2.0, f"{where}.joint_velocity_scale", "in (0, 2]",
                self.joint_velocity_scale)
-        _check(self.max_tool_speed > 0 and self.max_tool_angular_speed > 0, f"{where}.max_tool_speed",
+        check(self.max_tool_speed > 0 and self.max_tool_angular_speed > 0, f"{where}.max_tool_speed",
                "positive limits", (self.max_tool_speed, self.max_tool_angular_speed))
-        _check(self.action_frame in ACTION_FRAMES, f"{where}.action_frame", " | ".join(ACTION_FRAMES),
+        check(self.action_frame in ACTION_FRAMES, f"{where}.action_frame", " | ".join(ACTION_FRAMES),
                self.action_frame)
 
 
@@ -216,70 +214,49 @@ class Scenario:
     seed: int = 0  # seeds every random choice of the episode
 
     def validate(self):
-        _check(self.robot in ROBOTS, "robot", f"one of {sorted(ROBOTS)}", self.robot)
-        _check(self.tool in available_tools(), "tool", f"one of {available_tools()}", self.tool)
-        from tia_drake.tasks import TASKS
-
-        _check(self.task == "none" or self.task in TASKS, "task", f"'none' or one of {sorted(TASKS)}", self.task)
+        check_finite(self)
+        check(self.robot in ROBOTS, "robot", f"one of {sorted(ROBOTS)}", self.robot)
+        check(self.tool in available_tools(), "tool", f"one of {available_tools()}", self.tool)
+        check(self.task == "none" or self.task in TASKS, "task", f"'none' or one of {sorted(TASKS)}", self.task)
         if self.task != "none":
             allowed = TASKS[self.task].allowed_tools()
-            _check(self.tool in allowed, "tool", f"{' | '.join(allowed)} for task {self.task!r}", self.tool)
-        _check(self.policy.source != "demonstrator" or self.task != "none", "policy.source",
+            check(self.tool in allowed, "tool", f"{' | '.join(allowed)} for task {self.task!r}", self.tool)
+        check(self.policy.source != "demonstrator" or self.task != "none", "policy.source",
                "a task (the demonstrator belongs to a task)", self.policy.source)
         self.task_options.validate("task_options")
         self.base.validate("base")
         names = [c.name for c in self.cameras]
-        _check(len(set(names)) == len(names), "cameras", "unique camera names", names)
+        check(len(set(names)) == len(names), "cameras", "unique camera names", names)
         for i, camera in enumerate(self.cameras):
             camera.validate(f"cameras[{i}]")
         self.policy.validate("policy")
         self.control.validate("control")
-        _check(self.control.action_frame != "camera" or bool(self.cameras), "control.action_frame",
+        check(self.control.action_frame != "camera" or bool(self.cameras), "control.action_frame",
                "a camera for action_frame: camera (the first camera's frame)", self.control.action_frame)
-        _check(0 <= self.meshcat.port <= 65535, "meshcat.port", "0..65535", self.meshcat.port)
-        _check(self.meshcat.publish_period > 0, "meshcat.publish_period", "> 0 s", self.meshcat.publish_period)
-        _check(5e-4 <= self.plant.time_step <= 5e-3, "plant.time_step", "0.0005..0.005 s (discrete SAP)",
+        check(0 <= self.meshcat.port <= 65535, "meshcat.port", "0..65535", self.meshcat.port)
+        check(self.meshcat.publish_period > 0, "meshcat.publish_period", "> 0 s", self.meshcat.publish_period)
+        check(5e-4 <= self.plant.time_step <= 5e-3, "plant.time_step", "0.0005..0.005 s (discrete SAP)",
                self.plant.time_step)
-        _check(self.plant.discrete_contact_approximation in ("sap", "lagged", "similar"),
+        check(self.plant.discrete_contact_approximation in ("sap", "lagged", "similar"),
                "plant.discrete_contact_approximation", "sap | lagged | similar (TAMSI diverges with PD actuators)",
                self.plant.discrete_contact_approximation)
-        _check(self.duration > 0, "duration", "> 0 s", self.duration)
-        _check(self.metrics_start >= 0, "metrics_start", ">= 0 s", self.metrics_start)
+        check(0 <= self.seed < 2**32, "seed", "0 <= seed < 2^32", self.seed)
+        check(self.duration > 0, "duration", "> 0 s", self.duration)
+        self._check_base_followable()
+        check(self.metrics_start >= 0, "metrics_start", ">= 0 s", self.metrics_start)
         return self
 
-
-def available_tools() -> list[str]:
-    return sorted(p.parent.name for p in (MODELS_DIR / "tools").glob("*/tool.yaml"))
-
-
-def _check(ok: bool, name: str, expected: str, got) -> None:
-    if not ok:
-        raise ConfigError(f"{name}: expected {expected}, got {got!r}")
-
-
-T = TypeVar("T")
-
-
-def load_config(schema: type[T], path: str | Path | None = None, text: str | None = None) -> T:
-    """Reads a YAML file (or text) into `schema`, with one clear error for any problem."""
-    where = str(path) if path is not None else "<yaml text>"
-    if path is not None:
-        path = Path(path)
-        if not path.is_file():
-            raise ConfigError(f"{where}: file not found (expected a YAML {schema.__name__} file)")
-        text = path.read_text()
-    try:
-        config = yaml_load_typed(schema=schema, data=text or "{}")
-    except Exception as e:  # unknown keys, wrong types and YAML syntax errors all land here
-        message = str(e).strip()
-        first = message.splitlines()[0] if message else type(e).__name__
-        raise ConfigError(f"{where}: invalid {schema.__name__} YAML: {first}") from None
-    if hasattr(config, "validate"):
-        try:
-            config.validate()
-        except ConfigError as e:
-            raise ConfigError(f"{where}: {e}") from None
-    return config
+    def _check_base_followable(self) -> None:
+        """The base may not move faster than the arm may move the tool (the IK's end-effector limits), or the
+        tool could not hold still in the task frame: its peak speed over the episode, every 2 ms."""
+        v = DisturbanceProfile(self.base.disturbance, BASE_AXES, self.seed).velocities(self.duration)
+        speed, turn = float(np.max(np.hypot(v[:, 0], v[:, 1]))), float(np.max(np.abs(v[:, 2])))
+        limit, turn_limit = self.control.max_tool_speed, self.control.max_tool_angular_speed
+        check(speed <= limit, "base.disturbance",
+              f"a base the arm can follow: peak speed <= control.max_tool_speed ({limit} m/s)", round(speed, 2))
+        check(turn <= turn_limit, "base.disturbance",
+              f"a base the arm can follow: peak yaw rate <= control.max_tool_angular_speed ({turn_limit} rad/s)",
+              round(turn, 2))
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -5,12 +5,14 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.systems.analysis import Simulator
 
+from tia_drake.config import ConfigError
 from tia_drake.files import write_atomic
-from tia_drake.scenario import ConfigError, Scenario
+from tia_drake.scenario import Scenario
 from tia_drake.station import MakeStation, Station
 
 # A view that frames the robot, the table and the task frame (world coordinates).
@@ -145,8 +147,6 @@ def write_run(result: RunResult, out_dir: Path) -> list[Path]:
         write_atomic(out_dir / "playback.html", result.playback_html)
         written.append(out_dir / "playback.html")
     if result.last_image is not None:
-        import cv2
-
         ok, png = cv2.imencode(".png", cv2.cvtColor(result.last_image, cv2.COLOR_RGB2BGR))
         if ok:
             write_atomic(out_dir / "camera_last.png", png.tobytes())

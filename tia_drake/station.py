@@ -42,6 +42,7 @@ from pydrake.systems.primitives import (
 )
 
 from tia_drake import MODELS_DIR
+from tia_drake.disturbance import DisturbanceProfile
 from tia_drake.policy.demonstrator import DemonstratorSource
 from tia_drake.policy.scripted import ScriptedTrajectorySource
 from tia_drake.posture import SolveStartPosture
@@ -51,7 +52,7 @@ from tia_drake.shaking import AddShakingChain, RegisterPlate, SetChainPositions,
 from tia_drake.station_cameras import AddCameraMounts, AddCameras, CameraHandles, CameraMount
 from tia_drake.systems.action_chunk_player import ActionChunkPlayer
 from tia_drake.systems.diffusion_policy import DiffusionPolicySystem
-from tia_drake.systems.disturbance_source import DisturbanceProfile, DisturbanceSource
+from tia_drake.systems.disturbance_source import DisturbanceSource
 from tia_drake.systems.frame_transformer import FrameTransformer
 from tia_drake.systems.gravity_feedforward import GravityFeedforward
 from tia_drake.systems.relative_pose import TaskPoseInBase, ToolPoseInTask

@@ -31,12 +31,13 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
+from tia_drake.disturbance import DisturbanceProfile
 from tia_drake.frames import camera_look_at
 from tia_drake.robots import RobotSpec
 from tia_drake.scenario import CAMERA_AXES, CameraScenario, Scenario
 from tia_drake.shaking import AddShakingChain, SetChainPositions, ShakingChain
 from tia_drake.systems.camera_image import CameraImage
-from tia_drake.systems.disturbance_source import DisturbanceProfile, DisturbanceSource
+from tia_drake.systems.disturbance_source import DisturbanceSource
 from tia_drake.systems.embodiment_masker import EmbodimentMasker
 from tia_drake.systems.relative_pose import CameraPoseInTask
 from tia_drake.systems.view_stabiliser import ViewStabiliser, padded_fov_y, stabilising_pad

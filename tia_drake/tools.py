@@ -2,11 +2,13 @@
 
 from dataclasses import dataclass, field
 
+import numpy as np
+import trimesh
 from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform
 
 from tia_drake import MODELS_DIR
-from tia_drake.scenario import ConfigError, available_tools, load_config
+from tia_drake.config import ConfigError, load_config
 
 
 @dataclass
@@ -15,6 +17,11 @@ class ToolSpec:
     frame: str = ""  # where the tool frame sits and how its axes point
     mass: float = 0.0  # kg (from the generated model)
     X_ToolEef: dict[str, Transform] = field(default_factory=dict)  # robot name -> flange pose in the tool frame
+
+
+def available_tools() -> list[str]:
+    """The folders of models/tools that hold a tool.yaml."""
+    return sorted(p.parent.name for p in (MODELS_DIR / "tools").glob("*/tool.yaml"))
 
 
 def get_tool(name: str) -> ToolSpec:
@@ -36,8 +43,6 @@ def X_ToolEef_for(name: str, robot: str) -> RigidTransform:
 
 def tool_part_vertices(name: str, part: str):
     """[N, 3] vertices of one part's mesh in the tool frame (the tool's shape is known to whoever uses it)."""
-    import numpy as np
-    import trimesh
 
     path = MODELS_DIR / "tools" / name / f"{part}.obj"
     if not path.is_file():

@@ -4,8 +4,9 @@ and proprio noise (positions only, seeded, never on the labels or in validation)
 import numpy as np
 import pytest
 
+from tia_drake.config import ConfigError
 from tia_drake.policy.augmentation import arm_silhouette, paste_arm_silhouettes
-from tia_drake.policy.configuration import PolicyConfig, PolicyConfigError
+from tia_drake.policy.configuration import PolicyConfig
 
 
 def _images(b=32, to=2, size=64):
@@ -47,13 +48,13 @@ def test_an_arm_enters_from_an_edge_and_stays_above_the_work():
 
 def test_config_checks_the_augmentation_fields():
     assert PolicyConfig().arm_mask_probability == 0.0  # off unless a recipe asks for it
-    with pytest.raises(PolicyConfigError, match="arm_mask_probability"):
+    with pytest.raises(ConfigError, match="arm_mask_probability"):
         PolicyConfig(arm_mask_probability=1.5)
-    with pytest.raises(PolicyConfigError, match="arm_mask_max"):
+    with pytest.raises(ConfigError, match="arm_mask_max"):
         PolicyConfig(arm_mask_max=0)
-    with pytest.raises(PolicyConfigError, match="proprio_noise_m"):
+    with pytest.raises(ConfigError, match="proprio_noise_m"):
         PolicyConfig(proprio_noise_m=-0.01)
-    with pytest.raises(PolicyConfigError, match="start_weight"):
+    with pytest.raises(ConfigError, match="start_weight"):
         PolicyConfig(start_weight=0.0)
 
 

@@ -11,8 +11,9 @@ import pytest
 import torch
 
 from tests.policy.test_policy import TINY, dataset  # noqa: F401  (the fixture)
+from tia_drake.config import ConfigError
 from tia_drake.policy.checkpoint import load_policy, save_checkpoint
-from tia_drake.policy.configuration import PolicyConfig, PolicyConfigError
+from tia_drake.policy.configuration import PolicyConfig
 from tia_drake.policy.modeling import DiffusionPolicy
 from tia_drake.policy.runtime import resolve_device
 from tia_drake.policy.train import train
@@ -93,9 +94,9 @@ def test_a_run_killed_by_sigkill_resumes_exactly(dataset, tmp_path):  # noqa: F8
 def test_devices_resolve_or_name_the_problem():
     assert resolve_device("cpu") == torch.device("cpu")
     assert resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
-    with pytest.raises(PolicyConfigError, match="expected one of cpu, cuda, auto"):
+    with pytest.raises(ConfigError, match="expected one of cpu, cuda, auto"):
         resolve_device("tpu")
     if not torch.cuda.is_available():
-        with pytest.raises(PolicyConfigError, match="no CUDA GPU"):
+        with pytest.raises(ConfigError, match="no CUDA GPU"):
             resolve_device("cuda")
 

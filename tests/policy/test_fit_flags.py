@@ -4,8 +4,9 @@ windows that hold such a step out of training."""
 import numpy as np
 import pytest
 
+from tia_drake.config import ConfigError
 from tia_drake.perception.pipeline import EpisodePerception, step_fit
-from tia_drake.policy.configuration import PolicyConfig, PolicyConfigError
+from tia_drake.policy.configuration import PolicyConfig
 from tia_drake.policy.dataset import DatasetError, Episode, ReplayBuffer, SequenceSampler, write_dataset
 from tia_drake.policy.train import _sampling_weights
 
@@ -37,7 +38,7 @@ def test_windows_with_a_poorly_fitted_step_are_not_sampled(tmp_path):
     assert _sampling_weights(sampler, PolicyConfig(horizon=8, n_obs_steps=2, n_action_steps=4)) is None  # default
     with pytest.raises(DatasetError, match="fitted under IoU 0.95"):
         sampler.fit_weights(0.95)
-    with pytest.raises(PolicyConfigError, match="min_fit_iou"):
+    with pytest.raises(ConfigError, match="min_fit_iou"):
         PolicyConfig(min_fit_iou=1.5).validate()
 
 

@@ -8,8 +8,9 @@ import pytest
 import torch
 import zarr
 
+from tia_drake.config import ConfigError
 from tia_drake.policy.checkpoint import CheckpointError, load_policy, save_checkpoint
-from tia_drake.policy.configuration import PolicyConfig, PolicyConfigError
+from tia_drake.policy.configuration import PolicyConfig
 from tia_drake.policy.dataset import DatasetError, Episode, ReplayBuffer, SequenceSampler, write_dataset
 from tia_drake.policy.modeling import DiffusionPolicy
 from tia_drake.policy.train import train
@@ -43,15 +44,15 @@ def dataset(tmp_path):
 
 
 def test_config_rejects_inconsistent_values_by_name():
-    with pytest.raises(PolicyConfigError, match="horizon"):
+    with pytest.raises(ConfigError, match="horizon"):
         PolicyConfig(horizon=6, n_obs_steps=2, n_action_steps=8)
-    with pytest.raises(PolicyConfigError, match="crop_fraction"):
+    with pytest.raises(ConfigError, match="crop_fraction"):
         PolicyConfig(crop_fraction=1.5)
-    with pytest.raises(PolicyConfigError, match="down_dims"):
+    with pytest.raises(ConfigError, match="down_dims"):
         PolicyConfig(down_dims=[60, 128])
     config = PolicyConfig(**TINY)
     assert PolicyConfig.from_json(config.to_json()) == config
-    with pytest.raises(PolicyConfigError, match="unknown"):
+    with pytest.raises(ConfigError, match="unknown"):
         PolicyConfig.from_json(json.dumps({"horizon_steps": 3}))
 
 

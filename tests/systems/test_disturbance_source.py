@@ -2,8 +2,9 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from tia_drake.disturbance import DisturbanceProfile
 from tia_drake.scenario import AxisMotion, Disturbance
-from tia_drake.systems.disturbance_source import DisturbanceProfile, DisturbanceSource
+from tia_drake.systems.disturbance_source import DisturbanceSource
 
 AXES = ("x", "y", "yaw")
 

@@ -1,8 +1,10 @@
-"""The `tia evaluate` command line (registered by tia_drake.cli)."""
+"""The parsers of `tia evaluate`, `tia pipeline` and `tia experiment` (registered by tia_drake.cli; the commands
+themselves are tia_drake/commands/evaluate.py, pipeline.py, experiment.py)."""
 
 from __future__ import annotations
 
-from pathlib import Path
+from tia_drake.evaluation.experiments import EXPERIMENTS
+from tia_drake.evaluation.variants import VARIANT_EXPERIMENTS
 
 
 def add_evaluate(sub) -> None:
@@ -27,32 +29,7 @@ def add_evaluate(sub) -> None:
                     help="warp each camera image back into the camera's still view by its measured orientation")
     ev.add_argument("--playback-seeds", default="", help="seeds whose meshcat playback is written, comma-separated")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
-    ev.set_defaults(func=evaluate_command)
-
-
-def evaluate_command(args) -> int:
-    from tqdm import tqdm
-
-    from tia_drake.evaluation.conditions import Conditions, parse_offset, parse_shake
-    from tia_drake.evaluation.evaluate import EvaluationError, check_runner, evaluate, parse_seeds, summary_table
-
-    seeds = parse_seeds(args.seeds)
-    check_runner(args.workers, args.ray)  # before the progress bar: a bad runner is one line
-    try:
-        playback = tuple(int(s) for s in args.playback_seeds.split(",") if s.strip())
-    except ValueError:
-        raise EvaluationError(f"--playback-seeds {args.playback_seeds!r}: expected seeds, comma-separated") from None
-    camera_shake, base_shake = parse_shake(args.camera_shake, "degrees"), parse_shake(args.base_shake, "metres")
-    conditions = Conditions(parse_offset(args.camera_offset), args.camera_yaw, *camera_shake, *base_shake, args.perturb,
-                            action_frame=args.action_frame, stabilise=True if args.stabilise else None)
-    out = Path(args.out) if args.out else Path("runs") / "evaluate" / Path(args.scenario).stem
-    bar = tqdm(total=len(seeds), unit="episode", disable=args.quiet, desc="evaluate")
-    rows = evaluate(args.scenario, args.policy, seeds, [conditions], out, args.workers, args.ray, playback,
-                    progress=lambda _: bar.update())
-    bar.close()
-    print(summary_table(rows))
-    print(f"{out}: summary.json, summary.md, paths.png, success.png, {len(seeds)} episode folders")
-    return 0
+    ev.set_defaults(module="evaluate")
 
 
 def add_pipeline(sub) -> None:
@@ -82,49 +59,10 @@ def add_pipeline(sub) -> None:
                          "with this field of view (deg), or 'centre' for that camera's centre crop "
                          "(default: the task's, see TASK_POLICY_VIEWS)")
     pl.add_argument("--out", default=None, help="output folder (default: runs/pipeline/<task>_<robot>)")
-    pl.set_defaults(func=pipeline_command)
-
-
-def _policy_view(text: str | None):
-    from tia_drake.evaluation.evaluate import EvaluationError
-
-    if text is None or text.strip() == "centre":
-        return None if text is None else "centre"
-    try:
-        target, fov = text.split(":")
-        xyz = tuple(float(v) for v in target.split(","))
-        if len(xyz) != 3:
-            raise ValueError
-        return xyz, float(fov)
-    except ValueError:
-        raise EvaluationError(f"--policy-view {text!r}: expected TX,TY,TZ:FOV (task frame m, degrees) "
-                              "or centre") from None
-
-
-def pipeline_command(args) -> int:
-    from tia_drake.evaluation.conditions import parse_eye_target
-    from tia_drake.evaluation.end_to_end import DEFAULT_CAMERA, PipelineRequest, run_pipeline
-    from tia_drake.evaluation.evaluate import EvaluationError, parse_seeds
-
-    stages = tuple(s.strip() for s in args.stages.split(",") if s.strip())
-    known = ("collect", "process", "train", "evaluate")
-    if not stages or any(s not in known for s in stages):
-        raise EvaluationError(f"--stages {args.stages!r}: expected some of {', '.join(known)}")
-    camera = DEFAULT_CAMERA if args.camera is None else tuple(tuple(v) for v in parse_eye_target(args.camera,
-                                                                                                  "--camera"))
-    out = args.out or str(Path("runs") / "pipeline" / f"{args.task}_{args.robot}")
-    request = PipelineRequest(args.task, out, args.robot, args.episodes, tuple(parse_seeds(args.seeds)), args.demo_seed,
-                              camera, args.novel_views, args.train_steps, args.jobs, stages=stages,
-                              masking=not args.no_masking, crop_fraction=args.crop_fraction, source=args.source,
-                              budget_s=args.budget_s, policy_view=_policy_view(args.policy_view))
-    print(f"report: {run_pipeline(request)}")
-    return 0
+    pl.set_defaults(module="pipeline")
 
 
 def add_experiment(sub) -> None:
-    from tia_drake.evaluation.experiments import EXPERIMENTS
-    from tia_drake.evaluation.variants import VARIANT_EXPERIMENTS
-
     ex = sub.add_parser("experiment", help="one of the paper's robustness experiments, written as a table")
     ex.add_argument("name", choices=sorted([*EXPERIMENTS, *VARIANT_EXPERIMENTS, "smoothness"]), help="experiment")
     ex.add_argument("--tasks", default=None,
@@ -146,50 +84,4 @@ def add_experiment(sub) -> None:
     ex.add_argument("--ray", default=None, metavar="ADDRESS", help="run on the Ray cluster at HOST:PORT (or 'local')")
     ex.add_argument("--out", default="runs/experiments", help="tables go to OUT/NAME/ (default: %(default)s)")
     ex.add_argument("--quiet", action="store_true", help="no progress bar")
-    ex.set_defaults(func=experiment_command)
-
-
-def experiment_command(args) -> int:
-    from tqdm import tqdm
-
-    from tia_drake.evaluation.evaluate import EvaluationError, check_runner, parse_seeds
-    from tia_drake.evaluation.experiments import EXPERIMENTS, run_experiment
-    from tia_drake.evaluation.variants import VARIANT_EXPERIMENTS, run_variant_experiment
-
-    seeds = parse_seeds(args.seeds)
-    check_runner(args.workers, args.ray)
-    if args.name in VARIANT_EXPERIMENTS:
-        tasks = None if args.tasks is None else tuple(t.strip() for t in args.tasks.split(",") if t.strip())
-        print(run_variant_experiment(args.name, args.robot, seeds, args.out, tasks, args.workers, args.ray,
-                                     run_missing=args.run_missing))
-        return 0
-    task = args.task or ("flip_egg" if args.name == "tools" else "hammer")
-    run = Path("runs") / "pipeline" / f"{task}_{args.robot}"
-    policy = args.policy or str(run / "train" / "checkpoint")
-    scenario = args.scenario or str(run / "scenario.yaml")
-    for given, path in (("--policy", policy), ("--scenario", scenario)):
-        if not (path == "demonstrator" or Path(path).exists()):
-            raise EvaluationError(f"{given} {path}: not found (run `tia pipeline --task {task} --robot {args.robot}` "
-                                  f"first, or pass {given})")
-    if args.name == "smoothness":
-        from tia_drake.evaluation.smoothness import run_smoothness
-
-        robot_run = Path("runs") / "pipeline" / f"{task}_{args.robot}_robot" / "train" / "checkpoint"
-        baseline = args.baseline or (str(robot_run) if (robot_run / "normalizer.json").is_file() else "demonstrator")
-        if not (baseline == "demonstrator" or Path(baseline).exists()):
-            raise EvaluationError(f"--baseline {baseline}: not found (a checkpoint from `tia train` on "
-                                  f"`tia record-demos` data, or 'demonstrator')")
-        policies = {"human_video": policy, "baseline": baseline}
-        bar = tqdm(total=2 * len(seeds), unit="episode", disable=args.quiet, desc=args.name)
-        text = run_smoothness(scenario, policies, seeds, args.out, args.workers, args.ray,
-                              progress=lambda _: bar.update())
-        bar.close()
-        print(text)
-        return 0
-    bar = tqdm(total=len(seeds) * len(EXPERIMENTS[args.name].conditions), unit="episode", disable=args.quiet,
-               desc=args.name)
-    text = run_experiment(args.name, scenario, policy, seeds, args.out, args.workers, args.ray,
-                          progress=lambda _: bar.update())
-    bar.close()
-    print(text)
-    return 0
+    ex.set_defaults(module="experiment")

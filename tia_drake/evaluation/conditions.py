@@ -13,7 +13,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from tia_drake.scenario import ACTION_FRAMES, AxisMotion, ConfigError, Disturbance, Scenario
+from tia_drake.config import ConfigError
+from tia_drake.scenario import ACTION_FRAMES, AxisMotion, Disturbance, Scenario
 
 
 @dataclass(frozen=True)

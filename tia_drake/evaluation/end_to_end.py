@@ -27,9 +27,26 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.yaml import yaml_dump_typed
+from pydrake.math import RigidTransform
 
 from tia_drake import DIAGRAMS_DIR
+from tia_drake.config import check_finite
+from tia_drake.evaluation.conditions import Conditions
+from tia_drake.evaluation.evaluate import EvaluationError, evaluate, summary_table
 from tia_drake.files import write_atomic
+from tia_drake.human.record import collect
+from tia_drake.human.station import TripodCamera
+from tia_drake.oracle import scenario_for
+from tia_drake.perception.pipeline import process
+from tia_drake.perception.policy_view import PolicyView
+from tia_drake.perception.score import score
+from tia_drake.policy.configuration import PolicyConfig
+from tia_drake.policy.dataset import DatasetError, ReplayBuffer
+from tia_drake.policy.robot_demos import record_robot_demos
+from tia_drake.policy.train import train
+from tia_drake.scenario import CameraScenario
+from tia_drake.tasks import TASKS
 
 DEFAULT_CAMERA = ((0.35, -0.45, 0.5), (-0.05, 0.0, 0.05))  # eye, target (task frame): sees the work and the board
 CROP_FOV_Y_DEG = 51.0  # the dataset's centre square of a 640x480 tripod view (fx 503.17) is 51 degrees across
@@ -45,7 +62,7 @@ class PipelineRequest:
     task: str
     out: str
     robot: str = "ur5e"
-    episodes: int = 60  # the robot-demo hammer policy needed ~100 episodes for 19/20 (36: 15/20); 60 fit a session
+    episodes: int = 60  # human demonstrations recorded (the paper's hammer row used 13 minutes of video)
     seeds: tuple[int, ...] = tuple(range(20))  # evaluation seeds (demos use seeds from 1000 up: unseen)
     demo_seed: int = 1000
     camera: tuple = DEFAULT_CAMERA
@@ -66,9 +83,16 @@ class PipelineRequest:
     # crop of the first demo camera, or ((tx, ty, tz), fov_deg) a policy view looking at that task-frame point
     policy_view: tuple | str | None = None
 
-    def __post_init__(self):
-        from tia_drake.evaluation.evaluate import EvaluationError
+    def __post_init__(self):  # built from the command line, so checked as a loaded config is
+        self.validate()
 
+    def validate(self) -> "PipelineRequest":
+        """Raises EvaluationError naming the first option with a wrong value."""
+        check_finite(self)
+        if not 0 <= self.demo_seed < 2**32:
+            raise EvaluationError(f"--demo-seed {self.demo_seed}: expected a seed, 0 <= seed < 2^32")
+        if self.episodes < 1:
+            raise EvaluationError(f"--episodes {self.episodes}: expected at least 1")
         if self.source not in ("human", "robot"):
             raise EvaluationError(f"--source {self.source!r}: expected human (video demonstrations) or robot")
         if self.budget_s is not None and not self.budget_s > 0:
@@ -77,10 +101,10 @@ class PipelineRequest:
             self.view()
         except (TypeError, ValueError) as e:
             raise EvaluationError(f"--policy-view {self.policy_view!r}: {e}") from None
+        return self
 
     def view(self):
         """The PolicyView the dataset is cut to and the robot camera has, or None for the centre crop."""
-        from tia_drake.perception.policy_view import PolicyView
 
         chosen = TASK_POLICY_VIEWS.get(self.task) if self.policy_view is None else self.policy_view
         if chosen is None or chosen == "centre":
@@ -94,8 +118,6 @@ class PipelineRequest:
 def deployment_scenario(request: PipelineRequest):
     """The task's scenario for the robot with its one policy camera at the demonstrations' first camera, and
     the demonstrations' ChArUco board on the table (what the camera saw there, it sees here)."""
-    from tia_drake.oracle import scenario_for
-    from tia_drake.scenario import CameraScenario
 
     scenario = scenario_for(request.task, request.robot)
     if request.source == "robot":  # evaluated where its demonstrations were recorded, by the task's camera
@@ -115,20 +137,13 @@ def deployment_scenario(request: PipelineRequest):
 def demo_supersample(fov_deg: float, side: int) -> int:
     """How many times finer than `side` the robot camera renders (then area-resized): as many of the tripod's
     pixels as the dataset's `side` px were cut from. A camera rendered straight at 128 px is sharper than
-    the video it was trained on; the hammer policy planned its strikes ~20 mm further from the nail on
-    such images than on the demonstrations' (13/20 against 17/20 with the same checkpoint)."""
-    from pydrake.math import RigidTransform
-
-    from tia_drake.human.station import TripodCamera
-
+    the video it was trained on, and a policy reads the sharper images differently."""
     focal_px = TripodCamera("view0", RigidTransform()).K()[1, 1]  # the demonstrations' camera (503.2 px)
     source_px = 2.0 * focal_px * np.tan(np.radians(fov_deg) / 2.0)
     return max(1, int(round(source_px / side)))
 
 
 def _policy_config(request: PipelineRequest):
-    from tia_drake.policy.configuration import PolicyConfig
-
     recipe = DIAGRAMS_DIR / f"policy_{request.task}.json"
     config = PolicyConfig.load(recipe) if recipe.is_file() else PolicyConfig()
     if request.train_steps is not None:
@@ -139,8 +154,6 @@ def _policy_config(request: PipelineRequest):
 
 
 def _collect(request: PipelineRequest, out: Path, log) -> dict:
-    from tia_drake.human.record import collect
-
     demos = out / "demos"
     asked = {"task": request.task, "episodes": request.episodes, "seed": request.demo_seed,
              "view0": [list(request.camera[0]), list(request.camera[1])],
@@ -172,7 +185,6 @@ def _collect(request: PipelineRequest, out: Path, log) -> dict:
 def _record_robot(request: PipelineRequest, out: Path, log) -> dict:
     """The robot-demonstration source: the task's demonstrator executed by the robot, recorded by the task
     scenario's camera straight into dataset.zarr (nothing to perceive)."""
-    from tia_drake.policy.robot_demos import record_robot_demos
 
     asked = {"task": request.task, "robot": request.robot, "episodes": request.episodes, "seed": request.demo_seed,
              "budget_s": request.budget_s}
@@ -191,9 +203,6 @@ def _record_robot(request: PipelineRequest, out: Path, log) -> dict:
 
 
 def _process(request: PipelineRequest, out: Path, log) -> str:
-    from tia_drake.perception.pipeline import process
-    from tia_drake.perception.score import score
-
     summary, results = process(out / "demos", out / "dataset.zarr", quiet=True, jobs=request.jobs,
                                novel_views=request.novel_views, hand_fill="black" if request.masking else "none",
                                views=request.views, policy_view=request.view())
@@ -203,9 +212,6 @@ def _process(request: PipelineRequest, out: Path, log) -> str:
 
 
 def _train(request: PipelineRequest, out: Path, log) -> str:
-    from tia_drake.policy.configuration import PolicyConfig
-    from tia_drake.policy.train import train
-
     config = _policy_config(request)
     run = out / "train"
     metrics = run / "metrics.csv"
@@ -242,7 +248,6 @@ def _differs_beyond_length(a, b) -> bool:
 
 def _dataset_digest(dataset: Path) -> str | None:
     """sha256 of the replay buffer's arrays (None where there is none: train() then says so)."""
-    from tia_drake.policy.dataset import DatasetError, ReplayBuffer
 
     try:
         buffer = ReplayBuffer(dataset)
@@ -260,11 +265,6 @@ def _checkpoint_digest(checkpoint: Path) -> str | None:
 
 
 def _evaluate(request: PipelineRequest, out: Path, log) -> list[dict]:
-    from pydrake.common.yaml import yaml_dump_typed
-
-    from tia_drake.evaluation.conditions import Conditions
-    from tia_drake.evaluation.evaluate import evaluate
-
     summary, marker = out / "eval" / "summary.json", out / "eval" / "pipeline.json"
     scenario_text = yaml_dump_typed(deployment_scenario(request))
     asked = {"seeds": list(request.seeds), "checkpoint_sha256": _checkpoint_digest(out / "train" / "checkpoint"),
@@ -282,8 +282,6 @@ def _evaluate(request: PipelineRequest, out: Path, log) -> list[dict]:
 
 def run_pipeline(request: PipelineRequest, log=print) -> Path:
     """Runs (or resumes) every stage asked for and writes out/report.md; returns its path."""
-    from tia_drake.evaluation.evaluate import summary_table
-    from tia_drake.tasks import TASKS
 
     out = Path(request.out)
     out.mkdir(parents=True, exist_ok=True)

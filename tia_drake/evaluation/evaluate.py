@@ -22,9 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
+from tia_drake.config import ConfigError
 from tia_drake.evaluation.conditions import Conditions
+from tia_drake.evaluation.plots import plot_paths, plot_success
 from tia_drake.files import write_atomic
-from tia_drake.scenario import ConfigError, load_scenario
+from tia_drake.scenario import load_scenario, replace
+from tia_drake.simulate import run_scenario, write_run
 
 DEMONSTRATOR = "demonstrator"  # --policy value: the task's scripted demonstrator (the oracle), no checkpoint
 
@@ -90,8 +93,6 @@ def check_policy(policy: str, scenario_path: str | Path) -> dict:
 def run_rollout(rollout: Rollout) -> dict:
     """One episode; writes its result.json (and playback.html when asked) and returns the result."""
     logging.getLogger("drake").setLevel(logging.ERROR)  # DiffIK "stuck" notices are expected at contact
-    from tia_drake.scenario import replace
-    from tia_drake.simulate import run_scenario, write_run
 
     scenario = rollout.conditions.apply(replace(load_scenario(rollout.scenario), seed=rollout.seed))
     scenario.meshcat.enabled = rollout.playback
@@ -231,7 +232,6 @@ def evaluate(scenario: str | Path, policy: str, seeds: list[int], conditions: li
              workers: int = 2, ray_address: str | None = None, playback_seeds: tuple[int, ...] = (),
              progress=None) -> list[dict]:
     """Every seed under every condition; writes the episodes, the summary and the plots under `out`."""
-    from tia_drake.evaluation.plots import plot_paths, plot_success
 
     if not seeds:
         raise EvaluationError("--seeds: no seeds to run")

@@ -25,7 +25,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tia_drake.evaluation.conditions import Conditions
+from tia_drake.evaluation.evaluate import EvaluationError, evaluate, summary_table
 from tia_drake.files import write_atomic
+from tia_drake.scenario import load_scenario
 
 PANS = ("pan_large", "pan_medium", "pan_small", "pan_tiny", "pan_square")
 
@@ -76,7 +78,6 @@ def run_experiment(name: str, scenario: str | Path, policy: str, seeds: list[int
                    workers: int = 2, ray_address: str | None = None, progress=None) -> str:
     """Evaluates every condition of experiment `name`; writes table.md and table.json under out/NAME and
     returns the table."""
-    from tia_drake.evaluation.evaluate import EvaluationError, evaluate, summary_table
 
     if name not in EXPERIMENTS:
         raise EvaluationError(f"experiment {name!r}: expected one of {', '.join(EXPERIMENTS)}")
@@ -84,8 +85,6 @@ def run_experiment(name: str, scenario: str | Path, policy: str, seeds: list[int
     out = Path(out) / name
     conditions = list(experiment.conditions)
     if name == "tools":
-        from tia_drake.scenario import load_scenario
-
         task = load_scenario(scenario).task
         if not task.startswith("flip"):
             raise EvaluationError(f"experiment tools: {scenario} is task {task!r}; the five pans are a flip_* task's")

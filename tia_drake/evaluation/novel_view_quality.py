@@ -17,9 +17,23 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
 
+from tia_drake.files import write_atomic
+from tia_drake.human.record import RATE
+from tia_drake.human.station import MakeHumanStation, TripodCamera, tripod_cameras
 from tia_drake.perception import novel_views as nv
-from tia_drake.perception.pipeline import crop_resize, open_episode, read_frames
+from tia_drake.perception.pipeline import (
+    cached_results,
+    crop_resize,
+    episode_folders,
+    open_episode,
+    read_frames,
+    tool_source,
+)
+from tia_drake.perception.segmentation import background
+from tia_drake.perception.tool_model import load_tool_mesh
 
 
 @dataclass(frozen=True)
@@ -52,11 +66,6 @@ def ssim(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
 def ground_truth_views(folder: Path, requests: list[tuple[int, np.ndarray]]) -> list[tuple[np.ndarray, np.ndarray]]:
     """(rgb [H, W, 3], hand [H, W] bool) at each (frame, X_TaskCamera) of `requests`: the episode of
     `folder` simulated again with a camera at every requested pose."""
-    from pydrake.math import RigidTransform
-    from pydrake.systems.analysis import Simulator
-
-    from tia_drake.human.record import RATE
-    from tia_drake.human.station import MakeHumanStation, TripodCamera, tripod_cameras
 
     meta = json.loads((folder / "meta.json").read_text())
     if "tool_visual" in meta:
@@ -104,7 +113,6 @@ def score_episode(folder: Path, hand_masks: np.ndarray, X_TaskCamera: np.ndarray
     perception; a frame where a view has no camera pose is left out), and per frame scored an image grid:
     rows real (the nearest real view) | novel | ground truth, a column a pose. With the `tool` mesh and
     perception's X_TaskTool [T, 4, 4], the reconstruction knows the tracked tool (novel_views.ToolPrior)."""
-    from tia_drake.perception.segmentation import background
 
     episode = open_episode(folder)
     videos = read_frames(episode)
@@ -156,9 +164,6 @@ def table(scores: list[ViewScore]) -> str:
 def run(demos: str | Path, dataset: str | Path, episodes: list[int], frames: list[int], out: str | Path) -> str:
     """Scores the novel views of `frames` of `episodes` (indices into demos' episode folders) from what `tia process
     demos --out dataset` cached; writes table.md, scores.json and one image grid per episode and frame to `out`."""
-    from tia_drake.files import write_atomic
-    from tia_drake.perception.pipeline import cached_results, episode_folders, tool_source
-    from tia_drake.perception.tool_model import load_tool_mesh
 
     folders = episode_folders(demos)
     chosen = [folders[i] for i in episodes if 0 <= i < len(folders)]

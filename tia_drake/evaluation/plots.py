@@ -1,28 +1,27 @@
-"""Evaluation figures (PNG bytes, matplotlib's Agg backend): the tool's paths and success by condition."""
+"""Evaluation figures (PNG bytes): the tool's paths and success by condition.
+
+Figures are matplotlib ``Figure`` objects drawn without pyplot, so no backend or global figure state is
+involved and worker processes can draw at once.
+"""
 
 from __future__ import annotations
 
 import io
 
+from matplotlib.figure import Figure
 
-def _png(figure) -> bytes:
-    import matplotlib.pyplot as plt
 
+def _png(figure: Figure) -> bytes:
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
-    plt.close(figure)
     return buffer.getvalue()
 
 
 def plot_paths(results: list[dict]) -> bytes:
     """The tool frame's XY path in the task frame per episode, one panel per condition (green: success)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     labels = list(dict.fromkeys(r["condition"] for r in results))
-    figure, axes = plt.subplots(1, len(labels), figsize=(4.2 * len(labels), 4.0), squeeze=False)
+    figure = Figure(figsize=(4.2 * len(labels), 4.0))
+    axes = figure.subplots(1, len(labels), squeeze=False)
     for ax, label in zip(axes[0], labels):
         for r in (r for r in results if r["condition"] == label):
             path = r.get("tool_path_task") or []
@@ -40,12 +39,8 @@ def plot_paths(results: list[dict]) -> bytes:
 
 def plot_success(rows: list[dict]) -> bytes:
     """Success rate by condition with its Wilson 95 % interval."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, ax = plt.subplots(figsize=(max(3.5, 1.2 * len(rows) + 1.5), 3.2))
+    figure = Figure(figsize=(max(3.5, 1.2 * len(rows) + 1.5), 3.2))
+    ax = figure.subplots()
     rates = [100 * r["success_rate"] for r in rows]
     low = [rate - 100 * r["ci95"][0] for rate, r in zip(rates, rows)]
     high = [100 * r["ci95"][1] - rate for rate, r in zip(rates, rows)]

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tia_drake.evaluation.conditions import Conditions
+from tia_drake.evaluation.evaluate import evaluate
 from tia_drake.files import write_atomic
 
 TOLERANCE_M = 0.005
@@ -102,8 +104,6 @@ def run_smoothness(scenario: str | Path, policies: dict[str, str], seeds: list[i
                    workers: int = 2, ray_address: str | None = None, progress=None) -> str:
     """Evaluates each policy (label -> checkpoint or 'demonstrator') on `seeds` without disturbances and
     writes out/smoothness/table.md and table.json; returns the table."""
-    from tia_drake.evaluation.conditions import Conditions
-    from tia_drake.evaluation.evaluate import evaluate
 
     out = Path(out) / "smoothness"
     folders = {}

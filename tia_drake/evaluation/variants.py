@@ -20,7 +20,11 @@ import shlex
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pydrake.common.yaml import yaml_dump_typed
+
 from tia_drake.evaluation.conditions import Conditions
+from tia_drake.evaluation.end_to_end import PipelineRequest, _policy_config, deployment_scenario, run_pipeline
+from tia_drake.evaluation.evaluate import EvaluationError, evaluate
 from tia_drake.files import write_atomic
 
 TABLE1_TASKS = ("hammer", "scoop", "flip_egg", "flip_bun", "flip_patty", "wine", "soccer")
@@ -76,7 +80,6 @@ OPTIONS = {"source": "--source", "novel_views": "--novel-views", "crop_fraction"
 def run_folder(task: str, robot: str, variant: Variant, runs: Path = Path("runs") / "pipeline") -> Path:
     """The variant's run; the task's default run where the variant asks for nothing else (the hammer recipe
     trains without random crops: its "neither" row is `tia pipeline --task hammer`), so no run is made twice."""
-    from tia_drake.evaluation.end_to_end import PipelineRequest, _policy_config
 
     default = PipelineRequest(task, "")
     same = all(getattr(default, k) == v or (k == "crop_fraction" and _policy_config(default).crop_fraction == v)
@@ -118,10 +121,6 @@ def run_variant_experiment(name: str, robot: str, seeds: list[int], out: str | P
                            progress=None) -> str:
     """Evaluates every row whose run is trained (and, with `run_missing`, trains the others first); writes
     out/NAME/table.md and table.json, listing the commands of the rows still to run; returns the table."""
-    from pydrake.common.yaml import yaml_dump_typed
-
-    from tia_drake.evaluation.end_to_end import PipelineRequest, deployment_scenario, run_pipeline
-    from tia_drake.evaluation.evaluate import EvaluationError, evaluate
 
     if name not in VARIANT_EXPERIMENTS:
         raise EvaluationError(f"experiment {name!r}: expected one of {', '.join(VARIANT_EXPERIMENTS)}")

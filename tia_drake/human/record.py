@@ -31,8 +31,11 @@ import cv2
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
+from tia_drake.errors import TiaError
 from tia_drake.files import replace_folder, temporary_folder, write_atomic
-from tia_drake.human.station import MakeHumanStation
+from tia_drake.human.station import MakeHumanStation, tripod_cameras
+from tia_drake.simulate import MakeMeshcat
+from tia_drake.tasks import TASKS
 
 WRITER = "tia collect"
 RATE = 10.0  # Hz, frames of each view
@@ -45,8 +48,8 @@ HUMAN_TEMPO = {"scoop": (1.15, 0.15), "flip_egg": (1.0, 0.03), "flip_bun": (1.0,
 AFTER_SUCCESS_S = 0.5  # the person stops this long after the task is done
 
 
-class CollectError(RuntimeError):
-    pass
+class CollectError(TiaError, RuntimeError):
+    """A demonstration that cannot be recorded (an unknown task, a full disk)."""
 
 
 @dataclass
@@ -175,9 +178,10 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
     return meta
 
 
-def check_request(task: str, episodes: int, wobble_deg: float = 0.0, view0: tuple | None = None) -> None:
-    from tia_drake.tasks import TASKS
-
+def check_request(task: str, episodes: int, wobble_deg: float = 0.0, view0: tuple | None = None,
+                  seed: int = 0) -> None:
+    if not 0 <= seed < 2**32:
+        raise CollectError(f"--seed {seed}: expected a seed, 0 <= seed < 2^32")
     if not 0.0 <= wobble_deg <= 3.0:
         raise CollectError(f"--wobble {wobble_deg}: expected 0 (tripods) to 3 degrees")
     if task not in TASKS:
@@ -185,8 +189,6 @@ def check_request(task: str, episodes: int, wobble_deg: float = 0.0, view0: tupl
     if episodes < 1:
         raise CollectError(f"--episodes {episodes}: expected at least 1")
     if view0 is not None:
-        from tia_drake.human.station import tripod_cameras
-
         try:
             tripod_cameras(0, view0=view0)
         except ValueError as e:
@@ -223,7 +225,7 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool 
     (eye, target) of the first camera in the task frame, e.g. the robot camera's; else drawn by seed).
     `extend`: `out` holds the first episodes of this same request (same task, seed and cameras): keep them and
     record only the rest (the caller checks the cameras; see `recorded_so_far`)."""
-    check_request(task, episodes, wobble_deg, view0)  # before anything is written
+    check_request(task, episodes, wobble_deg, view0, seed)  # before anything is written
     out = Path(out)
     if extend:
         stats, s = recorded_so_far(task, out, seed)
@@ -232,8 +234,6 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool 
         stats, s = CollectStats(), seed
     meshcat = None
     if playback:
-        from tia_drake.simulate import MakeMeshcat
-
         meshcat = MakeMeshcat(0)
     while stats.kept < episodes:
         rng = np.random.default_rng([s, 1618])

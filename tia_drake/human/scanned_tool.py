@@ -10,11 +10,13 @@ a user of a real recording has) is scored against X_TaskTool · X_ToolVisual.
 from __future__ import annotations
 
 import re
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import trimesh
+from PIL import Image
 from pydrake.geometry import GeometryInstance, IllustrationProperties, Mesh, PerceptionProperties, Rgba
 from pydrake.math import RigidTransform
 
@@ -48,7 +50,6 @@ def align_scan(tool: str, mesh: str | Path, texture: str | Path | None = None) -
 def png_texture(texture: str | Path, folder: Path, side: int = 1024) -> Path:
     """The texture as a PNG (Drake's renderer reads PNG only), at most `side` pixels square: the tool
     covers a few dozen pixels of a frame."""
-    from PIL import Image
 
     path = folder / "texture.png"
     image = Image.open(texture).convert("RGB")
@@ -60,7 +61,6 @@ def png_texture(texture: str | Path, folder: Path, side: int = 1024) -> Path:
 def renderable_copy(mesh: str | Path) -> Path:
     """The scan re-written with vertex normals and its UVs (Drake's renderer needs normals; scans often
     lack them) into a temporary folder outside the project, left for the process's lifetime."""
-    import tempfile
 
     loaded = trimesh.load(mesh, force="mesh", process=False)
     folder = Path(tempfile.mkdtemp(prefix="tia_scan_"))

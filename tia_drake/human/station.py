@@ -36,6 +36,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, StateInterpolatorWithDiscreteDerivative
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
+from tia_drake.disturbance import DisturbanceProfile
 from tia_drake.frames import camera_look_at
 from tia_drake.human.hand import HandLook, X_ToolHand, hand_sdf
 from tia_drake.human.scanned_tool import add_scanned_visual, tool_sdf_without_visuals
@@ -47,7 +48,7 @@ from tia_drake.shaking import AddShakingChain, SetChainPositions
 from tia_drake.station import MakeParser
 from tia_drake.systems.action_chunk_player import ActionChunkPlayer
 from tia_drake.systems.camera_image import CameraImage
-from tia_drake.systems.disturbance_source import DisturbanceProfile, DisturbanceSource
+from tia_drake.systems.disturbance_source import DisturbanceSource
 from tia_drake.systems.hand_targets import HandTargets
 from tia_drake.systems.relative_pose import ToolPoseInTask
 from tia_drake.systems.scene_observer import SceneObserver
@@ -85,9 +86,8 @@ class TripodCamera:
 
     def render_info(self) -> CameraInfo:
         """The camera VTK renders with: `supersample` times finer. A real sensor's pixel integrates the light
-        that falls on it; VTK samples one ray per pixel, whose staircase edges put ChArUco corners 0.2 px
-        off; at 2x, 0.04 px (the task frame's rotation error 0.063 -> 0.022 deg, median of 16 tripod views).
-        """
+        that falls on it; VTK samples one ray per pixel, whose staircase edges move ChArUco corners by a
+        fraction of a pixel, which an area-averaged finer render mostly removes."""
         s = self.supersample
         return CameraInfo(s * self.width, s * self.height, np.radians(self.fov_y_deg))
 
@@ -99,8 +99,8 @@ class TripodCamera:
 
     def K(self) -> np.ndarray:
         """OpenCV's intrinsic matrix for this camera's images. Drake measures pixel coordinates from the
-        top-left pixel's corner, OpenCV from its centre: the principal point moves by half a pixel
-        (checked: a rendered box's edges, and the tool silhouette IoU 0.87 -> 0.99 with the shift); an image
+        top-left pixel's corner, OpenCV from its centre: the principal point moves by half a pixel (a
+        rendered box's edges land where this K projects them: tests/human/test_human.py); an image
         area-averaged from s x s finer pixels puts it at (c_fine + 0.5) / s - 0.5."""
         K = cv_intrinsics(self.render_info())
         s = self.supersample

@@ -5,8 +5,8 @@ nearest pixel of the observed outline, and observed outline pixels with the near
 contour point; the pose is then solved by robust least squares over those pairs, and the pairing
 repeated. The last steps count only each pair's offset across the outline (point to line), and the
 outline lies within its pixels where the view says how far each pixel differs from the background
-(a pixel the tool half covers is half as changed): measured on hammer demos started at the true pose,
-these took the fit's bias from 2.5 mm / 2.4 deg to 0.4 mm / 0.5 deg. Outline pixels next to an
+(a pixel the tool half covers is half as changed), which takes out most of the fit's bias from the pixel
+grid. Outline pixels next to an
 occluder (the hand) or the image border are not the tool's silhouette and are left out, as are model
 points the occluder hides: a tool half covered by the hand is fitted on the half that shows.
 """
@@ -229,7 +229,7 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
         step, packed = np.zeros(6), _packed(pairs)
         for _ in range(3):  # Gauss-Newton steps with these pairs
             # the pull back to the start acts in the point-to-line steps only, once the fit is in its basin: a
-            # pull from the first step on held a golf club's kick back out of it (soccer episode 0: 0.3 -> 3.4 deg)
+            # pull from the first step on holds a fast move (a golf club's kick) back out of it
             prior = None if weights is None or slide else (weights, _offset(X, X0, model.centroid))
             delta, r = _gauss_newton_step(packed, X, model.centroid, scale_px, slide, prior, cameras)
             X = _pose(delta, X, model.centroid)

@@ -25,14 +25,11 @@ def tool_table(colours) -> np.ndarray:
 
 FOREIGN_MIN_PX = 20  # a blob of colours the tool lacks this large (after a 3x3 opening) is something else
 FOREIGN_BRIGHT = 90  # sum of RGB levels under which a pixel's colour says nothing (a steel neck in shadow)
-# a pixel darker than this fraction of the tool's darkest albedo is not the tool: the spoon's steel at 1/20 of its
-# light sums to 25 RGB levels, the shadowed underside of a dark hand over the black pot to 17 (scoop episode 1,
-# view 0: the segmenter missed it, and as the spoon's evidence it turned the bowl over for 11 frames). At 1/10
-# (50 levels) the spoon's shaded side in the pot went too: episode 0 2.64 -> 2.92 deg
+# a pixel darker than this fraction of the tool's darkest albedo is not the tool (a dark hand's shadowed
+# underside is darker than any shade of the spoon's steel; a higher fraction takes the spoon's shaded side too)
 DARKEST_SHADE = 0.05
 # ... unless the tool has a near-black colour itself (an albedo summing under this, colour_table's dark surface):
-# then any dark pixel may be its shade (a golf club's black shaft in shadow, RGB sum < 5, went foreign: soccer
-# episode 0 0.79 -> 35.9 deg; without the rule 0.79)
+# then any dark pixel may be its shade (a golf club's black shaft in shadow)
 DARK_ALBEDO = 0.6
 OWN_COLOUR = 0.05  # a tool colour matching under this fraction of a view's plain background is the tool's own
 
@@ -75,9 +72,8 @@ class ToolEvidence:
     def not_the_tool(self, images, near, silhouettes) -> list[np.ndarray]:
         """Per view, the changed regions that cannot be the tool whose silhouettes near its pose are
         `silhouettes`: away from the tool's colours and larger than its whole silhouette there (a bottle
-        hanging from a hook, swinging with it). They hide the tool, as the hand does: in the evidence a fit
-        near the hook scored under the lost IoU for the whole balancing (wine: 161 of 289 frames lost;
-        episode 0: 68 of 133 -> 0)."""
+        hanging from a hook, swinging with it). They hide the tool, as the hand does; counted as evidence they
+        keep a fit near the hook under the lost IoU while the bottle swings."""
         out = []
         for image, evidence, sil in zip(images, near, silhouettes):
             coloured = cv2.dilate(lookup(self.table, image).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
@@ -92,8 +88,7 @@ class ToolEvidence:
         `FOREIGN_MIN_PX` or more, bright enough for their colour to mean something or darker than any shade of
         the tool's colours (`DARKEST_SHADE`), grown by a pixel. A carried thing (a meatball in the bowl, a
         shadow on the stand) hides the tool as the hand does; counted as the tool it pulls the fit towards
-        covering it. At the true pose (scoop episode 0, frames 10-60) they take
-        50-70 % of the evidence that is not the tool and 0-2 % of the tool's own."""
+        covering it."""
         if self.loose is None:
             return np.zeros_like(near)
         level = image.astype(np.int32).sum(axis=-1)
@@ -108,10 +103,8 @@ class ToolEvidence:
 
     def distinct_table(self, stills: list[np.ndarray], common: float = 0.5):
         """The colour table of the tool's colours that are not the scene's (None if none is left): a colour
-        matching `common` or more of a view's hand-free background (a scanned hammer's greys match 71-73 % of
-        table and sky; the project's steel 22-32 %, the pans' black 10-12 %) would keep every frame of the
-        pixels it matches out of their background. Scan episode 1: the evidence's IoU with the true tool
-        mask 0.32 -> 0.63 (median over frames)."""
+        matching `common` or more of a view's hand-free background (a scanned hammer's greys match most of
+        table and sky) would keep every frame of the pixels it matches out of their background."""
         keep = [c for c in self.colours if all(lookup(tool_table([c]), s).mean() < common for s in stills)]
         return tool_table(keep) if keep else None
 
@@ -124,10 +117,8 @@ class ToolEvidence:
         """Per view: the evidence near a pose (`near`: changed against the background, not the hand), the contrasts
         that place its edges, and what hides the tool but the hand (`others`: the unknown background, foreign
         colours). Where the background is a guess, a pixel of one of the tool's own colours (`own`, own_table) still
-        shows the tool: evidence at full contrast, not hidden. Scan episode 0, its blue handle held in one place in
-        view 1 (unknown there): 2.90 mm / 1.33 deg -> 2.69 / 1.08; the three scan episodes pooled 3.05 / 1.30 -> 2.82 /
-        1.20 (tracker alone on the cached masks; `tia process`: 2.8 / 1.20); the hammer's 40 episodes 0.8 mm / 0.59 deg
-        as before."""
+        shows the tool: evidence at full contrast, not hidden (a scanned hammer's blue handle held still where
+        the background is a guess)."""
         near, placed, others = [], [], []
         for image, hand, contrast, u in zip(images, hands, contrasts, unknown):
             if own is not None:
@@ -146,7 +137,7 @@ class ToolEvidence:
         (matching under `own` of the plain background: a scanned hammer's blue handle, not steel that matches a
         grey sky) covers nine frames of ten, the tool was held still there and the median took it in; the tool
         is neither seen nor missed there (they hide it, as the hand does, but where its own colours show it:
-        observed). Scan episode 0: 3.4 mm / 1.74 deg -> 2.5 / 1.57."""
+        observed)."""
         table = self.own_table(plain, own)
         if table is None:
             return [np.zeros(m.shape[1:], bool) for m in hand_masks]

@@ -20,8 +20,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
 from torch import nn
 
+from tia_drake.files import replace_folder, temporary_folder
 from tia_drake.perception.kernels import channel_difference
 from tia_drake.perception.segmentation import (
     MOVING_LEVELS,
@@ -153,10 +156,6 @@ def prompt_vector(appearance: Appearance) -> np.ndarray:
 
 
 def save_hand_net(folder: str | Path, model: HandNet, metadata: dict) -> None:
-    from safetensors.torch import save_file
-
-    from tia_drake.files import replace_folder, temporary_folder
-
     folder = Path(folder)
     tmp = temporary_folder(folder)
     state = {k: v.detach().contiguous().clone() for k, v in model.state_dict().items()}
@@ -168,9 +167,6 @@ def save_hand_net(folder: str | Path, model: HandNet, metadata: dict) -> None:
 
 
 def load_hand_net(folder: str | Path) -> HandNet:
-    from safetensors import SafetensorError
-    from safetensors.torch import load_file
-
     folder = Path(folder)
     if not folder.is_dir():
         raise PerceptionError(f"{folder}: segmenter folder not found (expected model.safetensors and config.json)")

@@ -8,8 +8,7 @@ texture, or a surface the other view does not show) or whose match the other vie
 hole: on the plane its rim lies in where the rim is flat (a pan's floor), else on the table plane,
 else on a far backdrop (the sky). A match that fits as well all along the epipolar line (an edge
 along it, the sky) is no match. Where perception tracked the tool, the pixels its mesh covers take
-the mesh's depth at that pose (a black pan or a steel head has no texture to match): flip_bun
-between-view PSNR 20.1 -> 22.6 dB with it, 24.3 with the vague-match rule too. Every pixel of both views
+the mesh's depth at that pose (a black pan or a steel head has no texture to match). Every pixel of both views
 becomes a point, so a real pose shows its own image. The images come in with the hand already
 filled by the background (as the dataset's real views), so the hand is masked out of every novel
 view exactly as it is out of the real ones.
@@ -318,9 +317,8 @@ def render(scene: PointScene, K: np.ndarray, X_TaskCamera: np.ndarray, shape: tu
     X_TaskCamera: every point a square of its footprint, the nearest in front. Where the scene knows its
     views and one is nearer the camera by SHARED_DEG or more, its points are drawn first and the other
     view's only where they left a pixel empty (a point the far view placed wrongly does not cover what
-    the near view saw right; measured on flip_egg: 23.1 -> 31.8 dB at the real poses, 21.0 -> 22.3 at
-    10 degrees off); about as near to both, one z-buffer for all (a flat textured plane: 9.5 grey levels
-    off, 14.7 drawing one view first). Where no point lands, or a far surface shows through a gap in a
+    the near view saw right); about as near to both, one z-buffer for all (there, drawing one view first
+    misplaces more than it saves). Where no point lands, or a far surface shows through a gap in a
     nearer one (seen_through), the neighbours' colours are filled in (`fill`). An empty scene, or one of
     which nothing is in view, is an error."""
     h, w = shape

@@ -17,20 +17,28 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
+import torch
+from pydrake.math import RigidTransform
+from tqdm import tqdm
 
 from tia_drake import MODELS_DIR
 from tia_drake.files import write_atomic
+from tia_drake.frames import pose_to_vector9
 from tia_drake.perception.episode import RecordedEpisode, open_episode
+from tia_drake.perception.hand_net import LearnedSegmenter
+from tia_drake.perception.novel_views import NovelViewOptions, ToolPrior, reconstruct, render_view, sample_pose
 from tia_drake.perception.policy_view import PolicyView, policy_view_image
 from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background, without_still_regions
 from tia_drake.perception.task_frame import PerceptionError, read_video, track_frames
 from tia_drake.perception.tool_model import load_tool_mesh, load_tool_model
 from tia_drake.perception.tool_tracking import LOST, ToolTracker
+from tia_drake.policy.dataset import Episode, write_dataset
 
 CACHE_VERSION = 19  # bump whenever what perception returns for a recording changes (docs/decisions.md)
 IMAGE_SIDE = 128
@@ -82,7 +90,6 @@ def read_frames(episode: RecordedEpisode) -> list[np.ndarray]:
 def make_segmenter(segmenter: str | Path, appearance: Appearance):
     if str(segmenter) == "colour":
         return ColourSegmenter(appearance)
-    from tia_drake.perception.hand_net import LearnedSegmenter
 
     return LearnedSegmenter(segmenter, appearance)
 
@@ -173,10 +180,6 @@ def blacked_frames(result: EpisodePerception, frames: list[np.ndarray]) -> list[
 
 
 def _pose9(result: EpisodePerception) -> np.ndarray:
-    from pydrake.math import RigidTransform
-
-    from tia_drake.frames import pose_to_vector9
-
     return np.array([pose_to_vector9(RigidTransform(X)) if ok else np.full(9, np.nan)
                      for X, ok in zip(result.X_TaskTool, result.status != LOST)])
 
@@ -221,7 +224,6 @@ def novel_steps(result: EpisodePerception, filled: list[np.ndarray], Ks: list[np
     at the tracked pose: novel_views.ToolPrior) and rendered there (its centred crop, or with `policy_view`
     that camera at the novel camera's position). The actions are the real steps': they live in the task
     frame, whatever the viewpoint."""
-    from tia_drake.perception.novel_views import NovelViewOptions, ToolPrior, reconstruct, render_view, sample_pose
 
     options = options or NovelViewOptions()
     pose9 = _pose9(result)
@@ -260,8 +262,6 @@ def _recording_fingerprint(folder: Path) -> str:
 
 def _perceive_and_cache(folder: Path, tool: tuple[Path, Path | None], segmenter: str, path: Path,
                         settings: str) -> None:
-    import torch
-
     torch.set_num_threads(1)  # one episode a core
     save(perceive(folder, tool, segmenter), path, settings)
 
@@ -308,11 +308,7 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
         raise PerceptionError(f"--hand-fill {hand_fill!r}: expected one of {', '.join(HAND_FILLS)}")
     if not views or any(v not in (0, 1) for v in views):
         raise PerceptionError(f"--views {','.join(map(str, views))}: expected 0, 1 or 0,1 (the recordings' two views)")
-    from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    from tqdm import tqdm
-
-    from tia_drake.policy.dataset import Episode, write_dataset
 
     folders = episode_folders(demos)
     out = Path(out)

@@ -15,6 +15,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from tia_drake.files import write_atomic
 from tia_drake.perception.pipeline import EpisodePerception, tool_source
@@ -28,7 +29,6 @@ ADD_MAX = 0.10  # m
 
 def add_s(model: MeshModel, X_est: np.ndarray, X_true: np.ndarray) -> float:
     """ADD-S: mean distance from each model point under the estimate to the nearest under the truth."""
-    from scipy.spatial import cKDTree
 
     a, b = transform(X_est, model.vertices), transform(X_true, model.vertices)
     return float(np.mean(cKDTree(b).query(a)[0]))

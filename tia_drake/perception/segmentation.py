@@ -137,12 +137,9 @@ def without_still_regions(frames: np.ndarray, masks: np.ndarray, least: float = 
     scene's background where the hand is said to be. The background is the median over the frames the
     masks leave a pixel free (where that is under `least` of them it is a guess, and the mask stays); a
     masked pixel within STILL_LEVELS of it in every channel shows the background, and a connected region
-    of `min_px` such pixels or more is the scene, not the hand. The network marked the whole wooden nail
-    block as the hand when the hammer struck it (hammer episode 6, view 1: 8595 pixels, 87 % of them
-    showing the block as it always looks): the tracker then saw the hammer's head alone and turned the
-    handle 46 degrees into the block, 65 mm off at the strike. A true hand pixel shows its background
-    mostly where a colour happens to match (scattered specks, 0-3 % of the mask); over hammer episodes
-    0-59 this dropped 474531 falsely masked pixels and 60867 true ones (a hand the background took in)."""
+    of `min_px` such pixels or more is the scene, not the hand (the network can mark a whole nail block as
+    the hand when the hammer strikes it, and the tracker then sees the hammer's head alone). A true hand
+    pixel shows its background only where a colour happens to match: scattered specks, below `min_px`."""
     still = background(frames, masks)
     guessed = seldom_free(masks, least)
     out = masks.copy()

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import trimesh
+from scipy.spatial import cKDTree
 
 from tia_drake.perception.kernels import raster_box
 
@@ -58,7 +59,6 @@ def find_symmetries(mesh: trimesh.Trimesh, tolerance: float = 0.001) -> tuple[np
     """The half-turns about the mesh's principal axes (through its centre of area) that map its surface
     onto itself within `tolerance` metres: a claw-less hammer's head looks the same both ways round, so
     its pose is only defined up to these."""
-    from scipy.spatial import cKDTree
 
     points = trimesh.sample.sample_surface(mesh, 20000, seed=0)[0]
     centre = points.mean(axis=0)

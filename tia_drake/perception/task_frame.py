@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
+from tia_drake.errors import TiaError
 from tia_drake.scene_data import BOARD
 
 
@@ -67,7 +68,7 @@ def detect_board(image: np.ndarray, K: np.ndarray, distortion: np.ndarray | None
                      image_points.reshape(-1, 2))
 
 
-class PerceptionError(RuntimeError):
+class PerceptionError(TiaError, RuntimeError):
     """Input perception cannot use: a missing or unreadable video, no board in it."""
 
 

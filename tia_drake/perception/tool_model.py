@@ -17,6 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import trimesh
+from PIL import Image
 
 from tia_drake.perception.task_frame import PerceptionError
 
@@ -81,8 +82,6 @@ def _mesh_colours(path: Path, texture: Path | None = None, count: int = 3) -> li
         mesh = trimesh.load(path, force="mesh", process=False)
         uv = getattr(mesh.visual, "uv", None)
         if texture is not None and uv is not None:
-            from PIL import Image
-
             image = np.asarray(Image.open(texture).convert("RGB"))
             h, w = image.shape[:2]
             rgb = image[np.clip(((1 - uv[:, 1] % 1) * h).astype(int), 0, h - 1),

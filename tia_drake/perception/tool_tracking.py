@@ -177,8 +177,8 @@ class ToolTracker(GlobalSearch):
     def unheld_half_turn(self, fit, other, previous: np.ndarray | None):
         """Of two fits (pose, IoU) a half turn apart about the long axis of a tool with no grip to go by
         (a scan in its own frame), the better one; within `flip_tie`, the one nearer the `previous` frame's
-        pose where there is one. A scanned hammer's head turned over about its handle fits 0.59 against
-        0.76 (episode 0, frame 12) and was tracked that way for 13 frames."""
+        pose where there is one (a scanned hammer's head turned over about its handle fits only a little worse,
+        and once taken it is tracked that way)."""
         if abs(other[1] - fit[1]) > self.flip_tie or previous is None:
             return max(fit, other, key=lambda f: f[1])
         return min(fit, other, key=lambda f: pose_error(f[0], previous)[1])
@@ -273,11 +273,12 @@ class ToolTracker(GlobalSearch):
                hints: ToolTrack | None = None, own=None, moved=None) -> ToolTrack:
         """One tracking of the episode against these backgrounds (see track). `hints`, an earlier tracking's
         poses: each frame's fit starts from its hint too, so a global search is made only where none of the
-        starts fits well: tracked again against the new background, hammer episode 0 made 9 global searches, not
-        18, in 126 s, not 179 (0.509 -> 0.463 deg median; episode 12 1.389 -> 1.121, wine 0 1.715 -> 1.355),
-        measured while a hint's fit was still anchored to the neighbour's pose as the others are. Only hints that
-        fitted well (iou >= good_iou) are taken: a poor one (a golf club turned the wrong way in the first
-        tracking) can win over the neighbour's start (soccer episode 0, `tia process`: 0.82 -> 0.79 deg median)."""
+        starts fits well (half as many searches on a second tracking). Only hints that fitted well (iou >=
+        good_iou) are taken: a poor one (a golf club turned the wrong way in the first tracking) could win over
+        the neighbour's start.
+
+        One function of about 120 lines: its closures (starts, trusted, accept) share the episode's pose,
+        status and IoU arrays, which split functions would pass around by the half dozen."""
         T, V = len(frames[0]), len(frames)
         searches = 0
         poses = np.full((T, 4, 4), np.nan)
@@ -317,8 +318,7 @@ class ToolTracker(GlobalSearch):
 
         def trusted(t):
             """Frame t's pose as the anchor of its neighbour's fit, where it fitted well: anchored to a poor fit
-            (a golf club's first frames at IoU 0.43-0.48) the neighbours kept its wrong turn (soccer episode 0:
-            0.3 -> 36.6 deg)."""
+            (a golf club's first frames) the neighbours keep its wrong turn."""
             return poses[t] if ious[t] >= self.good_iou else None
 
         def accept(t, X, iou, how, step):
@@ -345,7 +345,7 @@ class ToolTracker(GlobalSearch):
             if hints is not None and hints.status[t] != LOST and hints.iou[t] >= self.good_iou:
                 tries.append((hints.X_TaskTool[t], hints.X_TaskTool[t]))  # anchored to itself: a neighbour a strike
             images, hands, near, contrasts, others = observe(t, 1, [X0 for X0, _ in tries])
-            for X0, anchor in tries:  # away would drag it back (a hammer 70 degrees on: IoU 0.99 -> 0.70)
+            for X0, anchor in tries:  # away would drag it back
                 X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=anchor)
                 if iou > best_iou:
                     best, best_iou = X, iou

@@ -10,12 +10,15 @@ folder, starts from its weights (a fine-tune on more looks) instead of a seeded 
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from tia_drake.perception.hand_net import (
     HandNet,
@@ -91,8 +94,6 @@ def iou(model: HandNet, examples) -> float:
 def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: int = 8, crop: int = 192,
           every: int = 2, val_fraction: float = 0.15, seed: int = 0, lr: float = 2e-3, quiet: bool = False,
           init: str | Path | None = None, scale: int = 1) -> dict:
-    from tqdm import tqdm
-
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     folders = [f for d in demos for f in episode_folders(d)]
@@ -132,7 +133,6 @@ def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: in
 
 def _seed(folder: Path) -> int:
     """The seed meta.json says the recording was made with."""
-    import json
 
     try:
         return int(json.loads((folder / "meta.json").read_text())["seed"])
@@ -142,8 +142,6 @@ def _seed(folder: Path) -> int:
 
 def _describe(folder: str | Path) -> dict:
     """What a fine-tune started from: the folder, its weights' hash and its own training record."""
-    import hashlib
-    import json
 
     folder = Path(folder)
     config = json.loads((folder / "config.json").read_text())

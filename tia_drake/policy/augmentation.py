@@ -15,6 +15,7 @@ moves little in 0.1 s). Every random choice comes from the generator passed in.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 
@@ -25,7 +26,6 @@ def arm_silhouette(rng: np.random.Generator, size: int, max_links: int = 3, reac
     and a silhouette over the bottom of the image would hide the work itself (the nail) and make the
     demonstrated action unpredictable from the image.
     """
-    import cv2
 
     mask = np.zeros((size, size), np.uint8)
     edge = rng.integers(3)  # 0 top, 1 left, 2 right

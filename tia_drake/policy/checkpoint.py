@@ -17,15 +17,17 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
+from tia_drake.config import ConfigError
+from tia_drake.errors import TiaError
 from tia_drake.files import replace_folder, temporary_folder
-from tia_drake.policy.configuration import PolicyConfig, PolicyConfigError
+from tia_drake.policy.configuration import PolicyConfig
 from tia_drake.policy.modeling import DiffusionPolicy
 
 FILES = ("model.safetensors", "config.json", "normalizer.json")
 
 
-class CheckpointError(ValueError):
-    pass
+class CheckpointError(TiaError, ValueError):
+    """A checkpoint or training state that is missing or does not match."""
 
 
 def _state(model: DiffusionPolicy) -> dict[str, torch.Tensor]:
@@ -67,7 +69,7 @@ def load_policy(folder: str | Path) -> DiffusionPolicy:
         raise CheckpointError(f"{folder}: checkpoint folder not found (expected {', '.join(FILES)})")
     try:
         config = PolicyConfig.load(folder / "config.json")
-    except PolicyConfigError as e:
+    except ConfigError as e:
         raise CheckpointError(str(e)) from None
     weights = load_weights(folder / "model.safetensors")
     model = DiffusionPolicy(config)

@@ -7,16 +7,12 @@ down dims 64/128/256. Saved as ``config.json`` beside every checkpoint; loading 
 that names an unknown field or an inconsistent value, naming it.
 """
 
-from __future__ import annotations
-
 import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-
-class PolicyConfigError(ValueError):
-    pass
+from tia_drake.config import ConfigError, check_finite, load_config
 
 
 @dataclass
@@ -42,6 +38,9 @@ class PolicyConfig:
     action_dim: int = 9  # X_TaskTool actions, same layout
     horizon: int = 16  # action steps predicted per inference
     n_obs_steps: int = 2  # observation steps the policy conditions on
+    # the newest observation steps whose image is encoded (None: all n_obs_steps); the tool pose of every
+    # observation step is still given, and with it the motion, so the older images add little but their cost
+    image_obs_steps: int | None = None
     n_action_steps: int = 8  # predicted steps executed before the next inference
     step_dt: float = 0.1  # seconds between steps (10 Hz)
     # model
@@ -77,10 +76,16 @@ class PolicyConfig:
     seed: int = 0  # seeds initialisation, batches, crops and noise
     torch_threads: int = 2  # torch.set_num_threads for training and inference
 
-    def __post_init__(self):
+    def __post_init__(self):  # configs built in code (dataclasses.replace, tests) are checked as loaded ones are
+        self.validate()
+
+    def validate(self) -> "PolicyConfig":
+        """Raises ConfigError naming the first field with a wrong or inconsistent value."""
         def check(ok: bool, name: str, expected: str):
             if not ok:
-                raise PolicyConfigError(f"{name}: expected {expected}, got {getattr(self, name)!r}")
+                raise ConfigError(f"{name}: expected {expected}, got {getattr(self, name)!r}")
+
+        check_finite(self)
 
         check(self.image_size >= 16, "image_size", ">= 16 pixels")
         check(0.5 <= self.crop_fraction <= 1.0, "crop_fraction", "in [0.5, 1]")
@@ -94,6 +99,8 @@ class PolicyConfig:
         check(self.horizon >= self.n_obs_steps + self.n_action_steps - 1, "horizon",
               f">= n_obs_steps + n_action_steps - 1 = {self.n_obs_steps + self.n_action_steps - 1}")
         check(self.n_action_steps >= 1, "n_action_steps", ">= 1")
+        check(self.image_obs_steps is None or 1 <= self.image_obs_steps <= self.n_obs_steps, "image_obs_steps",
+              f"null (all) or 1..n_obs_steps ({self.n_obs_steps})")
         check(self.horizon % (2 ** (len(self.down_dims) - 1)) == 0, "horizon",
               f"divisible by 2^(len(down_dims)-1) = {2 ** (len(self.down_dims) - 1)} (the U-Net halves it)")
         check(len(self.down_dims) >= 2 and all(d % self.n_groups == 0 for d in self.down_dims), "down_dims",
@@ -117,6 +124,13 @@ class PolicyConfig:
         check(self.batch_size >= 1 and self.train_steps >= 1 and self.checkpoint_every >= 1, "train_steps",
               "positive batch_size, train_steps and checkpoint_every")
         check(self.step_dt > 0, "step_dt", "> 0 s")
+        check(0 <= self.seed < 2**32, "seed", "0 <= seed < 2^32")
+        return self
+
+    @property
+    def image_steps(self) -> int:
+        """How many of the newest observation steps have their image encoded."""
+        return self.n_obs_steps if self.image_obs_steps is None else self.image_obs_steps
 
     @property
     def crop_size(self) -> int:
@@ -127,26 +141,8 @@ class PolicyConfig:
 
     @classmethod
     def from_json(cls, text: str, where: str = "config.json") -> "PolicyConfig":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise PolicyConfigError(f"{where}: not valid JSON ({e.msg} at line {e.lineno})") from None
-        if not isinstance(data, dict):
-            raise PolicyConfigError(f"{where}: expected a JSON object of PolicyConfig fields")
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise PolicyConfigError(f"{where}: unknown PolicyConfig field(s) {unknown}")
-        try:
-            return cls(**data)
-        except PolicyConfigError as e:
-            raise PolicyConfigError(f"{where}: {e}") from None
-        except TypeError as e:
-            raise PolicyConfigError(f"{where}: {e}") from None
+        return load_config(cls, text=text, where=where)
 
     @classmethod
     def load(cls, path: str | Path) -> "PolicyConfig":
-        path = Path(path)
-        if not path.is_file():
-            raise PolicyConfigError(f"{path}: file not found (expected a policy config.json)")
-        return cls.from_json(path.read_text(), str(path))
+        return load_config(cls, path=path)

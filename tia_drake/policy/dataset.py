@@ -16,14 +16,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import zarr
 
+from tia_drake.errors import TiaError
 from tia_drake.files import replace_folder, temporary_folder
 
 KEYS = ("image", "tool_pose", "action")
 
 
-class DatasetError(ValueError):
-    pass
+class DatasetError(TiaError, ValueError):
+    """A dataset that is missing, corrupt or of the wrong shape."""
 
 
 @dataclass
@@ -36,7 +38,6 @@ class Episode:
 
 def write_dataset(path: str | Path, episodes: list[Episode], attrs: dict) -> None:
     """Writes `episodes` as a replay buffer at `path` (atomically: temp folder, then rename)."""
-    import zarr
 
     path = Path(path)
     if not episodes:
@@ -63,8 +64,6 @@ class ReplayBuffer:
     """The whole dataset in memory (small here), checked on load."""
 
     def __init__(self, path: str | Path, image_size: int | None = None):
-        import zarr
-
         path = Path(path)
         if not path.exists():
             raise DatasetError(f"{path}: dataset not found (expected a dataset.zarr folder)")

@@ -175,7 +175,7 @@ class DiffusionPolicy(nn.Module):
         super().__init__()
         self.config = config
         self.encoder = ImageEncoder(config.encoder_channels, config.encoder_strides, config.image_feature_dim)
-        cond_dim = config.n_obs_steps * (config.image_feature_dim + config.proprio_dim)
+        cond_dim = config.image_steps * config.image_feature_dim + config.n_obs_steps * config.proprio_dim
         self.unet = ConditionalUnet1D(config.action_dim, cond_dim, config.down_dims, config.kernel_size,
                                       config.n_groups, config.diffusion_step_embed_dim)
         # xyz of actions and proprio share one box: p -> 2 (p - low) / (high - low) - 1
@@ -229,10 +229,18 @@ class DiffusionPolicy(nn.Module):
         k = self.config.encoder_downsample
         return self.encoder(F.avg_pool2d(x, k) if k > 1 else x)
 
-    def condition(self, image, tool_pose, generator=None):  # -> [B, To * (F + 9)]
+    def condition(self, image, tool_pose, generator=None):  # -> [B, Ti * F + To * 9]
+        k = self.config.image_steps
+        features = self.encode(self._images(image[:, -k:], generator))
+        return self.join_condition(features, tool_pose)
+
+    def join_condition(self, features, tool_pose):  # [B * Ti, F], [B, To, 9] -> [B, Ti * F + To * 9]
         b, to = tool_pose.shape[:2]
-        features = self.encode(self._images(image, generator)).reshape(b, to, -1)
-        return torch.cat([features, self.normalize(tool_pose)], dim=-1).reshape(b, -1)
+        features = features.reshape(b, self.config.image_steps, -1)
+        proprio = self.normalize(tool_pose)
+        if self.config.image_steps == to:  # per step [F, 9], the layout of every checkpoint before image_obs_steps
+            return torch.cat([features, proprio], dim=-1).reshape(b, -1)
+        return torch.cat([features.reshape(b, -1), proprio.reshape(b, -1)], dim=-1)
 
     # ---- training and inference --------------------------------------------------------------
     def compute_loss(self, batch: dict, generator=None):

@@ -67,9 +67,8 @@ class _Sampler(nn.Module):
         # the crop's bounds as constants: a window sliced at bounds traced from the input's shape exports wrongly
         side, crop = c.image_size, c.crop_size
         top = (side - crop) // 2
-        x = image.reshape(c.n_obs_steps, side, side, 3).permute(0, 3, 1, 2).float() / 127.5 - 1.0
-        features = m.encode(x[:, :, top:top + crop, top:top + crop]).reshape(1, c.n_obs_steps, -1)
-        cond = torch.cat([features, m.normalize(tool_pose)], dim=-1).reshape(1, -1)
+        x = image[0, c.n_obs_steps - c.image_steps:].permute(0, 3, 1, 2).float() / 127.5 - 1.0
+        cond = m.join_condition(m.encode(x[:, :, top:top + crop, top:top + crop]), tool_pose)
         films = m.unet.films(self.steps, cond.repeat(len(self.steps), 1))
         x = noise
         for k in range(len(self.steps)):

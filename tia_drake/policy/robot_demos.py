@@ -15,9 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from tia_drake.config import ConfigError
 from tia_drake.frames import pose_to_vector9
+from tia_drake.oracle import scenario_for
 from tia_drake.policy.dataset import Episode, write_dataset
-from tia_drake.scenario import ConfigError, replace
+from tia_drake.scenario import replace
 from tia_drake.simulate import run_scenario
 
 
@@ -55,7 +57,6 @@ def record_robot_demos(task: str, robot: str, episodes: int, out: str | Path, se
     """Records `episodes` successful demonstrations (seeds from `seed_start`) into the zarr at `out`; with
     `budget_s`, as many as it takes for the kept ones to last that many seconds together (at most
     `episodes`): the paper's robot demonstrations collected in the human demonstrations' time."""
-    from tia_drake.oracle import scenario_for
 
     logging.getLogger("drake").setLevel(logging.ERROR)
     base = scenario_for(task, robot)

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+
 import torch
 
-from tia_drake.policy.configuration import PolicyConfigError
+from tia_drake.config import ConfigError
 
 DEVICES = ("cpu", "cuda", "auto")
 
@@ -12,9 +15,9 @@ DEVICES = ("cpu", "cuda", "auto")
 def resolve_device(name: str) -> torch.device:
     """'cpu', 'cuda' or 'auto' (cuda where torch sees a GPU, else cpu) as a torch device; one error otherwise."""
     if name not in DEVICES:
-        raise PolicyConfigError(f"device {name!r}: expected one of {', '.join(DEVICES)}")
+        raise ConfigError(f"device {name!r}: expected one of {', '.join(DEVICES)}")
     if name == "cuda" and not torch.cuda.is_available():
-        raise PolicyConfigError("device 'cuda': torch sees no CUDA GPU here (this torch is "
+        raise ConfigError("device 'cuda': torch sees no CUDA GPU here (this torch is "
                                 f"{torch.__version__}); use --device cpu or auto")
     if name == "auto":
         name = "cuda" if torch.cuda.is_available() else "cpu"
@@ -31,12 +34,9 @@ def _reuse_freed_memory() -> None:
     """Keep freed activation buffers in the heap instead of returning them to the kernel.
 
     glibc hands allocations above its mmap threshold (at most 32 MB) straight back to the kernel
-    when freed, so every training step page-faults its large activations in again: half the CPU
-    time went to the kernel here. A higher threshold makes a step about 20% faster (0.78 -> 0.62 s
-    for batch 64). No effect, and no error, where the C library is not glibc.
+    when freed, so every training step would page-fault its large activations in again. No effect,
+    and no error, where the C library is not glibc.
     """
-    import ctypes
-    import ctypes.util
 
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")

@@ -24,9 +24,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 from safetensors.torch import save_file
+from tqdm import tqdm
 
 from tia_drake.files import replace_folder, temporary_folder, write_atomic
 from tia_drake.policy.augmentation import paste_arm_silhouettes
@@ -108,8 +110,6 @@ def _load_state(folder: Path, model, ema, optimizer) -> int:
 
 
 def _loss_plot(rows: list[dict]) -> bytes:
-    import cv2
-
     w, h, m = 640, 360, 50
     img = np.full((h, w, 3), 255, np.uint8)
     cv2.rectangle(img, (m, 10), (w - 10, h - m), (0, 0, 0), 1)
@@ -172,7 +172,6 @@ def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bo
           progress: bool = True, stop_after: int | None = None, device: str = "cpu") -> TrainResult:
     """Trains on `dataset` into `out` on `device` (cpu | cuda | auto). `stop_after` ends early at that step (tests
     use it to stop a run at a checkpoint)."""
-    from tqdm import tqdm
 
     out = Path(out)
     where = resolve_device(device)

@@ -41,8 +41,8 @@ class ActionChunkPlayer(LeafSystem):
     update (and once at initialisation), so evaluating the output never runs the source.
     A source that uses images is not asked at initialisation: every system's initialisation
     event reads the others' state from before theirs, so the camera's first frame would still be
-    blank (a hammering policy shown a black first frame struck the average nail position:
-    1/20). The player holds the measured pose until the periodic update at t = 0,
+    blank (a policy shown a black first frame acts on no image at all). The player holds the
+    measured pose until the periodic update at t = 0,
     which sees the first rendered frame — the frame a robot-demo recording stores for t = 0.
     The image port is read only when the source uses images, so a scripted source does not
     make the camera render; the objects port (visible objects' task-frame poses) only when the

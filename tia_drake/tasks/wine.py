@@ -8,7 +8,7 @@ pads — free on the table, with six screws at the foot's edges that stop it sli
 tipping). Alone it stands; with the bottle in it, the pair stands only while their joint centre
 of mass is over the foot, i.e. only when the neck is in deep enough: left in the hole with the
 shoulder up to 25 mm from the board it stands, at 30 mm the holder tips over, and shallower the
-neck no longer spans the board and slips out (tests/test_wine.py checks all three).
+neck no longer spans the board and slips out (tests/tasks/test_wine.py checks all three).
 
 Physics: the bottle's glass is compliant hydroelastic (body, shoulder frustum, neck; E 1e7 Pa,
 hunt-crossley dissipation 5 s/m) against the rigid hydroelastic hook cradle, rest rods and

@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from tests.test_perception_tool_pose import look_at
+from tests.perception.test_tool_pose import look_at
 from tia_drake.perception import novel_views as nv
 from tia_drake.perception.task_frame import PerceptionError
 

@@ -55,9 +55,9 @@ def test_a_turn_about_the_mesh_centre_moves_the_origin_but_not_the_centre(tmp_pa
     centre moves the origin by the turn times that distance, the centre not at all."""
     from scipy.spatial.transform import Rotation
 
+    from tia_drake import MODELS_DIR
     from tia_drake.perception.silhouette import MeshModel
     from tia_drake.perception.tool_model import load_tool_mesh
-    from tia_drake.scenario import MODELS_DIR
 
     folder = tmp_path / "episode_0000"
     folder.mkdir()

@@ -5,11 +5,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tia_drake import MODELS_DIR
 from tia_drake.perception.task_frame import PerceptionError
 from tia_drake.perception.tool_model import load_tool_mesh
-from tia_drake.scenario import MODELS_DIR
 
-SCAN = Path(__file__).resolve().parents[2] / "shared" / "reference" / "hammer_scan" / "textured_mesh.obj"
+SCAN = Path(__file__).resolve().parents[3] / "shared" / "reference" / "hammer_scan" / "textured_mesh.obj"
 
 
 def test_a_tool_folder_and_its_millimetre_copy(tmp_path):

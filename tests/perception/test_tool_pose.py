@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from tia_drake import MODELS_DIR
 from tia_drake.perception.contour_fit import SilhouetteView, fit_contours
 from tia_drake.perception.silhouette import MeshModel, project, render_silhouette, transform
 from tia_drake.perception.stereo import fundamental_matrix, projection_matrix, triangulate
 from tia_drake.perception.tool_model import load_tool_mesh, load_tool_model
 from tia_drake.perception.tool_tracking import TrackerConfig, pose_error
-from tia_drake.scenario import MODELS_DIR
 
 K = np.array([[503.17, 0.0, 319.0], [0.0, 503.17, 239.0], [0.0, 0.0, 1.0]])
 

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform
 
+from tia_drake.config import ConfigError
 from tia_drake.oracle import scenario_for
 from tia_drake.policy.demonstrator import DemonstratorSource
 from tia_drake.policy.source import Observation
-from tia_drake.scenario import ConfigError, Scenario, replace
+from tia_drake.scenario import Scenario, replace
 from tia_drake.simulate import run_scenario
 from tia_drake.station import MakeStation
 from tia_drake.tasks import TASKS, get_task

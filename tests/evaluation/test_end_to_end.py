@@ -13,7 +13,7 @@ from tia_drake.evaluation.end_to_end import DEFAULT_CAMERA, PipelineRequest, dep
 def test_the_robot_camera_sees_what_the_dataset_holds_of_the_first_demo_camera():
     """Same pose, and the 128x128 robot camera's intrinsics equal those of the dataset's centre crop of the
     640x480 tripod view (area-resized to 128), so a pixel of the training images is a pixel at deployment.
-    (A task's policy view instead: test_perception_policy_view.)"""
+    (A task's policy view instead: tests/perception/test_policy_view.py.)"""
     from pydrake.systems.sensors import CameraInfo
 
     from tia_drake.human.station import tripod_cameras

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from tia_drake import DIAGRAMS_DIR
+from tia_drake.config import ConfigError
 from tia_drake.evaluation.conditions import Conditions, parse_eye_target, parse_offset, parse_shake
 from tia_drake.evaluation.evaluate import (
     EvaluationError,
@@ -17,7 +18,7 @@ from tia_drake.evaluation.evaluate import (
     summarise,
     wilson_interval,
 )
-from tia_drake.scenario import ConfigError, load_scenario
+from tia_drake.scenario import load_scenario
 
 HAMMER = DIAGRAMS_DIR / "hammer_ur5e.yaml"
 

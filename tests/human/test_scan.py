@@ -9,7 +9,7 @@ from tia_drake.human.scanned_tool import align_scan, tool_sdf_without_visuals
 from tia_drake.perception.silhouette import MeshModel
 from tia_drake.perception.tool_model import load_tool_mesh, load_tool_model
 
-SCAN = Path(__file__).resolve().parents[2] / "shared" / "reference" / "hammer_scan"
+SCAN = Path(__file__).resolve().parents[3] / "shared" / "reference" / "hammer_scan"
 
 
 def test_the_tool_without_its_look_keeps_its_collisions():

@@ -11,11 +11,11 @@ import pytest
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
+from tia_drake import MODELS_DIR
 from tia_drake.human.hand import HandLook
 from tia_drake.human.record import CollectError, collect
 from tia_drake.human.station import MakeHumanStation, sees_board, tripod_cameras
 from tia_drake.perception.tool_model import load_tool_mesh
-from tia_drake.scenario import MODELS_DIR
 from tia_drake.tasks import get_task
 
 logging.getLogger("drake").setLevel(logging.ERROR)

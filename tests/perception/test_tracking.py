@@ -3,11 +3,11 @@
 import cv2
 import numpy as np
 
-from tests.test_perception_tool_pose import CAMERAS, K, pose
+from tests.perception.test_tool_pose import CAMERAS, K, pose
+from tia_drake import MODELS_DIR
 from tia_drake.perception.silhouette import render_silhouette
 from tia_drake.perception.tool_model import load_tool_model
 from tia_drake.perception.tool_tracking import LOST, ToolTracker, TrackerConfig, pose_error
-from tia_drake.scenario import MODELS_DIR
 
 
 def _filmed(tracker, truth, hidden_frames=()):
