@@ -32,8 +32,6 @@ def test_the_robot_camera_sees_what_the_dataset_holds_of_the_first_demo_camera()
 
 def test_finished_stages_are_not_redone(tmp_path, monkeypatch):
     """A rerun finds the demos (their request.json) and the evaluation (its seeds and checkpoint) done."""
-    import tia_drake.evaluation.evaluate as evaluate_module
-    import tia_drake.human.record as record
 
     calls = []
 
@@ -54,8 +52,8 @@ def test_finished_stages_are_not_redone(tmp_path, monkeypatch):
         (out / "summary.json").write_text(json.dumps({"seeds": seeds, "conditions": rows}))
         return rows
 
-    monkeypatch.setattr(record, "collect", fake_collect)
-    monkeypatch.setattr(evaluate_module, "evaluate", fake_evaluate)
+    monkeypatch.setattr(end_to_end, "collect", fake_collect)
+    monkeypatch.setattr(end_to_end, "evaluate", fake_evaluate)
     request = PipelineRequest("hammer", str(tmp_path / "run"), seeds=(0, 1), stages=("collect", "evaluate"))
     weights = tmp_path / "run" / "train" / "checkpoint" / "model.safetensors"
     weights.parent.mkdir(parents=True)
@@ -87,7 +85,7 @@ def test_more_demonstrations_extend_the_recorded_ones_and_another_request_record
         out.mkdir(parents=True, exist_ok=True)
         return record.CollectStats(kept=episodes, seeds=list(range(seed, seed + episodes)), wall_seconds=10.0)
 
-    monkeypatch.setattr(record, "collect", fake_collect)
+    monkeypatch.setattr(end_to_end, "collect", fake_collect)
     run = str(tmp_path / "run")
     for episodes, seed in [(2, 1000), (5, 1000), (5, 1000), (3, 1000), (4, 7)]:
         end_to_end.run_pipeline(PipelineRequest("hammer", run, episodes=episodes, demo_seed=seed, stages=("collect",)),
@@ -100,7 +98,6 @@ def test_more_demonstrations_extend_the_recorded_ones_and_another_request_record
 
 
 def test_training_resumes_a_longer_run_and_starts_again_when_the_recipe_or_dataset_changes(tmp_path, monkeypatch):
-    import tia_drake.policy.train as train_module
 
     calls = []
 
@@ -121,7 +118,7 @@ def test_training_resumes_a_longer_run_and_starts_again_when_the_recipe_or_datas
         pose = np.full((4, 9), value, np.float32)
         write_dataset(tmp_path / "run" / "dataset.zarr", [Episode(np.zeros((4, 8, 8, 3), np.uint8), pose, pose)], {})
 
-    monkeypatch.setattr(train_module, "train", fake_train)
+    monkeypatch.setattr(end_to_end, "train", fake_train)
     run = str(tmp_path / "run")
     write_dataset_with(0.0)
     for request in [PipelineRequest("hammer", run, train_steps=10, stages=("train",)),
@@ -162,7 +159,7 @@ def test_the_ablation_variants_change_what_they_name_and_nothing_else(tmp_path, 
         asked.append((task, robot, episodes, seed_start, budget_s))
         return robot_demos.RecordStats(kept=3, discarded=1, steps=270, seeds=[1000, 1001, 1003])
 
-    monkeypatch.setattr(robot_demos, "record_robot_demos", fake_record)
+    monkeypatch.setattr(end_to_end, "record_robot_demos", fake_record)
     request = PipelineRequest("hammer", str(tmp_path / "robot"), source="robot", budget_s=25.0, stages=("collect",))
     for _ in range(2):  # the second run finds the demonstrations recorded
         text = e2e.run_pipeline(request, log=lambda line: None).read_text()

@@ -26,7 +26,8 @@ def _observation(size: int = 32, seed: int = 0):
 
 
 @pytest.mark.parametrize("fields", [{}, {"crop_fraction": 1.0, "encoder_downsample": 2, "num_inference_steps": 3},
-                                    {"num_inference_steps": 1, "timestep_spacing": "trailing"}])
+                                    {"num_inference_steps": 1, "timestep_spacing": "trailing"},
+                                    {"image_obs_steps": 1, "num_inference_steps": 2, "timestep_spacing": "trailing"}])
 def test_onnx_sampler_computes_what_torch_computes(fields):
     """The whole sampler in onnxruntime gives torch's actions from the same noise (TINY crops off-centre sizes)."""
     model = DiffusionPolicy(PolicyConfig(**{**TINY, **fields})).eval()
@@ -39,8 +40,27 @@ def test_onnx_sampler_computes_what_torch_computes(fields):
     assert not torch.equal(got, model.predict_action(image, pose, torch.Generator().manual_seed(4)))  # noise matters
 
 
+def test_image_obs_steps_reads_only_the_newest_images():
+    """image_obs_steps 1: the older image cannot change the actions, the newest does, and both poses still do."""
+    model = DiffusionPolicy(PolicyConfig(**{**TINY, "image_obs_steps": 1})).eval()
+    model.set_normalizer([-0.3, -0.2, 0.0], [0.4, 0.3, 0.5])
+    image, pose = _observation()
+
+    def act(im, po):
+        return model.predict_action(im, po, torch.Generator().manual_seed(3))
+
+    base = act(image, pose)
+    older, newer, moved = image.clone(), image.clone(), pose.clone()
+    older[0, 0], newer[0, 1] = 0, 0
+    moved[0, 0, :3] += 0.05
+    assert torch.equal(act(older, pose), base)
+    assert not torch.equal(act(newer, pose), base)
+    assert not torch.equal(act(image, moved), base)
+
+
 @pytest.mark.parametrize("fields", [{"num_inference_steps": 4},
-                                    {"num_inference_steps": 1, "timestep_spacing": "trailing"}])
+                                    {"num_inference_steps": 1, "timestep_spacing": "trailing"},
+                                    {"image_obs_steps": 1, "num_inference_steps": 2, "timestep_spacing": "trailing"}])
 def test_a_saved_checkpoint_deploys_identical_actions(tmp_path, fields):
     model = DiffusionPolicy(PolicyConfig(**{**TINY, **fields})).eval()
     model.set_normalizer([-1, -1, 0], [1, 1, 1])

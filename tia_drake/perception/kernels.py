@@ -142,7 +142,10 @@ def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.nda
     [2, 2] (pixels of the `scale`d images evidence / hidden [2, h, w]), and scored by the mean two-view IoU
     of its silhouettes, so moved, with the evidence (hidden pixels left out). Returns (scores [N],
     translations [N, 3] of the moved poses). K_small: the scaled intrinsics; P [2, 3, 4]: full-size
-    projection matrices. `place` False: scored where they are, with the centroid at `centre`."""
+    projection matrices. `place` False: scored where they are, with the centroid at `centre`.
+
+    About 95 lines in one numba kernel: each candidate's rasterising, placing and scoring share the candidate's
+    boxes and scratch masks, which helpers would have to allocate or pass per call in the hot loop."""
     count = rotations.shape[0]
     h, w = evidence.shape[1], evidence.shape[2]
     seen_evidence = np.zeros(2)

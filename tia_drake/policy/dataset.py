@@ -1,4 +1,4 @@
-"""The zarr replay buffer of shared/DESIGN.md, the sequence sampler and the normaliser statistics.
+"""The zarr replay buffer (its layout below is Diffusion Policy's), the sequence sampler and the normaliser statistics.
 
 Layout (Diffusion Policy's replay buffer): ``data/image`` [N, H, W, 3] uint8, ``data/tool_pose``
 [N, 9], ``data/action`` [N, 9] (X_TaskTool as xyz + rotation_6d, task frame), ``meta/episode_ends``

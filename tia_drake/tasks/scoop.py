@@ -5,7 +5,7 @@ walls), both a bottom disc plus a ring of wall boxes, rigid hydroelastic; a comp
 hydroelastic meatball (38 mm across, 32 mm high, 30 g); the spoon's shallow bowl is a rigid hydroelastic
 mesh (models/tools/spoon). Hydroelastic contact sees the spoon's true concave bowl — point
 contact would see its convex hull and the meatball would ride on an invisible lid
-(shared/DRAKE_NOTES.md). The spoon's own contact with the pan is rigid–rigid, which falls back
+(Drake gives point contact a mesh's convex hull). The spoon's own contact with the pan is rigid–rigid, which falls back
 to point contact on the spoon's hull: harmless, because the demonstrator keeps the spoon 3 mm
 off the pan floor.
 
