@@ -1,6 +1,8 @@
 """`tia evaluate`: seeds, conditions, intervals, bad input, and the same episodes from processes and from Ray."""
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -189,3 +191,15 @@ def test_a_variant_experiment_without_trained_runs_lists_the_pipelines_that_make
     robot = [make_parser().parse_args(shlex.split(c)[1:]) for c in commands if "--source" in c and "SECONDS" not in c]
     assert [(a.task, a.source, a.budget_s) for a in robot] == [("hammer", "robot", 123.4)]
     assert "SECONDS: demo_seconds in" in commands[-1]  # wine's human run has not collected yet
+
+
+def test_the_parser_names_every_experiment_and_imports_no_simulator():
+    """`tia experiment`'s choices are the experiments that exist, and building the parser stays light."""
+    from tia_drake.evaluation.cli import EXPERIMENT_NAMES
+    from tia_drake.evaluation.experiments import EXPERIMENTS
+    from tia_drake.evaluation.variants import VARIANT_EXPERIMENTS
+
+    assert sorted(EXPERIMENT_NAMES) == sorted([*EXPERIMENTS, *VARIANT_EXPERIMENTS, "smoothness"])
+    code = "import sys, tia_drake.cli; tia_drake.cli.make_parser(); print(sorted(m for m in sys.modules))"
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert "'torch'" not in loaded and "'pydrake'" not in loaded, loaded[:500]

@@ -3,8 +3,10 @@ themselves are tia_drake/commands/evaluate.py, pipeline.py, experiment.py)."""
 
 from __future__ import annotations
 
-from tia_drake.evaluation.experiments import EXPERIMENTS
-from tia_drake.evaluation.variants import VARIANT_EXPERIMENTS
+# the names of experiments.EXPERIMENTS, variants.VARIANT_EXPERIMENTS and smoothness, spelled out so that building
+# the parser imports no simulator (tests/evaluation/test_evaluation.py checks they agree)
+EXPERIMENT_NAMES = ("action-frame", "camera-robustness", "perturbation", "segmentation", "shake", "smoothness",
+                    "table1", "tools")
 
 
 def add_evaluate(sub) -> None:
@@ -64,7 +66,7 @@ def add_pipeline(sub) -> None:
 
 def add_experiment(sub) -> None:
     ex = sub.add_parser("experiment", help="one of the paper's robustness experiments, written as a table")
-    ex.add_argument("name", choices=sorted([*EXPERIMENTS, *VARIANT_EXPERIMENTS, "smoothness"]), help="experiment")
+    ex.add_argument("name", choices=EXPERIMENT_NAMES, help="experiment")
     ex.add_argument("--tasks", default=None,
                     help="table1 / camera-robustness / segmentation: tasks, comma-separated (default: the paper's)")
     ex.add_argument("--run-missing", action="store_true",
