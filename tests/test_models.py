@@ -1,18 +1,18 @@
 """The project's own robot and tool models."""
 
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
+from tests.reference import reference
 from tia_drake import MODELS_DIR
 from tia_drake.robots import ROBOTS
 from tia_drake.station import MakeControlPlant, MakeParser
 from tia_drake.tools import X_ToolEef_for, available_tools, get_tool
 
-REFERENCE_GEN3 = Path(__file__).resolve().parents[2] / "shared" / "reference" / "kinova_gen3" / "kinova_gen3_7dof.urdf"
+REFERENCE_GEN3 = reference("kinova_gen3", "kinova_gen3_7dof.urdf")
 
 
 def _reference_gen3_plant() -> MultibodyPlant:
@@ -26,7 +26,7 @@ def _reference_gen3_plant() -> MultibodyPlant:
 
 def test_gen3_forward_kinematics_matches_kinova_reference():
     if not REFERENCE_GEN3.is_file():
-        pytest.skip(f"reference Gen3 URDF not found at {REFERENCE_GEN3}")
+        pytest.skip("set TIA_REFERENCE to a folder with kinova_gen3/ (Kinova's Gen3 URDF)")
     ours = MultibodyPlant(0.0)
     (instance,) = MakeParser(ours).AddModels(str(MODELS_DIR / "robots" / "gen3" / "gen3.urdf"))
     ours.WeldFrames(ours.world_frame(), ours.GetFrameByName("base_link", instance))

@@ -1,15 +1,16 @@
 """The paper's scanned hammer as the demonstrator's tool: laid into the hammer's frame by registration."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests.reference import reference
 from tia_drake.human.scanned_tool import align_scan, tool_sdf_without_visuals
 from tia_drake.perception.silhouette import MeshModel
 from tia_drake.perception.tool_model import load_tool_mesh, load_tool_model
 
-SCAN = Path(__file__).resolve().parents[3] / "shared" / "reference" / "hammer_scan"
+SCAN = reference("hammer_scan")
+NO_SCAN = "set TIA_REFERENCE to a folder with hammer_scan/ (the paper's scanned hammer)"
 
 
 def test_the_tool_without_its_look_keeps_its_collisions():
@@ -17,7 +18,7 @@ def test_the_tool_without_its_look_keeps_its_collisions():
     assert "<visual" not in sdf and sdf.count("<collision") == 2 and "<inertial>" in sdf
 
 
-@pytest.mark.skipif(not (SCAN / "textured_mesh.obj").is_file(), reason=f"the paper's scanned hammer is not at {SCAN}")
+@pytest.mark.skipif(not (SCAN / "textured_mesh.obj").is_file(), reason=NO_SCAN)
 def test_the_scan_is_laid_along_the_hammer_and_its_texture_gives_colours():
     visual = align_scan("hammer", SCAN / "textured_mesh.obj", SCAN / "image2.jpg")
     assert visual.rms_m < 0.004  # a claw hammer on a claw-less one: the handles and heads coincide

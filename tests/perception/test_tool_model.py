@@ -1,15 +1,16 @@
 """The tool mesh is read in metres; a mesh in millimetres is detected and said so."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests.reference import reference
 from tia_drake import MODELS_DIR
 from tia_drake.perception.task_frame import PerceptionError
 from tia_drake.perception.tool_model import load_tool_mesh
 
-SCAN = Path(__file__).resolve().parents[3] / "shared" / "reference" / "hammer_scan" / "textured_mesh.obj"
+SCAN = reference("hammer_scan", "textured_mesh.obj")
+NO_SCAN = "set TIA_REFERENCE to a folder with hammer_scan/ (the paper's scanned hammer)"
 
 
 def test_a_tool_folder_and_its_millimetre_copy(tmp_path):
@@ -35,7 +36,7 @@ def test_missing_and_unreadable_meshes_fail_in_one_line(tmp_path):
         load_tool_mesh(tmp_path / "blank.obj")
 
 
-@pytest.mark.skipif(not SCAN.is_file(), reason=f"the paper's scanned hammer is not at {SCAN}")
+@pytest.mark.skipif(not SCAN.is_file(), reason=NO_SCAN)
 def test_the_papers_scanned_hammer_is_in_metres():
     scan = load_tool_mesh(SCAN)
     assert 0.2 < scan.extents.max() < 0.3 and len(scan.faces) > 10000
