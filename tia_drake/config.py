@@ -31,51 +31,35 @@ def check(ok: bool, name: str, expected: str, got) -> None:
         raise ConfigError(f"{name}: expected {expected}, got {got!r}")
 
 
-def non_finite_field(value, name: str = "") -> str | None:
-    """The dotted name of the first NaN or infinite number in `value` (dataclasses, Drake's schema structs, lists,
-    dicts, arrays), or None."""
+def non_finite_field(value, name: str = "") -> tuple[str, float] | None:
+    """(dotted name, value) of the first NaN or infinite number in `value` (dataclasses, Drake's schema structs,
+    lists, dicts, arrays), or None."""
     if isinstance(value, float):
-        return None if math.isfinite(value) else name
+        return None if math.isfinite(value) else (name, value)
     if isinstance(value, np.ndarray):
         value = value.tolist()
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        items = ((f.name, getattr(value, f.name)) for f in dataclasses.fields(value))
+        items = ((f".{f.name}", getattr(value, f.name)) for f in dataclasses.fields(value))
     elif hasattr(type(value), "__fields__"):  # Drake's schema structs (MultibodyPlantConfig, Transform)
-        items = ((f.name, getattr(value, f.name)) for f in type(value).__fields__)
+        items = ((f".{f.name}", getattr(value, f.name)) for f in type(value).__fields__)
     elif isinstance(value, dict):
-        items = ((str(k), v) for k, v in value.items())
+        items = ((f".{k}", v) for k, v in value.items())
     elif isinstance(value, (list, tuple)):
         items = ((f"[{i}]", v) for i, v in enumerate(value))
     else:
         return None
     for key, item in items:
-        joined = f"{name}{key}" if key.startswith("[") or not name else f"{name}.{key}"
-        found = non_finite_field(item, joined)
+        found = non_finite_field(item, f"{name}{key}".lstrip("."))
         if found is not None:
             return found
     return None
 
 
-def check_finite(config, where: str = "") -> None:
+def check_finite(config) -> None:
     """Raises ConfigError naming the first non-finite number of `config`."""
     found = non_finite_field(config)
     if found is not None:
-        prefix = f"{where}: " if where else ""
-        raise ConfigError(f"{prefix}{found}: expected a finite number, got {float(_get(config, found))!r}")
-
-
-def _get(config, dotted: str):
-    value = config
-    for part in dotted.replace("[", ".[").split("."):
-        if not part:
-            continue
-        if part.startswith("["):
-            value = list(value)[int(part[1:-1])]
-        elif isinstance(value, dict):
-            value = value[part]
-        else:
-            value = getattr(value, part)
-    return value
+        raise ConfigError(f"{found[0]}: expected a finite number, got {found[1]!r}")
 
 
 def load_config(schema: type[T], path: str | Path | None = None, text: str | None = None,
@@ -101,9 +85,10 @@ def load_config(schema: type[T], path: str | Path | None = None, text: str | Non
         first = message.splitlines()[0] if message else type(e).__name__
         raise ConfigError(f"{where}: invalid {schema.__name__} {kind}: {first}") from None
     try:
-        check_finite(config)
-        if hasattr(config, "validate"):
+        if hasattr(config, "validate"):  # every validate() checks finiteness first, for configs built in code too
             config.validate()
+        else:
+            check_finite(config)
     except TiaError as e:
         raise ConfigError(f"{where}: {e}") from None
     return config

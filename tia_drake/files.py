@@ -20,11 +20,10 @@ def write_atomic(path: Path, data: str | bytes) -> None:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file ordinary permissions
         os.replace(tmp, path)
-    except OSError as e:  # a full disk: say which file could not be written (the old one is untouched)
+    except BaseException as e:
         Path(tmp).unlink(missing_ok=True)
-        raise OSError(e.errno, e.strerror, str(path)) from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        if isinstance(e, OSError):  # a full disk: say which file could not be written (the old one is untouched)
+            raise OSError(e.errno, e.strerror, str(path)) from None
         raise
 
 

@@ -249,6 +249,8 @@ class Scenario:
     def _check_base_followable(self) -> None:
         """The base may not move faster than the arm may move the tool (the IK's end-effector limits), or the
         tool could not hold still in the task frame: its peak speed over the episode, every 2 ms."""
+        if self.base.disturbance.kind == "none":
+            return
         v = DisturbanceProfile(self.base.disturbance, BASE_AXES, self.seed).velocities(self.duration)
         speed, turn = float(np.max(np.hypot(v[:, 0], v[:, 1]))), float(np.max(np.abs(v[:, 2])))
         limit, turn_limit = self.control.max_tool_speed, self.control.max_tool_angular_speed

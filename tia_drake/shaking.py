@@ -22,6 +22,11 @@ from pydrake.multibody.tree import (
     SpatialInertia,
     UnitInertia,
 )
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from tia_drake.disturbance import DisturbanceProfile
+from tia_drake.systems.disturbance_source import DisturbanceSource
 
 _AXIS_VECTORS = {
     "x": (PrismaticJoint, (1.0, 0.0, 0.0)),
@@ -31,6 +36,7 @@ _AXIS_VECTORS = {
     "pitch": (RevoluteJoint, (0.0, 1.0, 0.0)),
     "yaw": (RevoluteJoint, (0.0, 0.0, 1.0)),
 }
+
 
 
 @dataclass
@@ -85,6 +91,16 @@ def SetChainPositions(plant: MultibodyPlant, chain: ShakingChain, q: np.ndarray)
             joint.set_default_translation(float(value))
         else:
             joint.set_default_angle(float(value))
+
+
+def DriveChain(builder: DiagramBuilder, plant: MultibodyPlant, chain: ShakingChain, profile: DisturbanceProfile,
+               source_name: str, zero_name: str) -> None:
+    """Starts `chain` on `profile` at t = 0 and drives its PD joints' set points from it (zero feedforward)."""
+    SetChainPositions(plant, chain, profile(0.0)[0])
+    source = builder.AddNamedSystem(source_name, DisturbanceSource(profile))
+    builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(chain.instance))
+    zero = builder.AddNamedSystem(zero_name, ConstantVectorSource(np.zeros(len(chain.axes))))
+    builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(chain.instance))
 
 
 def RegisterPlate(plant: MultibodyPlant, body: RigidBody, size, X_BG: RigidTransform, rgba) -> None:

@@ -48,11 +48,10 @@ from tia_drake.policy.scripted import ScriptedTrajectorySource
 from tia_drake.posture import SolveStartPosture
 from tia_drake.robots import RobotSpec, get_robot
 from tia_drake.scenario import BASE_AXES, Scenario
-from tia_drake.shaking import AddShakingChain, RegisterPlate, SetChainPositions, ShakingChain
+from tia_drake.shaking import AddShakingChain, DriveChain, RegisterPlate, ShakingChain
 from tia_drake.station_cameras import AddCameraMounts, AddCameras, CameraHandles, CameraMount
 from tia_drake.systems.action_chunk_player import ActionChunkPlayer
 from tia_drake.systems.diffusion_policy import DiffusionPolicySystem
-from tia_drake.systems.disturbance_source import DisturbanceSource
 from tia_drake.systems.frame_transformer import FrameTransformer
 from tia_drake.systems.gravity_feedforward import GravityFeedforward
 from tia_drake.systems.relative_pose import TaskPoseInBase, ToolPoseInTask
@@ -225,7 +224,9 @@ def MakeStation(*, scenario: Scenario, meshcat: Meshcat | None = None, source=No
 
     player = _AddActionSource(builder, scenario, source, task)
     builder.Connect(policy_proprio.GetOutputPort("X_TaskTool"), player.GetInputPort("X_TaskTool_measured"))
-    monitor = _AddTaskMonitors(builder, plant, task, task_scene, X_WTask, player)
+    monitor = AddTaskMonitors(builder, plant, task, task_scene, X_WTask, player)
+    if monitor is not None:
+        builder.ExportOutput(monitor.get_output_port(), "task_status")
     builder.Connect(player.get_output_port(), transformer.GetInputPort("X_TaskTool"))
     tracking_log = _AddTrackingLog(builder, player, proprio)
 
@@ -300,12 +301,8 @@ def _FilterCollisions(plant: MultibodyPlant, scene_graph, base_bodies, table, to
 def _AddBaseDisturbance(builder: DiagramBuilder, plant: MultibodyPlant, base: ShakingChain,
                         scenario: Scenario) -> None:
     """The base joints' set points from the disturbance, starting on it at t = 0 (no transient)."""
-    base_profile = DisturbanceProfile(scenario.base.disturbance, BASE_AXES, scenario.seed)
-    SetChainPositions(plant, base, base_profile(0.0)[0])
-    base_source = builder.AddNamedSystem("base_disturbance", DisturbanceSource(base_profile))
-    builder.Connect(base_source.get_output_port(), plant.get_desired_state_input_port(base.instance))
-    zeros = builder.AddNamedSystem("zero_actuation_base", ConstantVectorSource(np.zeros(len(BASE_AXES))))
-    builder.Connect(zeros.get_output_port(), plant.get_actuation_input_port(base.instance))
+    DriveChain(builder, plant, base, DisturbanceProfile(scenario.base.disturbance, BASE_AXES, scenario.seed),
+               "base_disturbance", "zero_actuation_base")
 
 
 def _StartPosture(plant: MultibodyPlant, control_plant: MultibodyPlant, robot: RobotSpec, scenario: Scenario,
@@ -389,10 +386,10 @@ def _AddActionSource(builder: DiagramBuilder, scenario: Scenario, source, task: 
     return builder.AddNamedSystem("action_chunk_player", ActionChunkPlayer(source, 1.0 / policy.rate))
 
 
-def _AddTaskMonitors(builder: DiagramBuilder, plant: MultibodyPlant, task: Task | None,
-                     task_scene: TaskScene | None, X_WTask: RigidTransform, player) -> TaskMonitor | None:
-    """With a task: the scene observer feeding the player's ``objects`` and the success monitor, exported as
-    ``task_status``."""
+def AddTaskMonitors(builder: DiagramBuilder, plant: MultibodyPlant, task: Task | None,
+                    task_scene: TaskScene | None, X_WTask: RigidTransform, player) -> TaskMonitor | None:
+    """With a task: the scene observer feeding the player's ``objects``, and the success monitor (the robot's
+    and the person's diagrams alike)."""
     if task is None:
         return None
     observer = builder.AddNamedSystem("scene_observer", SceneObserver(task_scene.bodies, X_WTask))
@@ -401,7 +398,6 @@ def _AddTaskMonitors(builder: DiagramBuilder, plant: MultibodyPlant, task: Task 
     monitor = builder.AddNamedSystem("task_monitor", TaskMonitor(task, task_scene.bodies, X_WTask))
     builder.Connect(plant.get_body_poses_output_port(), monitor.GetInputPort("body_poses"))
     builder.Connect(plant.get_body_spatial_velocities_output_port(), monitor.GetInputPort("body_spatial_velocities"))
-    builder.ExportOutput(monitor.get_output_port(), "task_status")
     return monitor
 
 

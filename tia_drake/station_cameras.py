@@ -28,16 +28,14 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from tia_drake.disturbance import DisturbanceProfile
 from tia_drake.frames import camera_look_at
 from tia_drake.robots import RobotSpec
 from tia_drake.scenario import CAMERA_AXES, CameraScenario, Scenario
-from tia_drake.shaking import AddShakingChain, SetChainPositions, ShakingChain
+from tia_drake.shaking import AddShakingChain, DriveChain, ShakingChain
 from tia_drake.systems.camera_image import CameraImage
-from tia_drake.systems.disturbance_source import DisturbanceSource
 from tia_drake.systems.embodiment_masker import EmbodimentMasker
 from tia_drake.systems.relative_pose import CameraPoseInTask
 from tia_drake.systems.view_stabiliser import ViewStabiliser, padded_fov_y, stabilising_pad
@@ -109,12 +107,8 @@ def _AddCamera(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph, scen
                embodiment_labels: list[int], X_WTask: RigidTransform) -> CameraHandles:
     camera, chain, X_EndCamera = mount.camera, mount.chain, mount.X_EndCamera
     profile = DisturbanceProfile(camera.disturbance, chain.axes, scenario.seed + 1000)
-    SetChainPositions(plant, chain, profile(0.0)[0])
-    if chain.axes:
-        shake = builder.AddNamedSystem(f"{camera.name}_disturbance", DisturbanceSource(profile))
-        builder.Connect(shake.get_output_port(), plant.get_desired_state_input_port(chain.instance))
-        zero = builder.AddNamedSystem(f"zero_actuation_{camera.name}", ConstantVectorSource(np.zeros(len(chain.axes))))
-        builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(chain.instance))
+    if chain.axes:  # a still camera's mount is welded: no joints to drive
+        DriveChain(builder, plant, chain, profile, f"{camera.name}_disturbance", f"zero_actuation_{camera.name}")
     X_TaskView = X_WTask.InvertAndCompose(mount.X_WCamera)
     pad = stabilising_pad(camera.width, camera.height, camera.fov_y, X_TaskView.rotation(), profile.bounds()) \
         if camera.stabilise else 0

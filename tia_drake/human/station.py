@@ -44,14 +44,12 @@ from tia_drake.oracle import scenario_for
 from tia_drake.policy.demonstrator import DemonstratorSource
 from tia_drake.scenario import AxisMotion, Disturbance
 from tia_drake.scene_data import BOARD
-from tia_drake.shaking import AddShakingChain, SetChainPositions
-from tia_drake.station import MakeParser
+from tia_drake.shaking import AddShakingChain, DriveChain
+from tia_drake.station import AddTaskMonitors, MakeParser
 from tia_drake.systems.action_chunk_player import ActionChunkPlayer
 from tia_drake.systems.camera_image import CameraImage
-from tia_drake.systems.disturbance_source import DisturbanceSource
 from tia_drake.systems.hand_targets import HandTargets
 from tia_drake.systems.relative_pose import ToolPoseInTask
-from tia_drake.systems.scene_observer import SceneObserver
 from tia_drake.systems.task_monitor import TaskMonitor
 from tia_drake.tasks import get_task
 from tia_drake.tools import tool_model_url
@@ -279,11 +277,7 @@ def _AddCameraWobble(builder: DiagramBuilder, plant: MultibodyPlant, cameras, mo
             continue
         sway = {a: AxisMotion(amplitude=camera.wobble_deg * (0.005 if a in "xyz" else 1.0)) for a in WOBBLE_AXES}
         profile = DisturbanceProfile(Disturbance(kind="noise", axes=sway, band=[0.3, 1.5]), WOBBLE_AXES, seed + 17)
-        SetChainPositions(plant, mount, profile(0.0)[0])
-        shake = builder.AddNamedSystem(f"{camera.name}_wobble", DisturbanceSource(profile))
-        builder.Connect(shake.get_output_port(), plant.get_desired_state_input_port(mount.instance))
-        still = builder.AddNamedSystem(f"{camera.name}_zero_actuation", ConstantVectorSource(np.zeros(6)))
-        builder.Connect(still.get_output_port(), plant.get_actuation_input_port(mount.instance))
+        DriveChain(builder, plant, mount, profile, f"{camera.name}_wobble", f"{camera.name}_zero_actuation")
 
 
 def _AddDemonstrator(builder: DiagramBuilder, plant: MultibodyPlant, task: str, task_obj, task_scene, tool_body,
@@ -297,13 +291,7 @@ def _AddDemonstrator(builder: DiagramBuilder, plant: MultibodyPlant, task: str, 
     proprio = builder.AddSystem(ToolPoseInTask(plant, tool_body, X_WTASK))
     builder.Connect(plant.get_body_poses_output_port(), proprio.get_input_port())
     builder.Connect(proprio.get_output_port(), player.GetInputPort("X_TaskTool_measured"))
-    observer = builder.AddNamedSystem("scene_observer", SceneObserver(task_scene.bodies, X_WTASK))
-    builder.Connect(plant.get_body_poses_output_port(), observer.get_input_port())
-    builder.Connect(observer.get_output_port(), player.GetInputPort("objects"))
-    monitor = builder.AddNamedSystem("task_monitor", TaskMonitor(task_obj, task_scene.bodies, X_WTASK))
-    builder.Connect(plant.get_body_poses_output_port(), monitor.GetInputPort("body_poses"))
-    builder.Connect(plant.get_body_spatial_velocities_output_port(), monitor.GetInputPort("body_spatial_velocities"))
-    return player, proprio, monitor
+    return player, proprio, AddTaskMonitors(builder, plant, task_obj, task_scene, X_WTASK, player)
 
 
 def _AddHumanCameras(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph, cameras, mounts, rate: float):
