@@ -5,7 +5,8 @@ samples per second, with torch threads from the config (2).
 
 "after" is the checkpoint (default: a fresh model of the hammer recipe) on its deployment path
 (`prepare_inference`: the whole sampler in onnxruntime). "before" is the same config with the --before fields
-(default: the recipe before the fast loop, full-resolution encoder and 10 leading DDIM steps) on the deployment
+(default: the hammer recipe before the fast loop: full-resolution encoder of widths 32-64-64-64 on both observation
+steps, 10 leading DDIM steps) on the deployment
 path of then, a TorchScript-traced U-Net called once per DDIM step from Python. Latency does not depend on
 the weights, so "before" runs a fresh model of its config.
 """
@@ -26,7 +27,8 @@ from tia_drake.policy.modeling import DiffusionPolicy
 from tia_drake.policy.runtime import configure_torch
 
 GOAL_MS, LIMIT_MS = 10.0, 20.0
-BEFORE = {"encoder_downsample": 1, "num_inference_steps": 10, "timestep_spacing": "leading"}
+BEFORE = {"encoder_downsample": 1, "num_inference_steps": 10, "timestep_spacing": "leading", "image_obs_steps": None,
+          "encoder_channels": [32, 64, 64, 64], "encoder_strides": [2, 2, 1, 1]}
 
 
 def traced_predict(model: DiffusionPolicy):
@@ -43,7 +45,7 @@ def traced_predict(model: DiffusionPolicy):
         def forward(self, sample, films):
             return self.unet.denoise(sample, films)
 
-    films = model.unet.films(steps[:1], torch.zeros(1, c.n_obs_steps * (c.image_feature_dim + c.proprio_dim)))
+    films = model.unet.films(steps[:1], torch.zeros(1, model.cond_dim))
     example = (torch.zeros(1, c.horizon, c.action_dim), torch.zeros_like(films))
     with torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -175,8 +175,8 @@ class DiffusionPolicy(nn.Module):
         super().__init__()
         self.config = config
         self.encoder = ImageEncoder(config.encoder_channels, config.encoder_strides, config.image_feature_dim)
-        cond_dim = config.image_steps * config.image_feature_dim + config.n_obs_steps * config.proprio_dim
-        self.unet = ConditionalUnet1D(config.action_dim, cond_dim, config.down_dims, config.kernel_size,
+        self.cond_dim = config.image_steps * config.image_feature_dim + config.n_obs_steps * config.proprio_dim
+        self.unet = ConditionalUnet1D(config.action_dim, self.cond_dim, config.down_dims, config.kernel_size,
                                       config.n_groups, config.diffusion_step_embed_dim)
         # xyz of actions and proprio share one box: p -> 2 (p - low) / (high - low) - 1
         self.register_buffer("position_low", -torch.ones(3))
