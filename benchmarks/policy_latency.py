@@ -28,7 +28,7 @@ from tia_drake.policy.runtime import configure_torch
 
 GOAL_MS, LIMIT_MS = 10.0, 20.0
 BEFORE = {"encoder_downsample": 1, "num_inference_steps": 10, "timestep_spacing": "leading", "image_obs_steps": None,
-          "encoder_channels": [32, 64, 64, 64], "encoder_strides": [2, 2, 1, 1]}
+          "encoder_channels": [32, 64, 64, 64], "encoder_strides": [2, 2, 1, 1], "denoiser": "unet"}
 
 
 def traced_predict(model: DiffusionPolicy):

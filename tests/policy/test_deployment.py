@@ -18,6 +18,9 @@ from tia_drake.policy.modeling import DiffusionPolicy
 from tia_drake.policy.runtime import resolve_device
 from tia_drake.policy.train import train
 
+MLP = {"denoiser": "mlp", "mlp_width": 32, "mlp_depth": 2, "image_obs_steps": 1, "num_inference_steps": 3,
+       "timestep_spacing": "trailing"}
+
 
 def _observation(size: int = 32, seed: int = 0):
     g = torch.Generator().manual_seed(seed)
@@ -27,7 +30,8 @@ def _observation(size: int = 32, seed: int = 0):
 
 @pytest.mark.parametrize("fields", [{}, {"crop_fraction": 1.0, "encoder_downsample": 2, "num_inference_steps": 3},
                                     {"num_inference_steps": 1, "timestep_spacing": "trailing"},
-                                    {"image_obs_steps": 1, "num_inference_steps": 2, "timestep_spacing": "trailing"}])
+                                    {"image_obs_steps": 1, "num_inference_steps": 2, "timestep_spacing": "trailing"},
+                                    MLP])
 def test_onnx_sampler_computes_what_torch_computes(fields):
     """The whole sampler in onnxruntime gives torch's actions from the same noise (TINY crops off-centre sizes)."""
     model = DiffusionPolicy(PolicyConfig(**{**TINY, **fields})).eval()
@@ -60,7 +64,8 @@ def test_image_obs_steps_reads_only_the_newest_images():
 
 @pytest.mark.parametrize("fields", [{"num_inference_steps": 4},
                                     {"num_inference_steps": 1, "timestep_spacing": "trailing"},
-                                    {"image_obs_steps": 1, "num_inference_steps": 2, "timestep_spacing": "trailing"}])
+                                    {"image_obs_steps": 1, "num_inference_steps": 2, "timestep_spacing": "trailing"},
+                                    MLP])
 def test_a_saved_checkpoint_deploys_identical_actions(tmp_path, fields):
     model = DiffusionPolicy(PolicyConfig(**{**TINY, **fields})).eval()
     model.set_normalizer([-1, -1, 0], [1, 1, 1])

@@ -50,6 +50,9 @@ def test_config_rejects_inconsistent_values_by_name():
         PolicyConfig(crop_fraction=1.5)
     with pytest.raises(ConfigError, match="down_dims"):
         PolicyConfig(down_dims=[60, 128])
+    with pytest.raises(ConfigError, match="denoiser"):
+        PolicyConfig(denoiser="transformer")
+    assert PolicyConfig(denoiser="mlp", horizon=10).horizon == 10  # the mlp does not halve the horizon
     config = PolicyConfig(**TINY)
     assert PolicyConfig.from_json(config.to_json()) == config
     with pytest.raises(ConfigError, match="unknown"):
@@ -147,6 +150,36 @@ def test_model_overfits_two_episodes(tmp_path):
     for few in ((4, "leading"), (2, "trailing"), (1, "trailing")):
         gap = (plans[few][..., :3] - plans[10, "leading"][..., :3]).norm(dim=-1)
         assert float(gap.mean()) < 0.002 and float(gap.max()) < 0.006, few  # metres; 1 step: 1.4 / 5.1 mm
+
+
+def test_the_mlp_denoiser_plans_what_the_unet_plans_on_a_learned_set(tmp_path):
+    """Both denoisers trained alike on two episodes sample the demonstrated positions within 1 cm rms, and from
+    the same noise each other's plans within 8 mm mean, a tolerance an untrained mlp is far outside: the mlp,
+    sampled with three trailing steps, learns the U-Net's action distribution."""
+    rng = np.random.default_rng(0)
+    path = tmp_path / "two.zarr"
+    write_dataset(path, [_episode(rng, length=12, size=16), _episode(rng, length=12, size=16)], {"source": "test"})
+    base = dict(TINY, image_size=16, crop_fraction=1.0, encoder_channels=[8], encoder_strides=[1], image_feature_dim=8,
+                down_dims=[32, 64], train_steps=600, checkpoint_every=600, learning_rate=3e-3, warmup_steps=20,
+                ema_decay=0.9)
+    buffer = ReplayBuffer(path, 16)
+    sampler = SequenceSampler(buffer, [0, 1], 8, 2, 4)
+    batch = {k: torch.from_numpy(v) for k, v in sampler.sample(np.arange(len(sampler))).items()}
+    plans = {}
+    for name, fields in {"unet": {}, "mlp": {"denoiser": "mlp", "mlp_width": 64, "mlp_depth": 2,
+                                             "num_inference_steps": 3, "timestep_spacing": "trailing"}}.items():
+        train(path, tmp_path / name, PolicyConfig(**{**base, **fields}), progress=False)
+        model = load_policy(tmp_path / name / "checkpoint").eval()
+        plans[name] = model.predict_action(batch["image"], batch["tool_pose"],
+                                           torch.Generator().manual_seed(0))[..., :3]
+        rms = float(((plans[name] - batch["action"][..., :3]) ** 2).mean().sqrt())
+        assert rms < 0.01, (name, rms)  # metres
+    gap = (plans["mlp"] - plans["unet"]).norm(dim=-1)
+    assert float(gap.mean()) < 0.008 and float(gap.max()) < 0.03, (float(gap.mean()), float(gap.max()))
+    untrained = DiffusionPolicy(PolicyConfig(**{**base, **fields}))
+    untrained.set_normalizer(*buffer.position_bounds())
+    far = untrained.eval().predict_action(batch["image"], batch["tool_pose"], torch.Generator().manual_seed(0))
+    assert float((far[..., :3] - plans["unet"]).norm(dim=-1).mean()) > 0.05  # the tolerance tells them apart
 
 
 def test_save_load_gives_bit_identical_actions(tmp_path):

@@ -50,7 +50,13 @@ class PolicyConfig:
     # the encoder sees the crop average-pooled by this factor (a quarter of the pixels at 2)
     encoder_downsample: int = 1
     image_feature_dim: int = 64  # keypoints of the spatial softmax (2 numbers each) are projected to this
+    # the denoiser: unet (Chi's 1-D convolutional U-Net) | mlp (residual blocks on the flattened action horizon,
+    # each FiLM-conditioned as the U-Net's are): a tenth of the U-Net's operators, which on a CPU cost more
+    # than their arithmetic, so each DDIM step and each training step is cheaper
+    denoiser: str = "unet"
     down_dims: list[int] = field(default_factory=lambda: [64, 128, 256])  # 1-D U-Net channel widths
+    mlp_width: int = 512  # the mlp denoiser's hidden width
+    mlp_depth: int = 4  # its residual blocks
     kernel_size: int = 3  # 1-D convolution kernel (Chi's is 5; 3 is cheaper on a CPU)
     n_groups: int = 8  # GroupNorm groups in the U-Net
     diffusion_step_embed_dim: int = 128  # sinusoidal timestep embedding size
@@ -101,7 +107,9 @@ class PolicyConfig:
         check(self.n_action_steps >= 1, "n_action_steps", ">= 1")
         check(self.image_obs_steps is None or 1 <= self.image_obs_steps <= self.n_obs_steps, "image_obs_steps",
               f"null (all) or 1..n_obs_steps ({self.n_obs_steps})")
-        check(self.horizon % (2 ** (len(self.down_dims) - 1)) == 0, "horizon",
+        check(self.denoiser in ("unet", "mlp"), "denoiser", "unet | mlp")
+        check(self.mlp_width >= 16 and self.mlp_depth >= 1, "mlp_width", "a width >= 16 and mlp_depth >= 1 blocks")
+        check(self.denoiser != "unet" or self.horizon % (2 ** (len(self.down_dims) - 1)) == 0, "horizon",
               f"divisible by 2^(len(down_dims)-1) = {2 ** (len(self.down_dims) - 1)} (the U-Net halves it)")
         check(len(self.down_dims) >= 2 and all(d % self.n_groups == 0 for d in self.down_dims), "down_dims",
               f"two or more widths divisible by n_groups={self.n_groups}")

@@ -10,7 +10,9 @@ Shapes: B batch, To observation steps, T horizon, H = W image side, D = 9 (xyz +
   and bias from the condition), channels ``down_dims``, the time axis halved at each level.
   ``films`` and ``denoise`` split that in two, so sampling computes the FiLM terms of all DDIM
   steps in one batch (13 small matmuls, not 130).
-* ``DiffusionPolicy``: the encoder, the U-Net, the normaliser (positions to [-1, 1], rotation_6d
+* ``FilmMlp``: the same interface on the flattened horizon, ``mlp_depth`` FiLM-conditioned residual
+  blocks of ``mlp_width`` (config ``denoiser: mlp``).
+* ``DiffusionPolicy``: the encoder, the denoiser (U-Net or mlp), the normaliser (positions to [-1, 1], rotation_6d
   left as is) and the noise schedulers from ``diffusers`` (DDPM for training, DDIM for sampling,
   same betas). ``compute_loss(batch)`` and ``predict_action(obs)``, as in diffusion_policy.
 """
@@ -163,6 +165,51 @@ class ConditionalUnet1D(nn.Module):
         return self.denoise(sample, self.films(timestep, global_cond))
 
 
+class FilmMlpBlock(nn.Module):
+    """h + fc2(Mish(fc1(LayerNorm(h)) * scale + bias)), the scale and bias from the condition (FiLM)."""
+
+    def __init__(self, width: int, cond_dim: int):
+        super().__init__()
+        self.norm = nn.LayerNorm(width)
+        self.fc1 = nn.Linear(width, width)
+        self.act = nn.Mish()
+        self.fc2 = nn.Linear(width, width)
+        self.film = nn.Sequential(nn.Mish(), nn.Linear(cond_dim, 2 * width))
+
+    def forward(self, h, film):  # h [B, W], film [B, 2 W] = self.film(cond)
+        scale, bias = film.chunk(2, dim=-1)
+        return h + self.fc2(self.act(self.fc1(self.norm(h)) * scale + bias))
+
+
+class FilmMlp(nn.Module):
+    """The U-Net's interface (films, denoise) on the action horizon flattened: [B, T, D] -> [B, T * D] -> width,
+    `depth` FiLM blocks, back to [B, T, D]."""
+
+    def __init__(self, action_dim: int, horizon: int, global_cond_dim: int, width: int, depth: int,
+                 step_embed_dim: int):
+        super().__init__()
+        self.step_encoder = nn.Sequential(SinusoidalStepEmbedding(step_embed_dim),
+                                          nn.Linear(step_embed_dim, 4 * step_embed_dim), nn.Mish(),
+                                          nn.Linear(4 * step_embed_dim, step_embed_dim))
+        self.shape = (horizon, action_dim)
+        self.inp = nn.Linear(horizon * action_dim, width)
+        self.blocks = nn.ModuleList([FilmMlpBlock(width, step_embed_dim + global_cond_dim) for _ in range(depth)])
+        self.out = nn.Sequential(nn.LayerNorm(width), nn.Linear(width, horizon * action_dim))
+
+    def films(self, timestep, global_cond):  # [N], [N, C] -> [N, depth * 2 W]
+        cond = torch.cat([self.step_encoder(timestep), global_cond], dim=-1)
+        return torch.cat([block.film(cond) for block in self.blocks], dim=-1)
+
+    def denoise(self, sample, films):  # [B, T, D], [B, depth * 2 W] -> [B, T, D]
+        h = self.inp(sample.flatten(1))
+        for block, film in zip(self.blocks, films.chunk(len(self.blocks), dim=-1)):
+            h = block(h, film)
+        return self.out(h).reshape(-1, *self.shape)
+
+    def forward(self, sample, timestep, global_cond):
+        return self.denoise(sample, self.films(timestep, global_cond))
+
+
 class DiffusionPolicy(nn.Module):
     """Masked image + tool pose history -> a horizon of X_TaskTool actions.
 
@@ -176,8 +223,12 @@ class DiffusionPolicy(nn.Module):
         self.config = config
         self.encoder = ImageEncoder(config.encoder_channels, config.encoder_strides, config.image_feature_dim)
         self.cond_dim = config.image_steps * config.image_feature_dim + config.n_obs_steps * config.proprio_dim
-        self.unet = ConditionalUnet1D(config.action_dim, self.cond_dim, config.down_dims, config.kernel_size,
-                                      config.n_groups, config.diffusion_step_embed_dim)
+        if config.denoiser == "unet":  # named unet in the weights, as every checkpoint before the mlp has it
+            self.unet = ConditionalUnet1D(config.action_dim, self.cond_dim, config.down_dims, config.kernel_size,
+                                          config.n_groups, config.diffusion_step_embed_dim)
+        else:
+            self.mlp = FilmMlp(config.action_dim, config.horizon, self.cond_dim, config.mlp_width, config.mlp_depth,
+                               config.diffusion_step_embed_dim)
         # xyz of actions and proprio share one box: p -> 2 (p - low) / (high - low) - 1
         self.register_buffer("position_low", -torch.ones(3))
         self.register_buffer("position_high", torch.ones(3))
@@ -187,6 +238,11 @@ class DiffusionPolicy(nn.Module):
         self.sample_scheduler = DDIMScheduler(**kwargs, timestep_spacing=config.timestep_spacing)
         self._sampler = None  # the onnxruntime sampler for deployment (prepare_inference)
         self._plan = None  # DDIM timesteps and alphas (ddim_plan), computed on first use
+
+    @property
+    def denoiser(self) -> nn.Module:
+        """The network that maps noisy actions to clean ones (films / denoise): the U-Net or the mlp."""
+        return self.unet if self.config.denoiser == "unet" else self.mlp
 
     def prepare_inference(self) -> "DiffusionPolicy":
         """Eval mode, and the whole sampler of one observation exported to onnxruntime (policy/onnx_sampler.py),
@@ -252,7 +308,7 @@ class DiffusionPolicy(nn.Module):
         t = t.to(actions.device)
         noisy = self.train_scheduler.add_noise(actions, noise, t)
         target = noise if self.config.prediction_type == "epsilon" else actions
-        return F.mse_loss(self.unet(noisy, t, cond), target)
+        return F.mse_loss(self.denoiser(noisy, t, cond), target)
 
     def ddim_plan(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(timesteps, alpha_bar_t, alpha_bar_prev) of the DDIM sampler, from diffusers' scheduler.
@@ -292,8 +348,8 @@ class DiffusionPolicy(nn.Module):
         if self._plan is None:
             self._plan = self.ddim_plan()
         steps, alpha, alpha_prev = self._plan
-        films = self.unet.films(steps.to(device).repeat_interleave(b), cond.repeat(len(steps), 1))
+        films = self.denoiser.films(steps.to(device).repeat_interleave(b), cond.repeat(len(steps), 1))
         films = films.reshape(len(steps), b, -1)
         for k in range(len(steps)):
-            x = self.ddim_step(self.unet.denoise(x, films[k]), x, alpha[k], alpha_prev[k])
+            x = self.ddim_step(self.denoiser.denoise(x, films[k]), x, alpha[k], alpha_prev[k])
         return self.unnormalize(x).cpu()

@@ -69,10 +69,10 @@ class _Sampler(nn.Module):
         top = (side - crop) // 2
         x = image[0, c.n_obs_steps - c.image_steps:].permute(0, 3, 1, 2).float() / 127.5 - 1.0
         cond = m.join_condition(m.encode(x[:, :, top:top + crop, top:top + crop]), tool_pose)
-        films = m.unet.films(self.steps, cond.repeat(len(self.steps), 1))
+        films = m.denoiser.films(self.steps, cond.repeat(len(self.steps), 1))
         x = noise
         for k in range(len(self.steps)):
-            x = m.ddim_step(m.unet.denoise(x, films[k:k + 1]), x, self.alpha[k], self.alpha_prev[k])
+            x = m.ddim_step(m.denoiser.denoise(x, films[k:k + 1]), x, self.alpha[k], self.alpha_prev[k])
         return m.unnormalize(x)
 
 
