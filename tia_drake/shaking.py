@@ -38,7 +38,6 @@ _AXIS_VECTORS = {
 }
 
 
-
 @dataclass
 class ShakingChain:
     instance: ModelInstanceIndex

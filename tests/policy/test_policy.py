@@ -113,18 +113,26 @@ def test_sampler_pads_episode_edges_by_repeating_first_and_last_steps(dataset):
     np.testing.assert_allclose(sampler.start_weights(1.0, 4), 1.0 / len(sampler))
 
 
-def test_model_overfits_two_episodes(tmp_path):
-    """Trained on two short episodes, the loss on them (fixed noise and timesteps) falls >= 10x."""
+# the overfit tests' model: a learned set of two 12-step episodes of 16 px, 600 steps
+OVERFIT = {**TINY, "image_size": 16, "crop_fraction": 1.0, "encoder_channels": [8], "encoder_strides": [1],
+           "image_feature_dim": 8, "down_dims": [32, 64], "train_steps": 600, "checkpoint_every": 300,
+           "learning_rate": 3e-3, "warmup_steps": 20, "ema_decay": 0.9}
+
+
+def _two_episodes(tmp_path):
+    """(dataset path, replay buffer, every window of it as one batch) of two short episodes."""
     rng = np.random.default_rng(0)
     path = tmp_path / "two.zarr"
     write_dataset(path, [_episode(rng, length=12, size=16), _episode(rng, length=12, size=16)], {"source": "test"})
-    config = PolicyConfig(**{**TINY, "image_size": 16, "crop_fraction": 1.0, "encoder_channels": [8],
-                             "encoder_strides": [1],
-                             "image_feature_dim": 8, "down_dims": [32, 64], "train_steps": 600,
-                             "checkpoint_every": 300, "learning_rate": 3e-3, "warmup_steps": 20, "ema_decay": 0.9})
     buffer = ReplayBuffer(path, 16)
-    sampler = SequenceSampler(buffer, [0, 1], config.horizon, config.n_obs_steps, config.n_action_steps)
-    batch = {k: torch.from_numpy(v) for k, v in sampler.sample(np.arange(len(sampler))).items()}
+    sampler = SequenceSampler(buffer, [0, 1], OVERFIT["horizon"], OVERFIT["n_obs_steps"], OVERFIT["n_action_steps"])
+    return path, buffer, {k: torch.from_numpy(v) for k, v in sampler.sample(np.arange(len(sampler))).items()}
+
+
+def test_model_overfits_two_episodes(tmp_path):
+    """Trained on two short episodes, the loss on them (fixed noise and timesteps) falls >= 10x."""
+    path, buffer, batch = _two_episodes(tmp_path)
+    config = PolicyConfig(**OVERFIT)
 
     def loss(model):
         with torch.no_grad():
@@ -156,15 +164,8 @@ def test_the_mlp_denoiser_plans_what_the_unet_plans_on_a_learned_set(tmp_path):
     """Both denoisers trained alike on two episodes sample the demonstrated positions within 1 cm rms, and from
     the same noise each other's plans within 8 mm mean, a tolerance an untrained mlp is far outside: the mlp,
     sampled with three trailing steps, learns the U-Net's action distribution."""
-    rng = np.random.default_rng(0)
-    path = tmp_path / "two.zarr"
-    write_dataset(path, [_episode(rng, length=12, size=16), _episode(rng, length=12, size=16)], {"source": "test"})
-    base = dict(TINY, image_size=16, crop_fraction=1.0, encoder_channels=[8], encoder_strides=[1], image_feature_dim=8,
-                down_dims=[32, 64], train_steps=600, checkpoint_every=600, learning_rate=3e-3, warmup_steps=20,
-                ema_decay=0.9)
-    buffer = ReplayBuffer(path, 16)
-    sampler = SequenceSampler(buffer, [0, 1], 8, 2, 4)
-    batch = {k: torch.from_numpy(v) for k, v in sampler.sample(np.arange(len(sampler))).items()}
+    path, buffer, batch = _two_episodes(tmp_path)
+    base = {**OVERFIT, "checkpoint_every": 600}
     plans = {}
     for name, fields in {"unet": {}, "mlp": {"denoiser": "mlp", "mlp_width": 64, "mlp_depth": 2,
                                              "num_inference_steps": 3, "timestep_spacing": "trailing"}}.items():

@@ -114,13 +114,34 @@ class ConditionalResidualBlock1d(nn.Module):
         return self.block2(y) + self.skip(x)
 
 
-class ConditionalUnet1D(nn.Module):
-    def __init__(self, action_dim: int, global_cond_dim: int, down_dims: list[int], kernel: int, groups: int,
-                 step_embed_dim: int):
+class FilmDenoiser(nn.Module):
+    """What both denoisers share: the diffusion step's embedding, and the FiLM terms of every conditioned block
+    (`films`) apart from the denoising itself (`denoise`, the subclass's)."""
+
+    def __init__(self, step_embed_dim: int):
         super().__init__()
         self.step_encoder = nn.Sequential(SinusoidalStepEmbedding(step_embed_dim),
                                           nn.Linear(step_embed_dim, 4 * step_embed_dim), nn.Mish(),
                                           nn.Linear(4 * step_embed_dim, step_embed_dim))
+
+    def conditional_blocks(self) -> list[nn.Module]:  # each with a .film: cond -> its scale and bias
+        raise NotImplementedError
+
+    def films(self, timestep, global_cond):  # [N], [N, C] -> [N, sum of 2 C_out]: every block's FiLM scale and bias
+        cond = torch.cat([self.step_encoder(timestep), global_cond], dim=-1)
+        return torch.cat([block.film(cond) for block in self.conditional_blocks()], dim=-1)
+
+    def denoise(self, sample, films):  # [B, T, D], [B, sum of 2 C_out] -> [B, T, D]
+        raise NotImplementedError
+
+    def forward(self, sample, timestep, global_cond):  # [B, T, D], [B], [B, C] -> [B, T, D]
+        return self.denoise(sample, self.films(timestep, global_cond))
+
+
+class ConditionalUnet1D(FilmDenoiser):
+    def __init__(self, action_dim: int, global_cond_dim: int, down_dims: list[int], kernel: int, groups: int,
+                 step_embed_dim: int):
+        super().__init__(step_embed_dim)
         cond = step_embed_dim + global_cond_dim
         dims = [action_dim] + list(down_dims)
         self.down = nn.ModuleList()
@@ -141,10 +162,6 @@ class ConditionalUnet1D(nn.Module):
     def conditional_blocks(self) -> list[ConditionalResidualBlock1d]:
         return [m for m in self.modules() if isinstance(m, ConditionalResidualBlock1d)]
 
-    def films(self, timestep, global_cond):  # [N], [N, C] -> [N, sum of 2 C_out]: every block's FiLM scale and bias
-        cond = torch.cat([self.step_encoder(timestep), global_cond], dim=-1)
-        return torch.cat([block.film(cond) for block in self.conditional_blocks()], dim=-1)
-
     def denoise(self, sample, films):  # [B, T, D], [B, sum of 2 C_out] -> [B, T, D]
         sizes = [2 * block.block1[0].out_channels for block in self.conditional_blocks()]
         film = iter(films.split(sizes, dim=-1))  # same order as conditional_blocks(): down, mid, up
@@ -160,9 +177,6 @@ class ConditionalUnet1D(nn.Module):
             x = res2(res1(torch.cat([x, skips.pop()], dim=1), next(film)), next(film))
             x = up(x)
         return self.final(x).transpose(1, 2)
-
-    def forward(self, sample, timestep, global_cond):  # [B, T, D], [B], [B, C] -> [B, T, D]
-        return self.denoise(sample, self.films(timestep, global_cond))
 
 
 class FilmMlpBlock(nn.Module):
@@ -181,33 +195,26 @@ class FilmMlpBlock(nn.Module):
         return h + self.fc2(self.act(self.fc1(self.norm(h)) * scale + bias))
 
 
-class FilmMlp(nn.Module):
+class FilmMlp(FilmDenoiser):
     """The U-Net's interface (films, denoise) on the action horizon flattened: [B, T, D] -> [B, T * D] -> width,
     `depth` FiLM blocks, back to [B, T, D]."""
 
     def __init__(self, action_dim: int, horizon: int, global_cond_dim: int, width: int, depth: int,
                  step_embed_dim: int):
-        super().__init__()
-        self.step_encoder = nn.Sequential(SinusoidalStepEmbedding(step_embed_dim),
-                                          nn.Linear(step_embed_dim, 4 * step_embed_dim), nn.Mish(),
-                                          nn.Linear(4 * step_embed_dim, step_embed_dim))
+        super().__init__(step_embed_dim)
         self.shape = (horizon, action_dim)
         self.inp = nn.Linear(horizon * action_dim, width)
         self.blocks = nn.ModuleList([FilmMlpBlock(width, step_embed_dim + global_cond_dim) for _ in range(depth)])
         self.out = nn.Sequential(nn.LayerNorm(width), nn.Linear(width, horizon * action_dim))
 
-    def films(self, timestep, global_cond):  # [N], [N, C] -> [N, depth * 2 W]
-        cond = torch.cat([self.step_encoder(timestep), global_cond], dim=-1)
-        return torch.cat([block.film(cond) for block in self.blocks], dim=-1)
+    def conditional_blocks(self) -> list[FilmMlpBlock]:
+        return list(self.blocks)
 
     def denoise(self, sample, films):  # [B, T, D], [B, depth * 2 W] -> [B, T, D]
         h = self.inp(sample.flatten(1))
         for block, film in zip(self.blocks, films.chunk(len(self.blocks), dim=-1)):
             h = block(h, film)
         return self.out(h).reshape(-1, *self.shape)
-
-    def forward(self, sample, timestep, global_cond):
-        return self.denoise(sample, self.films(timestep, global_cond))
 
 
 class DiffusionPolicy(nn.Module):
