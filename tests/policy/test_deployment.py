@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 import torch
@@ -42,6 +43,18 @@ def test_onnx_sampler_computes_what_torch_computes(fields):
     assert model._sampler is not None
     torch.testing.assert_close(got, expected, atol=2e-5, rtol=0)
     assert not torch.equal(got, model.predict_action(image, pose, torch.Generator().manual_seed(4)))  # noise matters
+
+
+def test_the_shipped_hammer_recipe_deploys_what_torch_computes():
+    """The recipe `tia pipeline --task hammer` trains (full size, its own DDIM plan) samples in onnxruntime what
+    torch samples, at the recipe's image size."""
+    config = PolicyConfig.load(Path(__file__).resolve().parents[2] / "diagrams" / "policy_hammer.json")
+    model = DiffusionPolicy(config).eval()
+    model.set_normalizer([-0.3, -0.2, 0.0], [0.4, 0.3, 0.5])
+    image, pose = _observation(size=config.image_size)
+    expected = model.predict_action(image, pose, torch.Generator().manual_seed(3))
+    got = model.prepare_inference().predict_action(image, pose, torch.Generator().manual_seed(3))
+    torch.testing.assert_close(got, expected, atol=5e-5, rtol=0)
 
 
 def test_image_obs_steps_reads_only_the_newest_images():

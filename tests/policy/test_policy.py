@@ -145,17 +145,18 @@ def test_model_overfits_two_episodes(tmp_path):
     assert after <= before / 10.0, (before, after)
     assert result.steps == 600 and (tmp_path / "run" / "loss.png").stat().st_size > 1000
     # ... and sampling reproduces the demonstrated positions (DDIM from noise), with every step count the
-    # deployment might use; on a learned set 1-2 trailing steps plan within 2 mm (mean) of 10 leading steps
+    # deployment might use; on a learned set 1-4 trailing steps plan within 2 mm (mean) of 10 leading steps
     trained = load_policy(tmp_path / "run" / "checkpoint")
     plans = {}
-    for steps, spacing in ((10, "leading"), (4, "leading"), (2, "leading"), (2, "trailing"), (1, "trailing")):
+    for steps, spacing in ((10, "leading"), (4, "leading"), (2, "leading"), (4, "trailing"), (2, "trailing"),
+                           (1, "trailing")):
         model = DiffusionPolicy(dataclasses.replace(config, num_inference_steps=steps, timestep_spacing=spacing))
         model.load_state_dict(trained.state_dict())
         plans[steps, spacing] = model.eval().predict_action(batch["image"], batch["tool_pose"],
                                                             torch.Generator().manual_seed(0))
         rms = float(((plans[steps, spacing][..., :3] - batch["action"][..., :3]) ** 2).mean().sqrt())
         assert rms < 0.01, (steps, spacing, rms)  # metres
-    for few in ((4, "leading"), (2, "trailing"), (1, "trailing")):
+    for few in ((4, "leading"), (4, "trailing"), (2, "trailing"), (1, "trailing")):
         gap = (plans[few][..., :3] - plans[10, "leading"][..., :3]).norm(dim=-1)
         assert float(gap.mean()) < 0.002 and float(gap.max()) < 0.006, few  # metres; 1 step: 1.4 / 5.1 mm
 
