@@ -23,6 +23,7 @@ import dataclasses
 import hashlib
 import json
 import shutil
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -203,12 +204,15 @@ def _record_robot(request: PipelineRequest, out: Path, log) -> dict:
 
 
 def _process(request: PipelineRequest, out: Path, log) -> str:
+    start = time.perf_counter()
     summary, results = process(out / "demos", out / "dataset.zarr", quiet=True, jobs=request.jobs,
                                novel_views=request.novel_views, hand_fill="black" if request.masking else "none",
                                views=request.views, policy_view=request.view())
+    wall = time.perf_counter() - start
     table = score(results, None, out / "dataset.zarr")
-    log(f"process: {summary['steps']} steps in {summary['buffer_episodes']} runs, {summary['frames_lost']} frames lost")
-    return table
+    log(f"process: {summary['steps']} steps in {summary['buffer_episodes']} runs, {summary['frames_lost']} frames lost, "
+        f"{wall:.0f} s")
+    return f"Perceived in {wall:.0f} s ({request.jobs} jobs).\n\n{table}"
 
 
 def _train(request: PipelineRequest, out: Path, log) -> str:
@@ -232,10 +236,12 @@ def _train(request: PipelineRequest, out: Path, log) -> str:
         if last[0].isdigit() and int(last[0]) >= config.train_steps:
             log(f"train: {run} already trained {config.train_steps} steps")
             return f"{config.train_steps} steps (trained earlier); metrics in `train/metrics.csv`"
+    start = time.perf_counter()
     result = train(out / "dataset.zarr", run, config, resume=(run / "state").is_dir(), progress=False)
-    log(f"train: {result.steps} steps -> {run / 'checkpoint'}")
+    wall = time.perf_counter() - start  # the stage's, with loading and validation: what the user waits
+    log(f"train: {result.steps} steps in {wall:.0f} s -> {run / 'checkpoint'}")
     val = "-" if result.val_loss is None else f"{result.val_loss:.4g}"
-    return (f"{result.steps} steps, train loss {result.train_loss:.4g}, validation loss {val}, "
+    return (f"{result.steps} steps in {wall:.0f} s, train loss {result.train_loss:.4g}, validation loss {val}, "
             f"{result.samples_per_s:.0f} samples/s")
 
 
