@@ -210,8 +210,8 @@ def _process(request: PipelineRequest, out: Path, log) -> str:
                                views=request.views, policy_view=request.view())
     wall = time.perf_counter() - start
     table = score(results, None, out / "dataset.zarr")
-    log(f"process: {summary['steps']} steps in {summary['buffer_episodes']} runs, {summary['frames_lost']} frames lost, "
-        f"{wall:.0f} s")
+    log(f"process: {summary['steps']} steps in {summary['buffer_episodes']} runs, "
+        f"{summary['frames_lost']} frames lost, {wall:.0f} s")
     return f"Perceived in {wall:.0f} s ({request.jobs} jobs).\n\n{table}"
 
 
