@@ -76,6 +76,7 @@ def test_image_obs_steps_reads_only_the_newest_images():
 
 
 @pytest.mark.parametrize("fields", [{"num_inference_steps": 4},
+                                    {"image_obs_steps": 1, "num_inference_steps": 4, "timestep_spacing": "trailing"},
                                     {"num_inference_steps": 1, "timestep_spacing": "trailing"},
                                     {"image_obs_steps": 1, "num_inference_steps": 2, "timestep_spacing": "trailing"},
                                     MLP])
