@@ -25,6 +25,7 @@ def make_parser() -> argparse.ArgumentParser:
     _add_novel_view_quality(sub)
     _add_train_segmenter(sub)
     _add_train(sub)
+    _add_ship(sub)
     _add_oracle(sub)
     add_evaluate(sub)
     add_pipeline(sub)
@@ -136,6 +137,15 @@ def _add_train(sub) -> None:
                     help="train on the CPU (default), a CUDA GPU, or a GPU where torch sees one (auto)")
     tr.add_argument("--quiet", action="store_true", help="no progress bar")
     tr.set_defaults(module="train")
+
+
+def _add_ship(sub) -> None:
+    ship = sub.add_parser("ship", help="a pipeline run's policy as a folder to commit (models/policies/<task>)")
+    ship.add_argument("run", help="a `tia pipeline` run folder, trained and evaluated (train/, scenario.yaml)")
+    ship.add_argument("--out", required=True, help="the folder to write, e.g. models/policies/hammer")
+    ship.add_argument("--half", action="store_true",
+                      help="store float16 weights: half the size, but evaluate it again (docs/decisions.md)")
+    ship.set_defaults(module="ship")
 
 
 def _add_oracle(sub) -> None:

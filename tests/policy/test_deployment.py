@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from safetensors.torch import load_file
 
 from tests.policy.test_policy import TINY, dataset  # noqa: F401  (the fixture)
 from tia_drake.config import ConfigError
@@ -139,3 +140,47 @@ def test_devices_resolve_or_name_the_problem():
         with pytest.raises(ConfigError, match="no CUDA GPU"):
             resolve_device("cuda")
 
+
+
+def test_a_half_checkpoint_stores_float16_weights_and_exact_normaliser(tmp_path):
+    """half=True: the network's weights as float16 in the file (half the bytes), the normaliser's buffers as float32
+    and exact, and the loaded policy's plans within a millimetre of the float32 model's from the same noise."""
+    torch.manual_seed(0)  # the tolerance is for these weights: another random TINY model can sit 1.4 mm off
+    model = DiffusionPolicy(PolicyConfig(**TINY)).eval()
+    model.set_normalizer([-0.3, -0.2, 0.0], [0.4, 0.3, 0.5123456])
+    save_checkpoint(tmp_path / "full", model)
+    save_checkpoint(tmp_path / "half", model, half=True)
+    stored = load_file(str(tmp_path / "half" / "model.safetensors"))
+    parameters = {name for name, _ in model.named_parameters()}
+    assert {stored[k].dtype for k in parameters} == {torch.float16}
+    assert stored["position_high"].dtype == torch.float32 and torch.equal(stored["position_high"], model.position_high)
+    size = {k: (tmp_path / k / "model.safetensors").stat().st_size for k in ("full", "half")}
+    assert size["half"] < 0.6 * size["full"]
+    image, pose = _observation(seed=2)
+    full = model.predict_action(image, pose, torch.Generator().manual_seed(7))
+    half = load_policy(tmp_path / "half").predict_action(image, pose, torch.Generator().manual_seed(7))
+    assert next(load_policy(tmp_path / "half").parameters()).dtype == torch.float32  # computes in float32
+    assert float((half[..., :3] - full[..., :3]).abs().max()) < 1e-3  # metres
+    assert not torch.equal(half, full)  # the weights were rounded: the check above is not vacuous
+
+
+def test_ship_writes_a_run_folder_as_a_policy_folder_and_names_what_is_missing(tmp_path):
+    run = tmp_path / "run"
+    torch.manual_seed(0)
+    model = DiffusionPolicy(PolicyConfig(**TINY)).eval()
+    model.set_normalizer([-1, -1, 0], [1, 1, 1])
+    save_checkpoint(run / "train" / "checkpoint", model, {"step": 40, "dataset": str(tmp_path / "data.zarr")})
+    (run / "train" / "pipeline.json").write_text(json.dumps({"dataset_sha256": "ab" * 32}))
+    out = tmp_path / "policies" / "tiny"
+    missing = subprocess.run(_tia("ship", str(run), "--out", str(out)), capture_output=True, text=True)
+    assert missing.returncode == 2 and "scenario.yaml: not found" in missing.stderr and not out.exists()
+    (run / "scenario.yaml").write_text("robot: ur5e\n")
+    done = subprocess.run(_tia("ship", str(run), "--out", str(out), "--half"), capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert (out / "scenario.yaml").read_text() == "robot: ur5e\n"
+    provenance = json.loads((out / "normalizer.json").read_text())
+    assert provenance["step"] == 40 and provenance["dataset_sha256"] == "ab" * 32
+    assert str(tmp_path) not in (out / "normalizer.json").read_text()  # the run's own paths stay behind
+    image, pose = _observation(seed=3)
+    shipped = load_policy(out).predict_action(image, pose, torch.Generator().manual_seed(1))
+    assert float((shipped - model.predict_action(image, pose, torch.Generator().manual_seed(1))).abs().max()) < 2e-3

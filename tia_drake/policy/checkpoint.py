@@ -30,16 +30,23 @@ class CheckpointError(TiaError, ValueError):
     """A checkpoint or training state that is missing or does not match."""
 
 
-def _state(model: DiffusionPolicy) -> dict[str, torch.Tensor]:
-    return {k: v.detach().cpu().contiguous().clone() for k, v in model.state_dict().items()}
+def _state(model: DiffusionPolicy, half: bool = False) -> dict[str, torch.Tensor]:
+    """The state dict on the CPU; with `half`, the network's weights as float16 (the normaliser's buffers stay
+    float32: a position bound in metres in float16 is off by up to a quarter of a millimetre)."""
+    weights = {name for name, _ in model.named_parameters()}
+    return {k: (v.half() if half and k in weights else v).detach().cpu().contiguous().clone()
+            for k, v in model.state_dict().items()}
 
 
-def save_checkpoint(folder: str | Path, model: DiffusionPolicy, metadata: dict | None = None) -> Path:
-    """Writes the model's checkpoint folder atomically (replacing an older one)."""
+def save_checkpoint(folder: str | Path, model: DiffusionPolicy, metadata: dict | None = None,
+                    half: bool = False) -> Path:
+    """Writes the model's checkpoint folder atomically (replacing an older one); `half` stores the weights as
+    float16 (a shipped checkpoint: half the size; loading casts them back to float32)."""
     folder = Path(folder)
     tmp = temporary_folder(folder)
     try:
-        save_file(_state(model), str(tmp / "model.safetensors"), metadata={"format": "tia_drake.diffusion_policy"})
+        save_file(_state(model, half), str(tmp / "model.safetensors"),
+                  metadata={"format": "tia_drake.diffusion_policy"})
         (tmp / "config.json").write_text(model.config.to_json() + "\n")
         normalizer = {"position_low": model.position_low.tolist(), "position_high": model.position_high.tolist(),
                       "rotation_6d": "identity", **(metadata or {})}
