@@ -166,3 +166,22 @@ def test_unplaced_candidates_score_exactly_the_iou_of_their_silhouettes_where_th
         np.testing.assert_allclose(R @ model.centroid + t, centre, atol=1e-12)
         assert score == _mean_iou(model, R, t, cameras, evidence, hidden, Ks[0], small)
     assert np.argmax(scores) == 4
+
+
+def test_the_fit_kernels_rotation_vector_inverts_rodrigues_up_to_a_half_turn():
+    from tia_drake.perception.fit_kernel import rotation, rotation_vector
+
+    rng = np.random.default_rng(3)
+    axes = rng.normal(size=(40, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    angles = np.r_[rng.uniform(0, np.pi, 34), 1e-9, 1e-4, np.pi - 1e-6, np.pi - 1e-3, 2.0, 3.0]
+    for axis, angle in zip(axes, angles):
+        r = angle * axis
+        R = rotation(r)
+        np.testing.assert_allclose(R, Rotation.from_rotvec(r).as_matrix(), atol=1e-12)
+        found = rotation_vector(R)
+        if angle < np.pi - 1e-5:
+            np.testing.assert_allclose(found, r, atol=1e-7)
+            np.testing.assert_allclose(found, Rotation.from_matrix(R).as_rotvec(), atol=1e-7)
+        else:  # near a half turn the vector's sign is arbitrary
+            np.testing.assert_allclose(rotation(found), R, atol=1e-7)

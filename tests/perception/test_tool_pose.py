@@ -102,20 +102,32 @@ def test_the_contour_fit_places_a_change_masks_edge_within_its_pixels():
 
 
 def test_a_grip_outside_the_hand_is_pulled_to_the_nearest_hand_pixel():
-    from tia_drake.perception.contour_fit import _grip_pairs, nearest_occluder_pixel
+    from tia_drake.perception.contour_fit import nearest_maps, nearest_occluder_pixel
+    from tia_drake.perception.fit_kernel import _round_pairs
+    from tia_drake.perception.silhouette import DRAWN_GROW
 
+    model = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hammer"))
     hand = np.zeros((480, 640), bool)
     hand[200:260, 300:340] = True  # the hand: x 300..339, y 200..259
     view = SilhouetteView(K, np.eye(4), np.zeros_like(hand), hand)
-    nearest = nearest_occluder_pixel(view)
-    X = np.eye(4)
-    grip = np.array([(250.0 - K[0, 2]) / K[0, 0], (230.0 - K[1, 2]) / K[1, 1], 1.0])  # seen at (250, 230)
-    points, targets, normals = _grip_pairs(view, nearest, X, grip, weight=5)
+    nearest = nearest_maps([nearest_occluder_pixel(view)], hand.shape)
+    X = pose([0, 0, 0], [0.0, 0.0, 1.0])  # the tool a metre in front of the camera (task frame = camera frame)
+    outline = np.array([[5.0, 5.0]])  # one outline pixel, out of every contour point's reach: only the grip pairs
+
+    def grip_pairs(pixel):
+        grip = transform(np.linalg.inv(X), np.array([[(pixel[0] - K[0, 2]) / K[0, 0],
+                                                       (pixel[1] - K[1, 2]) / K[1, 1], 1.0]]))[0]
+        view_, points, targets, normals, _, _ = _round_pairs(
+            X, model.vertices, model.faces, model.edges, model.edge_faces, model.face_normals, model.face_centres,
+            np.eye(4)[None], K[None], hand[None], outline, np.array([[1.0, 0.0]]), np.array([0, 1]), 0.5, 0.001,
+            DRAWN_GROW, grip, 5, nearest, 1)
+        return points, targets, normals
+
+    points, targets, normals = grip_pairs((250.0, 230.0))
     assert len(points) == 5
     np.testing.assert_allclose(targets[0], [300.0, 230.0])  # the hand's left edge, straight across
     np.testing.assert_allclose(normals[0], [-1.0, 0.0], atol=1e-9)  # the offset points away from the hand
-    inside = np.array([(320.0 - K[0, 2]) / K[0, 0], (230.0 - K[1, 2]) / K[1, 1], 1.0])
-    assert _grip_pairs(view, nearest, X, inside, weight=5) is None  # held: no pull
+    assert len(grip_pairs((320.0, 230.0))[0]) == 0  # held: no pull
     no_hand = SilhouetteView(K, np.eye(4), np.zeros_like(hand), np.zeros_like(hand))
     assert nearest_occluder_pixel(no_hand) is None
 

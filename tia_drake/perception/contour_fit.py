@@ -17,14 +17,12 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from tia_drake.perception.kernels import nearest_within, normal_equations, visible_contour
-from tia_drake.perception.silhouette import DRAWN_GROW, MeshModel, project, render_silhouette, transform
+from tia_drake.perception.fit_kernel import icp
+from tia_drake.perception.silhouette import DRAWN_GROW, MeshModel, render_silhouette, transform
 
 HALF_PIXEL = 0.5  # a binary mask's edge lies this far outside the centres of its outermost pixels
 INNER_PX = 2.0  # a pixel's cover is its contrast over that of the pixel this far inside the outline
-MIN_REACH_PX = 3.0
 
 
 @dataclass(frozen=True)
@@ -76,63 +74,12 @@ def _outline(view: SilhouetteView, margin: int = 2, pad: int = 8) -> tuple[np.nd
     return np.stack([x, y], axis=1) + offset[:, None] * normal, normal.astype(float)
 
 
-def _pose(x: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:
-    """X0 moved by a rotation vector x[:3] about the tool point `centre_T` and a translation x[3:] (task frame)."""
-    R = _rotation(x[:3])
-    X = X0.copy()
-    c = transform(X0, centre_T[None])[0]
-    X[:3, :3] = R @ X0[:3, :3]
-    X[:3, 3] = R @ (X0[:3, 3] - c) + c + x[3:]
-    return X
-
-
-def _rotation(r: np.ndarray) -> np.ndarray:
-    """The rotation matrix of rotation vector r (Rodrigues)."""
-    angle = float(np.sqrt(r @ r))
-    if angle < 1e-12:
-        return np.eye(3)
-    k = r / angle
-    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * cross + (1.0 - np.cos(angle)) * (cross @ cross)
-
-
 class _Cameras:
     """The views' X_CameraTask [V, 4, 4] and K [V, 3, 3], as the kernels take them."""
 
     def __init__(self, views: list[SilhouetteView]):
         self.X_CameraTask = np.stack([np.linalg.inv(v.X_TaskCamera) for v in views])
         self.K = np.stack([np.asarray(v.K, float) for v in views])
-
-
-def _gauss_newton_step(pairs, X: np.ndarray, centre_T: np.ndarray, scale_px: float, slide: float, prior,
-                       cameras: _Cameras):
-    """One robust (soft-L1 weighted) Gauss-Newton step of the pose update [rotation vector about the tool
-    point `centre_T`, translation] (task frame) for the pairs (view index, model points, outline points,
-    outline normals): a pair's residual is its pixel offset across the outline and `slide` times its offset
-    along it (0: point to line, a point may slide along the outline; 1: point to point). `prior`, None or
-    (weights [6], the pose's offset from the start [6]): a pull back to the start. Returns the step and the
-    offsets across the outline [n] in pixels. `pairs`: _packed."""
-    index, points, targets, normals = pairs
-    H, g, residuals = normal_equations(points, targets, normals, index, X, cameras.X_CameraTask, cameras.K,
-                                       transform(X, centre_T[None])[0], float(scale_px), float(slide))
-    if prior is not None:
-        weights, offset = prior
-        H += np.diag(weights)
-        g += weights * offset
-    delta = -np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(6), g)
-    return delta, residuals
-
-
-def _packed(pairs) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per-view pairs (view index, model points, outline points, normals) as the kernel's four arrays."""
-    index = np.concatenate([np.full(len(p[1]), p[0]) for p in pairs])
-    return (index, *(np.ascontiguousarray(np.concatenate([p[j] for p in pairs]), float) for j in (1, 2, 3)))
-
-
-def _offset(X: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:
-    """[rotation vector, translation of the tool point `centre_T`] (task frame) that takes X0 to X."""
-    r = Rotation.from_matrix(X[:3, :3] @ X0[:3, :3].T).as_rotvec()
-    return np.concatenate([r, transform(X, centre_T[None])[0] - transform(X0, centre_T[None])[0]])
 
 
 def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteView) -> float:
@@ -154,38 +101,36 @@ def nearest_occluder_pixel(view: SilhouetteView) -> np.ndarray | None:
     return np.stack([xs, ys], axis=1)[labels - 1]  # labels number the occluder pixels in raster order from 1
 
 
-def _grip_pairs(view: SilhouetteView, nearest: np.ndarray | None, X: np.ndarray, grip: np.ndarray, weight: int):
-    """A grip outside the hand in this view: the grip point paired `weight` times with the nearest hand pixel
-    (normal: the way to it); inside the hand (or no hand seen) nothing."""
-    uv = project(view.K, transform(np.linalg.inv(view.X_TaskCamera) @ X, grip[None]))[0]
-    h, w = view.occluder_mask.shape
-    if nearest is None or not (0 <= uv[0] < w and 0 <= uv[1] < h):
-        return None
-    target = nearest[int(uv[1]), int(uv[0])].astype(float)
-    offset = uv - target
-    if np.linalg.norm(offset) <= 2.0:
-        return None
-    normal = offset / np.linalg.norm(offset)
-    return np.repeat(grip[None], weight, 0), np.repeat(target[None], weight, 0), np.repeat(normal[None], weight, 0)
+def nearest_maps(nearest: list, shape) -> np.ndarray:
+    """[V, H, W, 2] int32: the views' nearest_occluder_pixel maps as the fit kernel takes them (-1 throughout
+    for a view without one)."""
+    maps = np.full((len(nearest), *shape, 2), -1, np.int32)
+    for v, found in enumerate(nearest):
+        if found is not None:
+            maps[v] = found
+    return maps
 
 
 def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.ndarray, iterations: int = 30,
                  reach_px: float = 20.0, scale_px: float = 0.7, spacing: float = 0.001, refine: int = 8,
                  grip: np.ndarray | None = None, grip_weight: int = 20, nearest=None,
                  prior_pairs: float = 0.0, anchor: np.ndarray | None = None,
-                 settle: tuple[float, float] = (1e-5, 5e-6), coarse: tuple[float, float] = (0.0, 0.0)) -> ContourFit:
+                 settle: tuple[float, float] = (1e-5, 5e-6), coarse: tuple[float, float] = (0.0, 0.0),
+                 coarse_stride: int = 1) -> ContourFit:
     """The fitted pose from X_TaskTool. `grip`, a tool-frame point the hand holds (the occluder): where it
     projects outside the hand mask it is pulled to the nearest hand pixel, as `grip_weight` outline pairs.
-    `nearest`: per view nearest_occluder_pixel of it, where the caller has it already (the same hand mask
-    for every fit of a frame). `prior_pairs`: a pull back to X_TaskTool as strong as that many outline pairs
-    a pixel off where a turn moves a point at the model's radius (or a shift moves the tool) by a pixel, in the
-    point-to-line steps: a turn the outline barely sees (a round rod's roll) ends near the start, one it sees
-    is hardly slowed; towards `anchor` instead of the start where given. `settle` (rad, m): a round of
-    three steps that moves the pose less than this ends its phase; `coarse`, the same for the point-to-point
-    phase once its reach is down to MIN_REACH_PX (where the re-pairing of pixels keeps it jittering)."""
+    `nearest`: per view nearest_occluder_pixel of it (or nearest_maps of those), where the caller has it already
+    (the same hand mask for every fit of a frame). `prior_pairs`: a pull back to X_TaskTool as strong as that
+    many outline pairs a pixel off where a turn moves a point at the model's radius (or a shift moves the tool)
+    by a pixel, in the point-to-line steps: a turn the outline barely sees (a round rod's roll) ends near the
+    start, one it sees is hardly slowed; towards `anchor` instead of the start where given. `settle` (rad, m):
+    a round of three steps that moves the pose less than this ends its phase; `coarse`, the same for the
+    point-to-point phase once its reach is down to MIN_REACH_PX (where the re-pairing of pixels keeps it
+    jittering). `coarse_stride`: that phase pairs every such outline pixel, and contour points that much
+    further apart (fit_kernel.icp)."""
     outlines = [_outline(v) for v in views]
     if grip is None:
-        nearest = [None] * len(views)
+        nearest = np.full((len(views), 1, 1, 2), -1, np.int32)
     elif nearest is None:
         nearest = [nearest_occluder_pixel(v) for v in views]
     X = np.array(X_TaskTool, float)
@@ -196,52 +141,16 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
                                             1e-3) for v in views])
         weights = prior_pairs * px_per_m**2 * np.r_[[model.radius**2] * 3, [1.0] * 3]
     cameras = _Cameras(views)
-    rms, inliers = float("nan"), 0.0
-    # first each pair's whole offset counts (point to point: a wide basin), with a shrinking reach, until
-    # the pose settles; then, up to `refine` more times, only the offset across the outline (point to line),
-    # so the pairing's sideways slack along a straight edge biases nothing
-    slide, it, refining = 1.0, 0, 0
-    while True:
-        reach = max(reach_px * (0.7 ** it), MIN_REACH_PX) if slide else MIN_REACH_PX
-        pairs, matched, total = [], 0, 0  # pairs per view: (view index, model points, outline points, normals)
-        for v, (view, (points, normals), hand) in enumerate(zip(views, outlines, nearest)):
-            if not len(points):
-                continue
-            P, uv = visible_contour(model.vertices, model.faces, model.edges, model.edge_faces, model.face_normals,
-                                    model.face_centres, cameras.X_CameraTask[v] @ X, cameras.K[v],
-                                    view.occluder_mask, spacing, DRAWN_GROW)
-            total += len(P)
-            k, _ = nearest_within(uv, points, reach)
-            ok = k >= 0
-            matched += ok.sum()
-            found = [(P[ok], points[k[ok]], normals[k[ok]])]
-            # the other side: every outline pixel pulls its nearest projected contour point
-            k2, _ = nearest_within(points, uv, reach)
-            ok2 = k2 >= 0
-            found.append((P[k2[ok2]], points[ok2], normals[ok2]))
-            held = None if grip is None else _grip_pairs(view, hand, X, grip, grip_weight)
-            if held is not None:
-                found.append(held)
-            pairs.append((v, *(np.concatenate(part) for part in zip(*found))))
-        inliers = matched / max(total, 1)
-        if not pairs or sum(len(p[1]) for p in pairs) < 12:
-            break
-        step, packed = np.zeros(6), _packed(pairs)
-        for _ in range(3):  # Gauss-Newton steps with these pairs
-            # the pull back to the start acts in the point-to-line steps only, once the fit is in its basin: a
-            # pull from the first step on holds a fast move (a golf club's kick) back out of it
-            prior = None if weights is None or slide else (weights, _offset(X, X0, model.centroid))
-            delta, r = _gauss_newton_step(packed, X, model.centroid, scale_px, slide, prior, cameras)
-            X = _pose(delta, X, model.centroid)
-            step += np.abs(delta)
-        good = np.abs(r) < 3 * scale_px
-        rms = float(np.sqrt(np.mean(r[good] ** 2))) if good.any() else float("nan")
-        settled = np.linalg.norm(step[:3]) < settle[0] and np.linalg.norm(step[3:]) < settle[1]
-        near = reach <= MIN_REACH_PX and np.linalg.norm(step[:3]) < coarse[0] and np.linalg.norm(step[3:]) < coarse[1]
-        it, refining = it + 1, refining + (slide == 0.0)
-        if slide and (settled or near or it >= iterations):
-            slide = 0.0
-        elif not slide and (settled or refining >= refine):
-            break
+    starts = np.cumsum([0] + [len(points) for points, _ in outlines])
+    outline = np.ascontiguousarray(np.concatenate([points for points, _ in outlines]).reshape(-1, 2), float)
+    across = np.ascontiguousarray(np.concatenate([normals for _, normals in outlines]).reshape(-1, 2), float)
+    occluders = np.stack([v.occluder_mask.astype(bool) for v in views])
+    maps = nearest if isinstance(nearest, np.ndarray) else nearest_maps(nearest, occluders.shape[1:])
+    X, rms, inliers = icp(X, X0, np.zeros(6) if weights is None else weights, model.vertices, model.faces,
+                          model.edges, model.edge_faces, model.face_normals, model.face_centres, model.centroid,
+                          cameras.X_CameraTask, cameras.K, occluders, outline, across, starts,
+                          np.zeros(3) if grip is None else np.asarray(grip, float), 0 if grip is None else grip_weight,
+                          maps, iterations, float(reach_px), float(scale_px), float(spacing),
+                          DRAWN_GROW, refine, *map(float, settle), *map(float, coarse), int(coarse_stride))
     iou = float(np.mean([silhouette_iou(model, X, v) for v in views]))
     return ContourFit(X, rms, float(inliers), iou)

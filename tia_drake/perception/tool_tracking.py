@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from tia_drake.perception.contour_fit import SilhouetteView, fit_contours, nearest_occluder_pixel
+from tia_drake.perception.contour_fit import SilhouetteView, fit_contours, nearest_maps, nearest_occluder_pixel
 from tia_drake.perception.evidence import CHANGED_LEVELS, ToolEvidence
 from tia_drake.perception.global_search import GlobalSearch
 from tia_drake.perception.kernels import channel_difference
@@ -71,11 +71,13 @@ class TrackerConfig:
     hop_refits: int = 3  # of the turns, this many refit
     prior_pairs: float = 0.5  # the pull of a fit back to its neighbour's pose, as that many outline pairs
     rebackground_px: int = 200  # 0: one background; else tracked again where it moved this many pixels
+    hint_alone: bool = False  # tracked again, a frame that fitted well starts from its own pose only
     fit_iterations: int = 12  # point-to-point pairings of a fit before its point-to-line ones
     settle_rad: float = 2e-4  # a fit's phase ends where three steps turn the tool less than this ...
     settle_m: float = 2e-5  # ... and move it less than this
     coarse_rad: float = 0.0  # the point-to-point phase ends (at its least reach) on a round under this ...
     coarse_m: float = 0.0  # ... and this
+    coarse_stride: int = 1  # the point-to-point phase pairs every such outline pixel (contour points as sparse)
 
 
 class ToolTracker(GlobalSearch):
@@ -153,13 +155,15 @@ class ToolTracker(GlobalSearch):
         prior = 0.0 if anchor is None else self.prior_pairs
         if self.held is None:
             return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, prior_pairs=prior, anchor=anchor,
-                                         settle=self.settle, coarse=self.coarse))
+                                         settle=self.settle, coarse=self.coarse,
+                                         coarse_stride=self.config.coarse_stride))
         # the hand's nearest-pixel map, once per hand mask (a frame's fits all share it)
         if self._nearest is None or any(a is not b for a, b in zip(self._nearest[0], hands)):
-            self._nearest = (list(hands), [nearest_occluder_pixel(SilhouetteView(K, X_TC, hand, hand))
-                                           for K, X_TC, hand in zip(Ks, X_TaskCameras, hands)])
+            self._nearest = (list(hands), nearest_maps([nearest_occluder_pixel(SilhouetteView(K, X_TC, hand, hand))
+                                                        for K, X_TC, hand in zip(Ks, X_TaskCameras, hands)],
+                                                       hands[0].shape))
         return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, grip=self.held[0], settle=self.settle,
-                                     coarse=self.coarse,
+                                     coarse=self.coarse, coarse_stride=self.config.coarse_stride,
                                      nearest=self._nearest[1], prior_pairs=prior, anchor=anchor))
 
     # -- global initialisation ----------------------------------------------------------------
@@ -341,8 +345,9 @@ class ToolTracker(GlobalSearch):
                 continue
             cams = [X_TaskCamera[v, t] for v in range(V)]
             best, best_iou, how = None, -1.0, TRACKED
-            tries = [(X0, trusted(t - 1)) for X0 in starts(t, 1)]
-            if hints is not None and hints.status[t] != LOST and hints.iou[t] >= self.good_iou:
+            hinted = hints is not None and hints.status[t] != LOST and hints.iou[t] >= self.good_iou
+            tries = [] if hinted and self.config.hint_alone else [(X0, trusted(t - 1)) for X0 in starts(t, 1)]
+            if hinted:
                 tries.append((hints.X_TaskTool[t], hints.X_TaskTool[t]))  # anchored to itself: a neighbour a strike
             images, hands, near, contrasts, others = observe(t, 1, [X0 for X0, _ in tries])
             for X0, anchor in tries:  # away would drag it back
