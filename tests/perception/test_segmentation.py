@@ -200,3 +200,29 @@ def test_the_background_is_numpys_masked_median_value_for_value():
             todo &= ~free
         np.testing.assert_array_equal(background(frames, *masks, least=least), expected.astype(np.uint8))
         np.testing.assert_array_equal(background(frames), np.median(sub, axis=0).astype(np.uint8))
+
+
+def test_a_background_worked_out_only_where_a_mask_was_added_is_the_whole_computation():
+    """The tracker's second background (the tracked tool's cover joined to every mask) is worked out only where
+    that cover is ever set (tool_tracking._as_before); elsewhere it keeps the first one's value. Against the
+    full computation, after a lax first background (the hand alone) and after a strict one (two masks, a tenth)."""
+    from tia_drake.perception.segmentation import background
+    from tia_drake.perception.tool_tracking import _as_before
+
+    rng = np.random.default_rng(3)
+    for count in (12, 30, 50):
+        frames = rng.integers(0, 256, (count, 24, 32, 3), dtype=np.uint8)
+        hand = rng.random((count, 24, 32)) < rng.random((24, 32))  # some pixels nearly always covered
+        added = np.zeros_like(hand)
+        added[:, 5:15, 8:20] = rng.random((count, 10, 12)) < 0.3
+        colour = rng.random((count, 24, 32)) < 0.2
+        lax = background(frames, hand)
+        np.testing.assert_array_equal(
+            background(frames, hand | added, hand, least=0.1, known=(lax, _as_before(added, hand, True))),
+            background(frames, hand | added, hand, least=0.1))
+        strict = background(frames, hand | colour, hand, least=0.1)
+        np.testing.assert_array_equal(
+            background(frames, hand | added | colour, hand | added, hand, least=0.1,
+                       known=(strict, _as_before(added, hand, False))),
+            background(frames, hand | added | colour, hand | added, hand, least=0.1))
+        assert _as_before(added, hand, False).sum() < 24 * 32  # the shortcut was taken somewhere

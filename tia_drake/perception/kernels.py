@@ -361,15 +361,52 @@ def visible_contour(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, 
 
 
 @numba.njit(cache=True, nogil=True)
-def masked_median(frames: np.ndarray, masks: np.ndarray, need: float) -> np.ndarray:
+def _lower_median(values: np.ndarray, count: int) -> int:
+    """The mean (rounded down) of the two middle values of values[:count], which it reorders: a quickselect
+    of the lower middle, then the least value above it."""
+    k = (count - 1) // 2
+    lo, hi = 0, count - 1
+    while lo < hi:
+        pivot = values[(lo + hi) // 2]
+        i, j = lo, hi
+        while i <= j:
+            while values[i] < pivot:
+                i += 1
+            while values[j] > pivot:
+                j -= 1
+            if i <= j:
+                values[i], values[j] = values[j], values[i]
+                i += 1
+                j -= 1
+        if k <= j:
+            hi = j
+        elif k >= i:
+            lo = i
+        else:
+            break
+    low = values[k]
+    if count % 2:
+        return low
+    high = values[k + 1]
+    for s in range(k + 2, count):
+        if values[s] < high:
+            high = values[s]
+    return (low + high) // 2
+
+
+@numba.njit(cache=True, nogil=True)
+def masked_median(frames: np.ndarray, masks: np.ndarray, need: float, known: np.ndarray,
+                  todo: np.ndarray) -> np.ndarray:
     """uint8 [H, W, C]: per pixel and channel the median (the two middle values' mean, rounded down) over the
     frames [N, H, W, C] that the first of `masks` [M, N, H, W] leaving at least `need` of them free leaves
-    free; over all frames where none does."""
+    free; over all frames where none does. Only where `todo` [H, W]: elsewhere the value is `known`'s."""
     n, h, w, channels = frames.shape
-    out = np.empty((h, w, channels), np.uint8)
-    values = np.empty(n, np.int64)
+    out = known.copy()
+    values = np.empty((channels, n), np.int64)
     for i in range(h):
         for j in range(w):
+            if not todo[i, j]:
+                continue
             chosen = -1
             for m in range(masks.shape[0]):
                 free = 0
@@ -379,18 +416,14 @@ def masked_median(frames: np.ndarray, masks: np.ndarray, need: float) -> np.ndar
                 if free >= need:
                     chosen = m
                     break
+            count = 0
+            for k in range(n):  # one pass over the frames gathers every channel
+                if chosen < 0 or not masks[chosen, k, i, j]:
+                    for c in range(channels):
+                        values[c, count] = frames[k, i, j, c]
+                    count += 1
             for c in range(channels):
-                count = 0
-                for k in range(n):
-                    if chosen < 0 or not masks[chosen, k, i, j]:
-                        value = frames[k, i, j, c]
-                        s = count  # insertion into the sorted run
-                        while s > 0 and values[s - 1] > value:
-                            values[s] = values[s - 1]
-                            s -= 1
-                        values[s] = value
-                        count += 1
-                out[i, j, c] = (values[(count - 1) // 2] + values[count // 2]) // 2
+                out[i, j, c] = _lower_median(values[c], count)
     return out
 
 
@@ -407,4 +440,13 @@ def channel_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                 if d > most:
                     most = d
             out[i, j] = most
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def colour_lookup(table: np.ndarray, pixels: np.ndarray, shift: int) -> np.ndarray:
+    """bool [P]: table[r >> shift, g >> shift, b >> shift] for each of `pixels` [P, 3] uint8."""
+    out = np.empty(pixels.shape[0], np.bool_)
+    for p in range(pixels.shape[0]):
+        out[p] = table[pixels[p, 0] >> shift, pixels[p, 1] >> shift, pixels[p, 2] >> shift]
     return out

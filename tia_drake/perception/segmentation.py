@@ -22,7 +22,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-from tia_drake.perception.kernels import channel_difference, masked_median
+from tia_drake.perception.kernels import channel_difference, colour_lookup, masked_median
 from tia_drake.perception.task_frame import PerceptionError
 
 RGB = tuple[float, float, float]
@@ -70,19 +70,28 @@ def colour_table(albedos: list[RGB], chroma_tol: float = 0.035,
 
 
 def lookup(table: np.ndarray, image: np.ndarray) -> np.ndarray:
-    shift = 8 - int(np.log2(LEVELS))
-    return table[image[..., 0] >> shift, image[..., 1] >> shift, image[..., 2] >> shift]
+    """[...] bool: each pixel's bin of a colour table (colour_table) of an image [..., 3] uint8."""
+    flat = np.ascontiguousarray(image, np.uint8).reshape(-1, 3)
+    return colour_lookup(np.ascontiguousarray(table), flat, 8 - int(np.log2(LEVELS))).reshape(image.shape[:-1])
 
 
-def background(frames: np.ndarray, *exclude: np.ndarray, least: float = 0.0) -> np.ndarray:
+def background(frames: np.ndarray, *exclude: np.ndarray, least: float = 0.0,
+               known: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """A view's static background: the per-pixel median over (a subsample of) its frames, leaving out
     the pixels `exclude` marks ([T, H, W] bool, e.g. the hand) where any frame shows something else.
     Several masks, strictest first: where one leaves a pixel no frame (or under `least` of them: a few
-    frames left over are its outliers), the next is tried, then none."""
+    frames left over are its outliers), the next is tried, then none. `known`, (an image [H, W, 3], where [H, W]
+    bool): the pixels where the caller knows the result is that image's, which are not worked out again."""
     step = max(1, len(frames) // 24)
     sub = np.ascontiguousarray(frames[::step])
     masks = np.stack([m[::step] for m in exclude]) if exclude else np.zeros((0, *sub.shape[:3]), bool)
-    return masked_median(sub, masks, max(1.0, least * len(sub)))
+    image, where = known if known is not None else (np.zeros(sub.shape[1:], np.uint8), np.zeros(sub.shape[1:3], bool))
+    return masked_median(sub, masks, max(1.0, least * len(sub)), np.ascontiguousarray(image, np.uint8), ~where)
+
+
+def subsampled(masks: np.ndarray) -> np.ndarray:
+    """The frames of masks [T, H, W] that background() takes its median over."""
+    return masks[:: max(1, len(masks) // 24)]
 
 
 def seldom_free(covered: np.ndarray, least: float) -> np.ndarray:
