@@ -1,15 +1,18 @@
 """Perception throughput: frame pairs (two 640x480 views) per second through each stage of `tia process`.
 
 Runs the stages of tia_drake.perception.pipeline.perceive one by one on recorded episodes and
-prints, per stage, milliseconds per frame pair (median over episodes) and the whole pipeline's
-frame pairs per second against the goal of 10.
+prints, per stage, milliseconds per frame pair (median over episodes) and one process's frame pairs per
+second; then the whole `tia process` (perception and the dataset written, no cache) over the same episodes
+with `--jobs` worker processes, its frame pairs per second of wall time, against the goal of 10.
 
-    python benchmarks/perception_throughput.py demos/hammer [--episodes 3] [--segmenter colour]
+    python benchmarks/perception_throughput.py demos/hammer [--episodes 3] [--jobs 2] [--segmenter colour]
 """
 
 import argparse
 import statistics
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -19,6 +22,7 @@ from tia_drake.perception.pipeline import (
     episode_folders,
     hand_masks,
     make_segmenter,
+    process,
     read_frames,
     tool_source,
 )
@@ -35,10 +39,12 @@ def main() -> None:
     parser.add_argument("demos")
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--segmenter", default=str(SEGMENTER))
+    parser.add_argument("--jobs", type=int, default=2, help="worker processes of the whole `tia process` (0: skip)")
     args = parser.parse_args()
     stages: dict[str, list[float]] = {"decode": [], "task frame": [], "hand masks": [], "tool pose": []}
     searches, frames_tracked = 0, 0
-    for folder in episode_folders(args.demos)[: args.episodes]:
+    folders = episode_folders(args.demos)[: args.episodes]
+    for folder in folders:
         start = time.perf_counter()
         episode = open_episode(folder)
         frames = read_frames(episode)
@@ -62,9 +68,26 @@ def main() -> None:
         total += statistics.median(values)
         print(f"{name:12} {statistics.median(values):16.1f}")
     rate = 1000.0 / total
-    print(f"{'all':12} {total:16.1f}   -> {rate:.2f} frame pairs/s (goal {GOAL:g}; ratio {rate / GOAL:.3f})")
+    print(f"{'all':12} {total:16.1f}   -> {rate:.2f} frame pairs/s in one process")
     print(f"global searches: {100.0 * searches / max(frames_tracked, 1):.1f} per 100 frames "
           f"({searches} in {frames_tracked})")
+    if args.jobs > 0:
+        wall = whole_process(folders, args.segmenter, args.jobs)
+        rate = frames_tracked / wall
+        print(f"tia process --jobs {args.jobs}: {wall:.1f} s wall for {len(folders)} episodes, {frames_tracked} pairs "
+              f"-> {rate:.2f} frame pairs/s (goal {GOAL:g}; ratio {rate / GOAL:.3f})")
+
+
+def whole_process(folders: list[Path], segmenter: str, jobs: int) -> float:
+    """Seconds of wall time for pipeline.process (what `tia process` runs) over `folders`, from no cache."""
+    with tempfile.TemporaryDirectory() as scratch:
+        demos = Path(scratch) / "demos"
+        demos.mkdir()
+        for folder in folders:
+            (demos / folder.name).symlink_to(folder.resolve(), target_is_directory=True)
+        start = time.perf_counter()
+        process(demos, Path(scratch) / "out.zarr", segmenter=segmenter, quiet=True, jobs=jobs)
+        return time.perf_counter() - start
 
 
 if __name__ == "__main__":

@@ -55,7 +55,7 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=Path("runs/tracker_cache"))
     args = parser.parse_args()
     config = TrackerConfig(**json.loads(args.config))
-    errors, searches, seconds, lost = [], 0, 0.0, 0
+    errors, searches, seconds, lost, relocations = [], 0, 0.0, 0, 0
     for folder in episode_folders(args.demos)[: args.episodes]:
         episode, frames, X, hands = inputs(folder, args.segmenter, args.cache)
         tracker = ToolTracker(load_tool_model(*tool_source(folder, None)), config)
@@ -69,14 +69,16 @@ def main() -> None:
         e = e.reshape(-1, 2) * [1000.0, 1.0]
         errors.append(e)
         searches, seconds, lost = searches + track.searches, seconds + spent, lost + len(track.status) - len(found)
+        relocations += track.relocations
         print(f"{folder.name}: {spent:6.1f} s ({1000 * spent / len(track.status):4.0f} ms/pair), "
-              f"{track.searches:2d} searches, {len(track.status) - len(found)} lost, median "
+              f"{track.searches:2d} searches, {track.relocations:2d} relocated, {len(track.status) - len(found)} lost, "
+              f"median "
               f"{np.median(e[:, 0]):.2f} mm {np.median(e[:, 1]):.2f} deg, p95 {np.percentile(e[:, 0], 95):.1f} mm "
               f"{np.percentile(e[:, 1], 95):.1f} deg", flush=True)
     e = np.concatenate(errors)
     print(f"all {len(e)} frames: median {np.median(e[:, 0]):.2f} mm {np.median(e[:, 1]):.2f} deg, p95 "
           f"{np.percentile(e[:, 0], 95):.1f} mm {np.percentile(e[:, 1], 95):.1f} deg; {lost} lost, {searches} global "
-          f"searches; tracker {seconds:.0f} s")
+          f"searches, {relocations} relocated; tracker {seconds:.0f} s")
 
 
 if __name__ == "__main__":

@@ -65,3 +65,25 @@ def test_the_tracker_recovers_after_a_frame_where_the_hand_hides_the_tool():
         assert track.status[t] != LOST
         mm, deg = pose_error(track.X_TaskTool[t], truth[t], tracker.model.symmetries)
         assert mm < 0.003 and deg < 2.0, (t, mm, deg)
+
+
+def test_a_tool_that_jumps_out_of_the_fits_reach_is_found_again_without_a_global_search():
+    """A swing whose last two frames are 12 cm further along (the tool turned 9 degrees from frame 7 to 8): the
+    fit from the neighbour's pose is lost, and its start placed on the tool's evidence in both views fits it
+    again (a relocation, not a search), within 3 mm and 2 degrees. With relocation off that frame needs the
+    global search."""
+    truth = _strike(10)
+    truth[8:, 0, 3] += 0.12
+    counts = {}
+    for relocate in (True, False):
+        tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"),
+                              TrackerConfig(rotations=200, relocate=relocate))
+        frames, X_TaskCamera, hands = _filmed(tracker, truth)
+        track = tracker.track(frames, [K, K], X_TaskCamera, hands)
+        assert not (track.status == LOST).any()
+        for t in range(len(truth)):
+            mm, deg = pose_error(track.X_TaskTool[t], truth[t], tracker.model.symmetries)
+            assert mm < 0.003 and deg < 2.0, (relocate, t, mm, deg)
+        counts[relocate] = (track.searches, track.relocations)
+    assert counts[True][1] >= 1 and counts[False][1] == 0, counts
+    assert counts[True][0] < counts[False][0], counts

@@ -86,8 +86,8 @@ def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteVie
     X_CameraTool = np.linalg.inv(view.X_TaskCamera) @ X_TaskTool
     rendered = render_silhouette(model, X_CameraTool, view.K, view.tool_mask.shape).astype(bool)
     seen = ~view.occluder_mask
-    union = ((rendered | view.tool_mask) & seen).sum()
-    return float(((rendered & view.tool_mask) & seen).sum() / union) if union else 0.0
+    union = np.count_nonzero((rendered | view.tool_mask) & seen)  # count_nonzero: a bool sum is 20x slower
+    return float(np.count_nonzero((rendered & view.tool_mask) & seen) / union) if union else 0.0
 
 
 def nearest_occluder_pixel(view: SilhouetteView) -> np.ndarray | None:

@@ -113,12 +113,7 @@ class GlobalSearch:
         if centre is None:
             return None, 0.0
         scale = 0.5
-        h, w = hands[0].shape
-        small = (int(h * scale), int(w * scale))
-        shrink = [cv2.resize(e.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100
-                  for e in evidence]
-        hidden = [cv2.resize(m.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for m in hands]
-        targets = [np.array([np.nonzero(e)[1].mean(), np.nonzero(e)[0].mean()]) for e in shrink]
+        shrink, hidden, targets = _shrunk(evidence, hands, scale)
         candidates = self._candidates(evidence, Ks, X_TaskCameras, hands, centre)
         priors = np.reshape([] if previous is None else [previous[:3, :3]] + [previous[:3, :3] @ F for F in self.turns],
                             (-1, 3, 3))
@@ -151,6 +146,21 @@ class GlobalSearch:
             return self.half_turn_choice((best, best_iou), other, hands, Ks, X_TaskCameras)
         return self.unheld_half_turn((best, best_iou), other, previous)
 
+    def relocate(self, starts, images, hands, evidence, Ks, X_TaskCameras, near, contrasts):
+        """The best fit (pose, IoU) from each of `starts` (the poses the tracking tried), unturned, placed on the
+        two views' `evidence` as the search places its candidates (_placed): a strike moves the tool further in
+        a frame than a fit reaches, but turns it less than the search's hops try. (None, 0.0) where the tool's
+        centre is not seen."""
+        centre = self._centre(images, evidence, Ks, X_TaskCameras)
+        if centre is None or not len(starts):
+            return None, 0.0
+        scale = 0.5
+        shrink, hidden, targets = _shrunk(evidence, hands, scale)
+        _, placed = self._placed(np.stack([X0[:3, :3] for X0 in starts]), centre, Ks, X_TaskCameras, targets, shrink,
+                                 hidden, scale)
+        seen = evidence if near is None else near
+        return max((self._fit(X, contrasts, hands, seen, Ks, X_TaskCameras) for X in placed), key=lambda f: f[1])
+
     def _hop(self, fit, contrasts, hands, seen, Ks, X_TaskCameras):
         """The best of a fit (pose, IoU) and the fits from its turns about three axes (every hop_step_deg up
         to hop_deg either way), of which the `hop_refits` whose silhouettes best overlap the evidence (at
@@ -169,3 +179,14 @@ class GlobalSearch:
             if iou > fit[1]:
                 fit = (X, iou)
         return fit
+
+
+def _shrunk(evidence, hands, scale: float):
+    """The evidence and hand masks resized by `scale` (a pixel set where most of it was), and per view the
+    shrunk evidence's centroid (x, y), as _placed takes them."""
+    h, w = hands[0].shape
+    small = (int(w * scale), int(h * scale))
+    shrink = [cv2.resize(e.astype(np.uint8) * 255, small, interpolation=cv2.INTER_AREA) > 100 for e in evidence]
+    hidden = [cv2.resize(m.astype(np.uint8) * 255, small, interpolation=cv2.INTER_AREA) > 100 for m in hands]
+    targets = [np.array([np.nonzero(e)[1].mean(), np.nonzero(e)[0].mean()]) for e in shrink]
+    return shrink, hidden, targets

@@ -9,16 +9,17 @@ initialised globally, with no hint: the tool's 3-D position from the two views (
 the tool, else the centres of the changed regions that hold tool colours), rotations about the triangulated
 long axis and about the direction to the hand (then a seeded random set; where the last frame has a pose, its
 rotation and its turns too) scored by the two-view silhouette IoU, the best few refined by the contour fit;
-the best three's turns by 5 to 45 degrees about three axes scored the same way and the best of those refit.
+the best one's turns by 5 to 45 degrees about three axes scored the same way and the best of those refit.
 Every fit pulls the tool's grip into the hand where a view shows it outside (a pan's handle, thin, leaves its
 outline weak: a pan spun about its rim's axis fits nearly as well). Where the fit and its half turn about the
 handle score alike (a spoon bowl up or down), the one with the hand on the side the tool model says a person
 holds it from. Later frames start from the last pose and a constant-velocity prediction (`prior_pairs` > 0 pulls
 each such fit back to its start, so what the outline cannot tell keeps the neighbour's value), look only near it,
-and search afresh where the fit is lost (global_search.py); a backward and a second forward sweep refit fair
-frames from a neighbour that fitted better. A frame still without a good fit is flagged lost, never guessed.
-The camera poses come in per frame (X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool holds even for a
-moving camera.
+and, where the fit is lost, first try those starts moved onto the tool's centre seen in the two views (a strike
+moves it further than a fit reaches), then search afresh (global_search.py); a backward and a second forward
+sweep refit fair frames from a neighbour that fitted better. A frame still without a good fit is flagged lost,
+never guessed. The camera poses come in per frame (X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool
+holds even for a moving camera.
 """
 from __future__ import annotations
 
@@ -48,6 +49,7 @@ class ToolTrack:
     iou: np.ndarray  # [T] mean two-view silhouette IoU of the fit
     searches: int = 0  # global searches made (a tracking again counts its own too)
     fitted: np.ndarray | None = None  # [T, 4, 4] the fits before smoothing
+    relocations: int = 0  # lost fits found again from their starts moved onto the tool (GlobalSearch.relocate)
 
 
 @dataclass(frozen=True)
@@ -59,7 +61,7 @@ class TrackerConfig:
     window_px: int = 48  # the evidence is worked out this far round that, where a start is known
     lost_iou: float = 0.55  # a fit under this is lost: the global search runs
     good_iou: float = 0.7  # a fit this good anchors its neighbour and ends the global search early
-    enough_iou: float = 1.0  # a frame's first start that fits this well is taken without trying the others
+    enough_iou: float = 0.8  # a frame's first start that fits this well is taken without trying the others
     sweep_iou: float = 0.8  # the sweeps refit frames under this from their neighbours ...
     sweep_gain: float = 0.0  # ... that fitted better by this much (-inf: from any neighbour)
     seed: int = 0
@@ -69,15 +71,18 @@ class TrackerConfig:
     hop_deg: float = 45.0  # the global search's winners turned up to this far ...
     hop_step_deg: float = 5.0  # ... in these steps about three axes
     hop_refits: int = 3  # of the turns, this many refit
+    search_keep: int = 3  # the global search refines this many of its best-placed candidates ...
+    hop_top: int = 1  # ... and turns this many of the refined
     prior_pairs: float = 0.5  # the pull of a fit back to its neighbour's pose, as that many outline pairs
     rebackground_px: int = 200  # 0: one background; else tracked again where it moved this many pixels
-    hint_alone: bool = False  # tracked again, a frame that fitted well starts from its own pose only
+    hint_alone: bool = True  # tracked again, a frame that fitted well starts from its own pose only
     fit_iterations: int = 12  # point-to-point pairings of a fit before its point-to-line ones
     settle_rad: float = 2e-4  # a fit's phase ends where three steps turn the tool less than this ...
     settle_m: float = 2e-5  # ... and move it less than this
     coarse_rad: float = 0.0  # the point-to-point phase ends (at its least reach) on a round under this ...
     coarse_m: float = 0.0  # ... and this
     coarse_stride: int = 1  # the point-to-point phase pairs every such outline pixel (contour points as sparse)
+    relocate: bool = True  # a lost fit is first tried from its starts moved onto the tool's seen centre
 
 
 class ToolTracker(GlobalSearch):
@@ -259,7 +264,8 @@ class ToolTracker(GlobalSearch):
         moved = [(channel_difference(a, s) > CHANGED_LEVELS) | (u != b)
                  for a, s, u, b in zip(again, stills, unknown, before)]
         again = self._track(frames, Ks, X_TaskCamera, hand_masks, again, unknown, hints=track, own=own, moved=moved)
-        return ToolTrack(again.X_TaskTool, again.status, again.iou, track.searches + again.searches)
+        return ToolTrack(again.X_TaskTool, again.status, again.iou, track.searches + again.searches,
+                         relocations=track.relocations + again.relocations)
 
     def covered(self, track: ToolTrack, Ks, X_TaskCamera, shape, grow_px: int = 4) -> list[np.ndarray]:
         """Per view [T, H, W] bool: the tracked tool's silhouettes, grown by `grow_px` (none where lost)."""
@@ -285,7 +291,7 @@ class ToolTracker(GlobalSearch):
         One function of about 120 lines: its closures (starts, trusted, accept) share the episode's pose,
         status and IoU arrays, which split functions would pass around by the half dozen."""
         T, V = len(frames[0]), len(frames)
-        searches = 0
+        searches, relocations = 0, 0
         poses = np.full((T, 4, 4), np.nan)
         status = np.full(T, LOST)
         ious = np.zeros(T)
@@ -357,13 +363,21 @@ class ToolTracker(GlobalSearch):
                     best, best_iou = X, iou
                 if best_iou >= self.config.enough_iou:
                     break  # the other starts would not be taken
-            if best_iou < self.lost_iou:  # lost (or nothing to start from): search afresh
-                searches += 1
+            lost = best_iou < self.lost_iou  # (or nothing to start from)
+            if lost:
                 if tries:  # the search looks at the whole image
                     images, hands, near, contrasts, others = observe(t, 1)
                 colours = [self.evidence.initial(im, hm, st) for im, hm, st in zip(images, hands, stills)]
+                if self.config.relocate and tries:  # first the starts moved onto the tool's seen centre
+                    X, iou = self.relocate([X0 for X0, _ in tries], images, hands, colours, Ks, cams, near, contrasts)
+                    if iou >= self.good_iou:
+                        best, best_iou, lost = X, iou, False
+                        relocations += 1
+            if lost:  # search afresh
+                searches += 1
                 last = poses[t - 1] if t > 0 and status[t - 1] != LOST else None
-                X, iou = self.initialise(images, hands, colours, Ks, cams, near, previous=last, contrasts=contrasts)
+                X, iou = self.initialise(images, hands, colours, Ks, cams, near, previous=last, contrasts=contrasts,
+                                         keep=self.config.search_keep, hop_top=self.config.hop_top)
                 if iou > best_iou:
                     best, best_iou, how = X, iou, INITIALISED
             if best is not None and self.against_hand(best, hands, Ks, cams):
@@ -392,7 +406,7 @@ class ToolTracker(GlobalSearch):
                         continue  # a neighbour's half-turned pose does not spread to a frame the hand holds right
                     if iou > ious[t] and iou >= self.lost_iou * 0.75:
                         accept(t, X, iou, TRACKED if status[t] == LOST else status[t], step)
-        return ToolTrack(smooth(poses, status != LOST), status, ious, searches, poses)
+        return ToolTrack(smooth(poses, status != LOST), status, ious, searches, poses, relocations)
 
 
 def _as_before(added: np.ndarray, hands: np.ndarray, was_lax: bool) -> np.ndarray:
