@@ -170,7 +170,7 @@ def test_a_noisy_half_point_cloud_is_registered_to_the_mesh_without_a_hint(tool)
 
 
 def test_smoothing_quiets_jitter_but_keeps_a_strike():
-    from tia_drake.perception.tool_tracking import smooth
+    from tia_drake.perception.poses import smooth
 
     rng = np.random.default_rng(0)
     T = 20

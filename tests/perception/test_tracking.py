@@ -87,3 +87,28 @@ def test_a_tool_that_jumps_out_of_the_fits_reach_is_found_again_without_a_global
         counts[relocate] = (track.searches, track.relocations)
     assert counts[True][1] >= 1 and counts[False][1] == 0, counts
     assert counts[True][0] < counts[False][0], counts
+
+
+def test_a_frames_starts_are_its_neighbours_pose_and_the_constant_velocity_prediction():
+    """TrackingPass.starts: from frame 2 forward, frame 1's pose and frame 1 moved on by the step from frame 0 to 1
+    (the same step again); backward from frame 0, frame 1's pose alone; where the neighbour is lost, nothing; and only a
+    neighbour that fitted to good_iou anchors a fit (trusted)."""
+    from tia_drake.perception.tracking_pass import TRACKED, TrackingPass
+
+    tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), TrackerConfig(rotations=10))
+    T = 4
+    blank = [np.zeros((T, 8, 8, 3), np.uint8)] * 2
+    tracking = TrackingPass(tracker, blank, [K, K], np.tile(np.eye(4), (2, T, 1, 1)), [np.zeros((T, 8, 8), bool)] * 2,
+                            [np.zeros((8, 8, 3), np.uint8)] * 2, [np.zeros((8, 8), bool)] * 2)
+    truth = _strike(T)
+    for t in (0, 1):  # set as found (accept would take the symmetric pose nearest the neighbour's)
+        tracking.poses[t], tracking.status[t], tracking.ious[t] = truth[t], TRACKED, 0.9 if t else 0.5
+    starts = tracking.starts(2, 1)
+    assert len(starts) == 2
+    np.testing.assert_allclose(starts[0], truth[1])
+    step = truth[1] @ np.linalg.inv(truth[0])
+    np.testing.assert_allclose(starts[1], step @ truth[1], atol=1e-12)
+    backward = tracking.starts(0, -1)  # frame 1 is its neighbour, and frame 2 has no pose yet
+    assert len(backward) == 1 and np.array_equal(backward[0], truth[1])
+    assert tracking.starts(1, -1) == [] and tracking.starts(3, 1) == []
+    assert tracking.trusted(0) is None and tracking.trusted(1) is not None

@@ -33,23 +33,14 @@ from tia_drake.perception.contour_fit import SilhouetteView, fit_contours, neare
 from tia_drake.perception.evidence import CHANGED_LEVELS, ToolEvidence
 from tia_drake.perception.global_search import GlobalSearch
 from tia_drake.perception.kernels import channel_difference
-from tia_drake.perception.poses import pose_error, smooth
+from tia_drake.perception.poses import pose_error
 from tia_drake.perception.segmentation import background, lookup, seldom_free, subsampled
 from tia_drake.perception.silhouette import MeshModel, project, render_silhouette, transform
 from tia_drake.perception.stereo import FeatureStereo, StereoBackend, projection_matrix, triangulate
 from tia_drake.perception.tool_model import ToolModel
+from tia_drake.perception.tracking_pass import INITIALISED, LOST, TRACKED, ToolTrack, TrackingPass
 
-TRACKED, INITIALISED, LOST = 0, 1, 2
-
-
-@dataclass(frozen=True)
-class ToolTrack:
-    X_TaskTool: np.ndarray  # [T, 4, 4], nan where lost
-    status: np.ndarray  # [T] TRACKED, INITIALISED (global search) or LOST
-    iou: np.ndarray  # [T] mean two-view silhouette IoU of the fit
-    searches: int = 0  # global searches made (a tracking again counts its own too)
-    fitted: np.ndarray | None = None  # [T, 4, 4] the fits before smoothing
-    relocations: int = 0  # lost fits found again from their starts moved onto the tool (GlobalSearch.relocate)
+__all__ = ["INITIALISED", "LOST", "TRACKED", "ToolTrack", "ToolTracker", "TrackerConfig", "pose_error"]
 
 
 @dataclass(frozen=True)
@@ -282,131 +273,11 @@ class ToolTracker(GlobalSearch):
 
     def _track(self, frames, Ks, X_TaskCamera, hand_masks, stills, unknown, progress=None,
                hints: ToolTrack | None = None, own=None, moved=None) -> ToolTrack:
-        """One tracking of the episode against these backgrounds (see track). `hints`, an earlier tracking's
-        poses: each frame's fit starts from its hint too, so a global search is made only where none of the
-        starts fits well (half as many searches on a second tracking). Only hints that fitted well (iou >=
-        good_iou) are taken: a poor one (a golf club turned the wrong way in the first tracking) could win over
-        the neighbour's start.
-
-        One function of about 120 lines: its closures (starts, trusted, accept) share the episode's pose,
-        status and IoU arrays, which split functions would pass around by the half dozen."""
-        T, V = len(frames[0]), len(frames)
-        searches, relocations = 0, 0
-        poses = np.full((T, 4, 4), np.nan)
-        status = np.full(T, LOST)
-        ious = np.zeros(T)
-
-        def observe(t, step, around=()):
-            """Images, hands, evidence near a pose, contrasts, and what hides the tool but the hand (the unknown
-            background, foreign colours and, by the neighbour's pose, what cannot be the tool), which is out of
-            the evidence; worked out only in the window about the poses `around` where given (outside it, no
-            evidence), else in the whole image."""
-            images, hands = [f[t] for f in frames], [m[t] for m in hand_masks]
-            cams = list(X_TaskCamera[:, t])
-            boxes = self._windows(around, Ks, cams, images[0].shape[:2])
-            cut = [(slice(b[1], b[3]), slice(b[0], b[2])) for b in boxes]
-            contrasts = [channel_difference(im[c], st[c]).astype(np.float32)
-                         for im, st, c in zip(images, stills, cut)]
-            near, contrasts, others = self.evidence.observed([im[c] for im, c in zip(images, cut)],
-                                                             [h[c] for h, c in zip(hands, cut)], contrasts,
-                                                             [u[c] for u, c in zip(unknown, cut)], own)
-            if 0 <= t - step < T and status[t - step] != LOST:
-                sils = self._silhouettes(poses[t - step], Ks, cams, images[0].shape[:2])
-                big = self.evidence.not_the_tool([im[c] for im, c in zip(images, cut)], near,
-                                                 [sil[c] for sil, c in zip(sils, cut)])
-                near = [n & ~b for n, b in zip(near, big)]
-                others = [o | b for o, b in zip(others, big)]
-            return images, hands, *(_pasted(parts, cut, images[0].shape[:2]) for parts in (near, contrasts, others))
-
-        def starts(t, step):
-            """The neighbour's pose, and a constant-velocity prediction from the two before it."""
-            out = []
-            if 0 <= t - step < T and status[t - step] != LOST:
-                out.append(poses[t - step])
-                if 0 <= t - 2 * step < T and status[t - 2 * step] != LOST:
-                    out.append(poses[t - step] @ np.linalg.inv(poses[t - 2 * step]) @ poses[t - step])
-            return out
-
-        def trusted(t):
-            """Frame t's pose as the anchor of its neighbour's fit, where it fitted well: anchored to a poor fit
-            (a golf club's first frames) the neighbours keep its wrong turn."""
-            return poses[t] if ious[t] >= self.good_iou else None
-
-        def accept(t, X, iou, how, step):
-            neighbour = poses[t - step] if 0 <= t - step < T and status[t - step] != LOST else None
-            poses[t], status[t], ious[t] = self.equivalent(X, neighbour), how, iou
-
-        def unchanged(t):
-            """Whether frame t's hint stands: it fitted well and nothing `moved` within its region of interest."""
-            if hints is None or moved is None or hints.status[t] == LOST or hints.iou[t] < self.good_iou:
-                return False
-            sils = self._silhouettes(hints.fitted[t], Ks, list(X_TaskCamera[:, t]), moved[0].shape, supersample=1)
-            return not any((m & (cv2.dilate(sil.astype(np.uint8), self.roi) > 0)).any() for m, sil in zip(moved, sils))
-
-        seen = [t for t in range(T) if not np.isnan(X_TaskCamera[:, t]).any()]
-        for t in seen:  # forward, with a global search wherever the fit is lost
-            if unchanged(t):
-                poses[t], status[t], ious[t] = hints.fitted[t], hints.status[t], hints.iou[t]
-                if progress is not None:
-                    progress()
-                continue
-            cams = [X_TaskCamera[v, t] for v in range(V)]
-            best, best_iou, how = None, -1.0, TRACKED
-            hinted = hints is not None and hints.status[t] != LOST and hints.iou[t] >= self.good_iou
-            tries = [] if hinted and self.config.hint_alone else [(X0, trusted(t - 1)) for X0 in starts(t, 1)]
-            if hinted:
-                tries.append((hints.X_TaskTool[t], hints.X_TaskTool[t]))  # anchored to itself: a neighbour a strike
-            images, hands, near, contrasts, others = observe(t, 1, [X0 for X0, _ in tries])
-            for X0, anchor in tries:  # away would drag it back
-                X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=anchor)
-                if iou > best_iou:
-                    best, best_iou = X, iou
-                if best_iou >= self.config.enough_iou:
-                    break  # the other starts would not be taken
-            lost = best_iou < self.lost_iou  # (or nothing to start from)
-            if lost:
-                if tries:  # the search looks at the whole image
-                    images, hands, near, contrasts, others = observe(t, 1)
-                colours = [self.evidence.initial(im, hm, st) for im, hm, st in zip(images, hands, stills)]
-                if self.config.relocate and tries:  # first the starts moved onto the tool's seen centre
-                    X, iou = self.relocate([X0 for X0, _ in tries], images, hands, colours, Ks, cams, near, contrasts)
-                    if iou >= self.good_iou:
-                        best, best_iou, lost = X, iou, False
-                        relocations += 1
-            if lost:  # search afresh
-                searches += 1
-                last = poses[t - 1] if t > 0 and status[t - 1] != LOST else None
-                X, iou = self.initialise(images, hands, colours, Ks, cams, near, previous=last, contrasts=contrasts,
-                                         keep=self.config.search_keep, hop_top=self.config.hop_top)
-                if iou > best_iou:
-                    best, best_iou, how = X, iou, INITIALISED
-            if best is not None and self.against_hand(best, hands, Ks, cams):
-                # tracked onto the bowl turned over (a spoon rolled slowly about its handle): the hand says so
-                other = self._fit(best @ self.flip, contrasts, hands, near, Ks, cams)
-                best, best_iou = self.half_turn_choice((best, best_iou), other, hands, Ks, cams)
-            elif best is not None and self.held is None and not self.flip_symmetric:
-                last = poses[t - 1] if t > 0 and status[t - 1] != LOST else None
-                other = self._fit(best @ self.flip, contrasts, hands, near, Ks, cams)
-                best, best_iou = self.unheld_half_turn((best, best_iou), other, last)
-            if best is not None and best_iou >= self.lost_iou * 0.75:
-                accept(t, best, best_iou, how, 1)
-            if progress is not None:
-                progress()
-        for step in (-1, 1):  # sweeps: refit poor frames from the neighbour that came out better
-            for t in (reversed(seen) if step < 0 else seen):
-                if ious[t] >= self.sweep_iou or not self._better_neighbour(ious, status, t, step):
-                    continue
-                around = starts(t, step)
-                candidates = around + ([poses[t]] if status[t] != LOST else [])
-                images, hands, near, contrasts, others = observe(t, step, candidates)
-                cams = [X_TaskCamera[v, t] for v in range(V)]
-                for X0 in around:
-                    X, iou = self._fit(X0, contrasts, hands, near, Ks, cams, others, anchor=trusted(t - step))
-                    if self.against_hand(X, hands, Ks, cams) and not self.against_hand(poses[t], hands, Ks, cams):
-                        continue  # a neighbour's half-turned pose does not spread to a frame the hand holds right
-                    if iou > ious[t] and iou >= self.lost_iou * 0.75:
-                        accept(t, X, iou, TRACKED if status[t] == LOST else status[t], step)
-        return ToolTrack(smooth(poses, status != LOST), status, ious, searches, poses, relocations)
+        """One tracking of the episode against these backgrounds: its forward pass and sweeps (TrackingPass)."""
+        tracking = TrackingPass(self, frames, Ks, X_TaskCamera, hand_masks, stills, unknown, own, hints, moved)
+        tracking.forward(progress)
+        tracking.sweeps()
+        return tracking.result()
 
 
 def _as_before(added: np.ndarray, hands: np.ndarray, was_lax: bool) -> np.ndarray:
@@ -419,16 +290,6 @@ def _as_before(added: np.ndarray, hands: np.ndarray, was_lax: bool) -> np.ndarra
         free = (~subsampled(hands)).sum(axis=0)
         same &= (free >= max(1.0, 0.1 * len(subsampled(hands)))) | (free == 0)
     return same
-
-
-def _pasted(parts: list[np.ndarray], cuts, shape) -> list[np.ndarray]:
-    """Per view, the window's array `parts[v]` placed at `cuts[v]` in a zero image of `shape`."""
-    out = []
-    for part, cut in zip(parts, cuts):
-        full = np.zeros(shape, part.dtype)
-        full[cut] = part
-        out.append(full)
-    return out
 
 
 def _as_pair(fit) -> tuple[np.ndarray, float]:
