@@ -13,6 +13,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from tia_drake.perception.kernels import channel_sum
 from tia_drake.perception.segmentation import colour_table, lookup, moving, seldom_free
 
 CHANGED_LEVELS = 12  # a pixel of the tool's evidence differs from its background by more grey levels than this
@@ -91,7 +92,7 @@ class ToolEvidence:
         covering it."""
         if self.loose is None:
             return np.zeros_like(near)
-        level = image.astype(np.int32).sum(axis=-1)
+        level = channel_sum(np.ascontiguousarray(image))
         odd = near & ~lookup(self.loose, image) & (level >= FOREIGN_BRIGHT)
         if self.darkest is not None:
             odd |= near & (level < self.darkest)

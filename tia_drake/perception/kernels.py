@@ -450,3 +450,15 @@ def colour_lookup(table: np.ndarray, pixels: np.ndarray, shift: int) -> np.ndarr
     for p in range(pixels.shape[0]):
         out[p] = table[pixels[p, 0] >> shift, pixels[p, 1] >> shift, pixels[p, 2] >> shift]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def channel_sum(image: np.ndarray) -> np.ndarray:
+    """int32 [H, W]: per pixel the sum of an [H, W, C] uint8 image's channels."""
+    h, w, channels = image.shape
+    out = np.zeros((h, w), np.int32)
+    for i in range(h):
+        for j in range(w):
+            for c in range(channels):
+                out[i, j] += image[i, j, c]
+    return out

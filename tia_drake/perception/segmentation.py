@@ -14,6 +14,7 @@ the video (a static brown table part the colour of skin is not a hand).
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,7 +52,13 @@ class Appearance:
 
 def colour_table(albedos: list[RGB], chroma_tol: float = 0.035,
                  shade: tuple[float, float] = (0.15, 1.15)) -> np.ndarray:
-    """[LEVELS]^3 bool: the RGB bins whose colour a lit surface of one of `albedos` can show."""
+    """[LEVELS]^3 bool, read-only: the RGB bins whose colour a lit surface of one of `albedos` can show (kept
+    once worked out: every episode's tracker asks for the same tool's tables)."""
+    return _colour_table(tuple(tuple(map(float, a)) for a in albedos), float(chroma_tol), tuple(map(float, shade)))
+
+
+@functools.lru_cache(maxsize=64)
+def _colour_table(albedos: tuple, chroma_tol: float, shade: tuple[float, float]) -> np.ndarray:
     q = (np.arange(LEVELS) * (256 // LEVELS) + (128 // LEVELS)) / 255.0
     c = np.stack(np.meshgrid(q, q, q, indexing="ij"), -1).reshape(-1, 3)
     s = c.sum(axis=1)
@@ -66,7 +73,9 @@ def colour_table(albedos: list[RGB], chroma_tol: float = 0.035,
             ratio = s / a.sum()
             table |= (np.linalg.norm(chroma - a / a.sum(), axis=1) < chroma_tol) & (ratio > shade[0]) & \
                 (ratio < shade[1]) & (s > 0.12)
-    return table.reshape(LEVELS, LEVELS, LEVELS)
+    table = table.reshape(LEVELS, LEVELS, LEVELS)
+    table.setflags(write=False)
+    return table
 
 
 def lookup(table: np.ndarray, image: np.ndarray) -> np.ndarray:

@@ -74,6 +74,7 @@ class TrackerConfig:
     coarse_m: float = 0.0  # ... and this
     coarse_stride: int = 1  # the point-to-point phase pairs every such outline pixel (contour points as sparse)
     relocate: bool = True  # a lost fit is first tried from its starts moved onto the tool's seen centre
+    first_sweeps: bool = False  # False: a first tracking that a second follows is not swept (the second is)
 
 
 class ToolTracker(GlobalSearch):
@@ -238,15 +239,22 @@ class ToolTracker(GlobalSearch):
                   for f, m, c, p in zip(frames, hand_masks, coloured, plain)]
         unknown = self.evidence.unknown_background(frames, hand_masks, plain)
         own = self.evidence.own_table(plain)
-        track = self._track(frames, Ks, X_TaskCamera, hand_masks, stills, unknown, progress, own=own)
+        first = TrackingPass(self, frames, Ks, X_TaskCamera, hand_masks, stills, unknown, own)
+        first.forward(progress)
+        if not self.rebackground_px or self.config.first_sweeps:
+            first.sweeps()
+        track = first.result()
         if not self.rebackground_px:
             return track
         covered = self.covered(track, Ks, X_TaskCamera, hand_masks[0].shape[1:])
         again = [background(f, m | k, m, least=0.1, known=(s, _as_before(k, m, True))) if c is None
                  else background(f, m | k | c, m | k, m, least=0.1, known=(s, _as_before(k, m, False)))
                  for f, m, k, c, s in zip(frames, hand_masks, covered, coloured, stills)]
-        if max((channel_difference(a, s) > CHANGED_LEVELS).sum()
+        if max(np.count_nonzero(channel_difference(a, s) > CHANGED_LEVELS)
                for a, s in zip(again, stills)) < self.rebackground_px:
+            if not self.config.first_sweeps:  # not tracked again after all: this tracking is the one
+                first.sweeps()
+                track = first.result()
             return track
         before = unknown
         unknown = [u | (cv2.dilate(seldom_free(m | k, 0.1).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0)
