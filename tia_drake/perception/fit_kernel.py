@@ -145,12 +145,13 @@ def _round_pairs(X, vertices, faces, edges, edge_faces, face_normals, face_centr
 def icp(X_start, X_anchor, weights, vertices, faces, edges, edge_faces, face_normals, face_centres, centroid,
         X_CameraTask, K, occluders, outline, normals, starts, grip, grip_weight, nearest,
         iterations, reach_px, scale_px, spacing, grow, refine, settle_rad, settle_m, coarse_rad, coarse_m,
-        coarse_stride):
+        coarse_stride, steps):
     """The fitted pose from X_start, as contour_fit.fit_contours describes. Outline pixels [M, 2] and
     their normals of view v are rows starts[v]:starts[v + 1]; `weights` [6] the pull to X_anchor (all 0:
     none); grip_weight 0: no grip; `nearest` [V, H, W, 2] each pixel's nearest occluder pixel (-1: no map).
     `coarse_stride`: the point-to-point rounds pair every such outline pixel and contour points that much
-    further apart. Returns (X, rms of the last inlier offsets in pixels, inlier fraction)."""
+    further apart; `steps` Gauss-Newton steps per pairing. Returns (X, rms of the last inlier offsets in pixels,
+    inlier fraction)."""
     X = X_start.copy()
     pulled = weights.sum() > 0
     rms, inliers = np.nan, 0.0
@@ -168,7 +169,7 @@ def icp(X_start, X_anchor, weights, vertices, faces, edges, edge_faces, face_nor
             break
         step = np.zeros(6)
         residuals = np.zeros(0)
-        for _ in range(3):  # Gauss-Newton steps with these pairs
+        for _ in range(steps):  # Gauss-Newton steps with these pairs
             H, g, residuals = normal_equations(points, targets, directions, view, X, X_CameraTask, K,
                                                _moved(X, centroid), scale_px, slide)
             # the pull back to the start acts in the point-to-line steps only, once the fit is in its basin

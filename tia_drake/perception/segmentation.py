@@ -85,17 +85,19 @@ def lookup(table: np.ndarray, image: np.ndarray) -> np.ndarray:
 
 
 def background(frames: np.ndarray, *exclude: np.ndarray, least: float = 0.0,
-               known: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+               known: tuple[np.ndarray, np.ndarray] | None = None, only: np.ndarray | None = None) -> np.ndarray:
     """A view's static background: the per-pixel median over (a subsample of) its frames, leaving out
     the pixels `exclude` marks ([T, H, W] bool, e.g. the hand) where any frame shows something else.
     Several masks, strictest first: where one leaves a pixel no frame (or under `least` of them: a few
     frames left over are its outliers), the next is tried, then none. `known`, (an image [H, W, 3], where [H, W]
-    bool): the pixels where the caller knows the result is that image's, which are not worked out again."""
+    bool): the pixels where the caller knows the result is that image's, which are not worked out again; `only`
+    [H, W] bool: the pixels the caller reads (the others are 0)."""
     step = max(1, len(frames) // 24)
     sub = np.ascontiguousarray(frames[::step])
     masks = np.stack([m[::step] for m in exclude]) if exclude else np.zeros((0, *sub.shape[:3]), bool)
     image, where = known if known is not None else (np.zeros(sub.shape[1:], np.uint8), np.zeros(sub.shape[1:3], bool))
-    return masked_median(sub, masks, max(1.0, least * len(sub)), np.ascontiguousarray(image, np.uint8), ~where)
+    todo = ~where if only is None else only & ~where
+    return masked_median(sub, masks, max(1.0, least * len(sub)), np.ascontiguousarray(image, np.uint8), todo)
 
 
 def subsampled(masks: np.ndarray) -> np.ndarray:
@@ -158,7 +160,7 @@ def without_still_regions(frames: np.ndarray, masks: np.ndarray, least: float = 
     of `min_px` such pixels or more is the scene, not the hand (the network can mark a whole nail block as
     the hand when the hammer strikes it, and the tracker then sees the hammer's head alone). A true hand
     pixel shows its background only where a colour happens to match: scattered specks, below `min_px`."""
-    still = background(frames, masks)
+    still = background(frames, masks, only=masks.any(axis=0))  # read where a mask is only
     guessed = seldom_free(masks, least)
     out = masks.copy()
     for t, (image, mask) in enumerate(zip(frames, masks)):

@@ -68,7 +68,8 @@ class TrackerConfig:
     rebackground_px: int = 200  # 0: one background; else tracked again where it moved this many pixels
     hint_alone: bool = True  # tracked again, a frame that fitted well starts from its own pose only
     fit_iterations: int = 12  # point-to-point pairings of a fit before its point-to-line ones
-    settle_rad: float = 2e-4  # a fit's phase ends where three steps turn the tool less than this ...
+    gauss_newton_steps: int = 2  # a fit's steps per pairing of outline and contour
+    settle_rad: float = 2e-4  # a fit's phase ends where a pairing's steps turn the tool less than this ...
     settle_m: float = 2e-5  # ... and move it less than this
     coarse_rad: float = 0.0  # the point-to-point phase ends (at its least reach) on a round under this ...
     coarse_m: float = 0.0  # ... and this
@@ -153,7 +154,7 @@ class ToolTracker(GlobalSearch):
         if self.held is None:
             return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, prior_pairs=prior, anchor=anchor,
                                          settle=self.settle, coarse=self.coarse,
-                                         coarse_stride=self.config.coarse_stride))
+                                         coarse_stride=self.config.coarse_stride, steps=self.config.gauss_newton_steps))
         # the hand's nearest-pixel map, once per hand mask (a frame's fits all share it)
         if self._nearest is None or any(a is not b for a, b in zip(self._nearest[0], hands)):
             self._nearest = (list(hands), nearest_maps([nearest_occluder_pixel(SilhouetteView(K, X_TC, hand, hand))
@@ -161,6 +162,7 @@ class ToolTracker(GlobalSearch):
                                                        hands[0].shape))
         return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, grip=self.held[0], settle=self.settle,
                                      coarse=self.coarse, coarse_stride=self.config.coarse_stride,
+                                     steps=self.config.gauss_newton_steps,
                                      nearest=self._nearest[1], prior_pairs=prior, anchor=anchor))
 
     # -- global initialisation ----------------------------------------------------------------
