@@ -7,6 +7,7 @@ masks it sees.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,18 +37,39 @@ class MeshModel:
     @staticmethod
     def from_trimesh(mesh: trimesh.Trimesh, max_faces: int = 3000) -> "MeshModel":
         """`mesh` ready for silhouettes; a scan of tens of thousands of faces is decimated to `max_faces`
-        (quadric error: the outline moves well under a pixel)."""
-        mesh = trimesh.Trimesh(mesh.vertices, mesh.faces, process=True)
-        if len(mesh.faces) > max_faces:
-            mesh = mesh.simplify_quadric_decimation(face_count=max_faces)
-        adjacency = mesh.face_adjacency
-        edges = mesh.face_adjacency_edges
-        centroid = mesh.vertices.mean(axis=0)
-        return MeshModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces), np.asarray(edges),
-                         np.asarray(adjacency), np.asarray(mesh.face_normals, float),
-                         np.asarray(mesh.triangles_center, float),
-                         float(np.max(np.linalg.norm(mesh.vertices - centroid, axis=1))), centroid,
-                         find_symmetries(mesh), long_axis(mesh))
+        (quadric error: the outline moves well under a pixel). Kept once made, by the mesh's bytes: every
+        episode's tracker prepares the same tool (its symmetry search alone takes 0.15 s)."""
+        vertices, faces = np.ascontiguousarray(mesh.vertices, float), np.ascontiguousarray(mesh.faces, np.int64)
+        key = hashlib.sha256(vertices.tobytes() + faces.tobytes()).hexdigest()
+        return _prepared(key, vertices, faces, max_faces)
+
+
+_PREPARED: dict = {}  # (sha256 of the vertices and faces, max_faces) -> MeshModel
+
+
+def _prepared(key: str, vertices: np.ndarray, faces: np.ndarray, max_faces: int) -> MeshModel:
+    if (key, max_faces) not in _PREPARED:
+        if len(_PREPARED) >= 16:
+            _PREPARED.pop(next(iter(_PREPARED)))
+        model = _prepare(vertices, faces, max_faces)
+        for value in vars(model).values():  # shared by every tracker of the tool: nobody may change it
+            for array in (value if isinstance(value, tuple) else (value,)):
+                if isinstance(array, np.ndarray):
+                    array.setflags(write=False)
+        _PREPARED[(key, max_faces)] = model
+    return _PREPARED[(key, max_faces)]
+
+
+def _prepare(vertices: np.ndarray, faces: np.ndarray, max_faces: int) -> MeshModel:
+    mesh = trimesh.Trimesh(vertices, faces, process=True)
+    if len(mesh.faces) > max_faces:
+        mesh = mesh.simplify_quadric_decimation(face_count=max_faces)
+    centroid = mesh.vertices.mean(axis=0)
+    return MeshModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces), np.asarray(mesh.face_adjacency_edges),
+                     np.asarray(mesh.face_adjacency), np.asarray(mesh.face_normals, float),
+                     np.asarray(mesh.triangles_center, float),
+                     float(np.max(np.linalg.norm(mesh.vertices - centroid, axis=1))), centroid,
+                     find_symmetries(mesh), long_axis(mesh))
 
 
 def long_axis(mesh: trimesh.Trimesh) -> np.ndarray:
