@@ -2,10 +2,11 @@
 
 Runs the stages of tia_drake.perception.pipeline.perceive one by one on recorded episodes and
 prints, per stage, milliseconds per frame pair (median over episodes) and one process's frame pairs per
-second; then the whole `tia process` (perception and the dataset written, no cache) over the same episodes
-with `--jobs` worker processes, its frame pairs per second of wall time, against the goal of 10.
+second; then the whole `tia process` (perception and the dataset written, no cache) over the first
+`--process-episodes` episodes with `--jobs` worker processes, its frame pairs per second of wall time, against
+the goal of 10 (more episodes than workers, so that one slow episode does not leave a core idle).
 
-    python benchmarks/perception_throughput.py demos/hammer [--episodes 3] [--jobs 2] [--segmenter colour]
+    python benchmarks/perception_throughput.py demos/hammer [--episodes 3] [--process-episodes 8] [--jobs 2]
 """
 
 import argparse
@@ -40,6 +41,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--segmenter", default=str(SEGMENTER))
     parser.add_argument("--jobs", type=int, default=2, help="worker processes of the whole `tia process` (0: skip)")
+    parser.add_argument("--process-episodes", type=int, default=8, help="episodes of the whole `tia process`")
     args = parser.parse_args()
     stages: dict[str, list[float]] = {"decode": [], "task frame": [], "hand masks": [], "tool pose": []}
     searches, frames_tracked = 0, 0
@@ -72,10 +74,11 @@ def main() -> None:
     print(f"global searches: {100.0 * searches / max(frames_tracked, 1):.1f} per 100 frames "
           f"({searches} in {frames_tracked})")
     if args.jobs > 0:
-        wall = whole_process(folders, args.segmenter, args.jobs)
-        rate = frames_tracked / wall
-        print(f"tia process --jobs {args.jobs}: {wall:.1f} s wall for {len(folders)} episodes, {frames_tracked} pairs "
-              f"-> {rate:.2f} frame pairs/s (goal {GOAL:g}; ratio {rate / GOAL:.3f})")
+        chosen = episode_folders(args.demos)[: args.process_episodes]
+        pairs = sum(open_episode(f).frames for f in chosen)
+        wall = whole_process(chosen, args.segmenter, args.jobs)
+        print(f"tia process --jobs {args.jobs}: {wall:.1f} s wall for {len(chosen)} episodes, {pairs} pairs "
+              f"-> {pairs / wall:.2f} frame pairs/s (goal {GOAL:g}; ratio {pairs / wall / GOAL:.3f})")
 
 
 def whole_process(folders: list[Path], segmenter: str, jobs: int) -> float:

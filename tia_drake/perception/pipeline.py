@@ -165,8 +165,9 @@ def filled_frames(result: EpisodePerception, frames: list[np.ndarray]) -> list[n
     """Per view [T, H, W, 3]: the frames with the hand's pixels filled by the static background behind them."""
     out = []
     for v, view_frames in enumerate(frames):
-        still = background(view_frames, result.hand_masks[v])
-        out.append(np.where(result.hand_masks[v][..., None], still, view_frames))
+        hand = result.hand_masks[v]
+        still = background(view_frames, hand, only=hand.any(axis=0))  # read under the hand only
+        out.append(np.where(hand[..., None], still, view_frames))
     return out
 
 

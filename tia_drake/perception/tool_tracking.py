@@ -68,7 +68,7 @@ class TrackerConfig:
     rebackground_px: int = 200  # 0: one background; else tracked again where it moved this many pixels
     hint_alone: bool = True  # tracked again, a frame that fitted well starts from its own pose only
     fit_iterations: int = 12  # point-to-point pairings of a fit before its point-to-line ones
-    gauss_newton_steps: int = 2  # a fit's steps per pairing of outline and contour
+    gauss_newton_steps: int = 3  # a fit's steps per pairing of outline and contour
     settle_rad: float = 2e-4  # a fit's phase ends where a pairing's steps turn the tool less than this ...
     settle_m: float = 2e-5  # ... and move it less than this
     coarse_rad: float = 0.0  # the point-to-point phase ends (at its least reach) on a round under this ...
