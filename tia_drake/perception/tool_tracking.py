@@ -229,7 +229,8 @@ class ToolTracker(GlobalSearch):
         Then the background again, without the pixels the tracked tool covered: where the tool rested
         for most of the video (a scanned hammer held up, its greys the scene's) the median took it in, and
         a ghost of it was in the evidence; where that background differs, the episode is tracked again,
-        each frame from its first tracking's pose too."""
+        each frame from its first tracking's pose too (and then only the second tracking is swept, unless
+        `first_sweeps`)."""
         # a pixel's background is its median over the frames where neither the hand nor any of the tool's
         # colours that the scene lacks covers it: a tool held still for most of the video (a pan before and
         # after the flip, a scanned hammer's blue handle) is not taken for background; where that leaves

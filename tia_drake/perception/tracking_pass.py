@@ -135,11 +135,12 @@ class TrackingPass:
 
     def forward_frame(self, t) -> None:
         tr, cams = self.tracker, self.cameras(t)
-        tries = [] if self.hinted(t) and self.config.hint_alone else [(X0, self.trusted(t - 1))
-                                                                       for X0 in self.starts(t, 1)]
-        if self.hinted(t):
-            tries.append((self.hints.X_TaskTool[t], self.hints.X_TaskTool[t]))  # anchored to itself: a neighbour
-        seen = self.observe(t, 1, [X0 for X0, _ in tries])  # a strike away would drag it back
+        tries = []  # (start, anchor)
+        if not (self.hinted(t) and self.config.hint_alone):
+            tries += [(X0, self.trusted(t - 1)) for X0 in self.starts(t, 1)]
+        if self.hinted(t):  # anchored to itself: a neighbour a strike away would drag it back
+            tries.append((self.hints.X_TaskTool[t], self.hints.X_TaskTool[t]))
+        seen = self.observe(t, 1, [X0 for X0, _ in tries])
         best, best_iou, how = None, -1.0, TRACKED
         for X0, anchor in tries:
             X, iou = tr._fit(X0, seen.contrasts, seen.hands, seen.near, self.Ks, cams, seen.others, anchor=anchor)
