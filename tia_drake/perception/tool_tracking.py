@@ -9,15 +9,15 @@ initialised globally, with no hint: the tool's 3-D position from the two views (
 the tool, else the centres of the changed regions that hold tool colours), rotations about the triangulated
 long axis and about the direction to the hand (then a seeded random set; where the last frame has a pose, its
 rotation and its turns too) scored by the two-view silhouette IoU, the best few refined by the contour fit;
-the best one's turns by 5 to 45 degrees about three axes scored the same way and the best of those refit.
+the best three's turns by 5 to 45 degrees about three axes scored the same way and the best of those refit.
 Every fit pulls the tool's grip into the hand where a view shows it outside (a pan's handle, thin, leaves its
 outline weak: a pan spun about its rim's axis fits nearly as well). Where the fit and its half turn about the
 handle score alike (a spoon bowl up or down), the one with the hand on the side the tool model says a person
 holds it from. Later frames start from the last pose and a constant-velocity prediction (`prior_pairs` > 0 pulls
 each such fit back to its start, so what the outline cannot tell keeps the neighbour's value), look only near it,
-and, where the fit is lost, first try those starts moved onto the tool's centre seen in the two views (a strike
-moves it further than a fit reaches), then search afresh (global_search.py); a backward and a second forward
-sweep refit fair frames from a neighbour that fitted better. A frame still without a good fit is flagged lost,
+and search afresh where the fit is lost (global_search.py; with `relocate`, first those starts placed on the
+tool's evidence in both views); a backward and a second forward sweep refit fair frames from a neighbour that
+fitted better. A frame still without a good fit is flagged lost,
 never guessed. The camera poses come in per frame (X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool
 holds even for a moving camera.
 """
@@ -52,7 +52,7 @@ class TrackerConfig:
     window_px: int = 48  # the evidence is worked out this far round that, where a start is known
     lost_iou: float = 0.55  # a fit under this is lost: the global search runs
     good_iou: float = 0.7  # a fit this good anchors its neighbour and ends the global search early
-    enough_iou: float = 0.8  # a frame's first start that fits this well is taken without trying the others
+    enough_iou: float = 1.0  # a frame's first start that fits this well is taken without trying the others
     sweep_iou: float = 0.8  # the sweeps refit frames under this from their neighbours ...
     sweep_gain: float = 0.0  # ... that fitted better by this much (-inf: from any neighbour)
     seed: int = 0
@@ -62,11 +62,11 @@ class TrackerConfig:
     hop_deg: float = 45.0  # the global search's winners turned up to this far ...
     hop_step_deg: float = 5.0  # ... in these steps about three axes
     hop_refits: int = 3  # of the turns, this many refit
-    search_keep: int = 3  # the global search refines this many of its best-placed candidates ...
-    hop_top: int = 1  # ... and turns this many of the refined
+    search_keep: int = 5  # the global search refines this many of its best-placed candidates ...
+    hop_top: int = 3  # ... and turns this many of the refined
     prior_pairs: float = 0.5  # the pull of a fit back to its neighbour's pose, as that many outline pairs
     rebackground_px: int = 200  # 0: one background; else tracked again where it moved this many pixels
-    hint_alone: bool = True  # tracked again, a frame that fitted well starts from its own pose only
+    hint_alone: bool = False  # tracked again, a frame that fitted well starts from its own pose only
     fit_iterations: int = 12  # point-to-point pairings of a fit before its point-to-line ones
     gauss_newton_steps: int = 3  # a fit's steps per pairing of outline and contour
     settle_rad: float = 2e-4  # a fit's phase ends where a pairing's steps turn the tool less than this ...
@@ -74,8 +74,8 @@ class TrackerConfig:
     coarse_rad: float = 0.0  # the point-to-point phase ends (at its least reach) on a round under this ...
     coarse_m: float = 0.0  # ... and this
     coarse_stride: int = 1  # the point-to-point phase pairs every such outline pixel (contour points as sparse)
-    relocate: bool = True  # a lost fit is first tried from its starts moved onto the tool's seen centre
-    first_sweeps: bool = False  # False: a first tracking that a second follows is not swept (the second is)
+    relocate: bool = False  # a lost fit is first tried from its starts moved onto the tool's seen centre
+    first_sweeps: bool = True  # False: a first tracking that a second follows is not swept (the second is)
 
 
 class ToolTracker(GlobalSearch):
@@ -229,8 +229,8 @@ class ToolTracker(GlobalSearch):
         Then the background again, without the pixels the tracked tool covered: where the tool rested
         for most of the video (a scanned hammer held up, its greys the scene's) the median took it in, and
         a ghost of it was in the evidence; where that background differs, the episode is tracked again,
-        each frame from its first tracking's pose too (and then only the second tracking is swept, unless
-        `first_sweeps`)."""
+        each frame from its first tracking's pose too (where `first_sweeps` is off, only the second tracking
+        is swept)."""
         # a pixel's background is its median over the frames where neither the hand nor any of the tool's
         # colours that the scene lacks covers it: a tool held still for most of the video (a pan before and
         # after the flip, a scanned hammer's blue handle) is not taken for background; where that leaves
