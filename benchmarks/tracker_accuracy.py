@@ -72,9 +72,8 @@ def main() -> None:
         relocations += track.relocations
         print(f"{folder.name}: {spent:6.1f} s ({1000 * spent / len(track.status):4.0f} ms/pair), "
               f"{track.searches:2d} searches, {track.relocations:2d} relocated, {len(track.status) - len(found)} lost, "
-              f"median "
-              f"{np.median(e[:, 0]):.2f} mm {np.median(e[:, 1]):.2f} deg, p95 {np.percentile(e[:, 0], 95):.1f} mm "
-              f"{np.percentile(e[:, 1], 95):.1f} deg", flush=True)
+              f"median {np.median(e[:, 0]):.2f} mm {np.median(e[:, 1]):.2f} deg, "
+              f"p95 {np.percentile(e[:, 0], 95):.1f} mm {np.percentile(e[:, 1], 95):.1f} deg", flush=True)
     e = np.concatenate(errors)
     print(f"all {len(e)} frames: median {np.median(e[:, 0]):.2f} mm {np.median(e[:, 1]):.2f} deg, p95 "
           f"{np.percentile(e[:, 0], 95):.1f} mm {np.percentile(e[:, 1], 95):.1f} deg; {lost} lost, {searches} global "

@@ -204,10 +204,9 @@ def test_the_background_is_numpys_masked_median_value_for_value():
 
 def test_a_background_worked_out_only_where_a_mask_was_added_is_the_whole_computation():
     """The tracker's second background (the tracked tool's cover joined to every mask) is worked out only where
-    that cover is ever set (tool_tracking._as_before); elsewhere it keeps the first one's value. Against the
+    that cover is ever set (segmentation.unchanged_by); elsewhere it keeps the first one's value. Against the
     full computation, after a lax first background (the hand alone) and after a strict one (two masks, a tenth)."""
-    from tia_drake.perception.segmentation import background
-    from tia_drake.perception.tool_tracking import _as_before
+    from tia_drake.perception.segmentation import background, unchanged_by
 
     rng = np.random.default_rng(3)
     for count in (12, 30, 50):
@@ -218,11 +217,11 @@ def test_a_background_worked_out_only_where_a_mask_was_added_is_the_whole_comput
         colour = rng.random((count, 24, 32)) < 0.2
         lax = background(frames, hand)
         np.testing.assert_array_equal(
-            background(frames, hand | added, hand, least=0.1, known=(lax, _as_before(added, hand, True))),
+            background(frames, hand | added, hand, least=0.1, known=(lax, unchanged_by(added, hand, True))),
             background(frames, hand | added, hand, least=0.1))
         strict = background(frames, hand | colour, hand, least=0.1)
         np.testing.assert_array_equal(
             background(frames, hand | added | colour, hand | added, hand, least=0.1,
-                       known=(strict, _as_before(added, hand, False))),
+                       known=(strict, unchanged_by(added, hand, False))),
             background(frames, hand | added | colour, hand | added, hand, least=0.1))
-        assert _as_before(added, hand, False).sum() < 24 * 32  # the shortcut was taken somewhere
+        assert unchanged_by(added, hand, False).sum() < 24 * 32  # the shortcut was taken somewhere

@@ -113,7 +113,8 @@ class GlobalSearch:
         if centre is None:
             return None, 0.0
         scale = 0.5
-        shrink, hidden, targets = _shrunk(evidence, hands, scale)
+        shrink, hidden = _shrunk(evidence, hands, scale)
+        targets = _centroids(shrink)
         candidates = self._candidates(evidence, Ks, X_TaskCameras, hands, centre)
         priors = np.reshape([] if previous is None else [previous[:3, :3]] + [previous[:3, :3] @ F for F in self.turns],
                             (-1, 3, 3))
@@ -155,9 +156,9 @@ class GlobalSearch:
         if centre is None or not len(starts):
             return None, 0.0
         scale = 0.5
-        shrink, hidden, targets = _shrunk(evidence, hands, scale)
-        _, placed = self._placed(np.stack([X0[:3, :3] for X0 in starts]), centre, Ks, X_TaskCameras, targets, shrink,
-                                 hidden, scale)
+        shrink, hidden = _shrunk(evidence, hands, scale)
+        _, placed = self._placed(np.stack([X0[:3, :3] for X0 in starts]), centre, Ks, X_TaskCameras,
+                                 _centroids(shrink), shrink, hidden, scale)
         seen = evidence if near is None else near
         return max((self._fit(X, contrasts, hands, seen, Ks, X_TaskCameras) for X in placed), key=lambda f: f[1])
 
@@ -167,9 +168,7 @@ class GlobalSearch:
         half resolution) are refit: a thin part (a pan's handle) moves the outline little, and a pan spun
         10-40 degrees off about its rim's axis has its handle's outline out of the fit's reach."""
         scale = 0.5
-        small = tuple(int(n * scale) for n in hands[0].shape)
-        shrink = [cv2.resize(e.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for e in seen]
-        hidden = [cv2.resize(m.astype(np.uint8) * 255, small[::-1], interpolation=cv2.INTER_AREA) > 100 for m in hands]
+        shrink, hidden = _shrunk(seen, hands, scale)
         turned = [fit[0] @ hop for hop in self.hops]  # each turned about the tool's centroid, which stays
         centre = transform(fit[0], self.model.centroid[None])[0]
         overlap, _ = self._placed(np.stack([X[:3, :3] for X in turned]), centre, Ks, X_TaskCameras, None, shrink,
@@ -182,11 +181,14 @@ class GlobalSearch:
 
 
 def _shrunk(evidence, hands, scale: float):
-    """The evidence and hand masks resized by `scale` (a pixel set where most of it was), and per view the
-    shrunk evidence's centroid (x, y), as _placed takes them."""
+    """The evidence and hand masks resized by `scale`, a pixel set where most of it was, as _placed takes them."""
     h, w = hands[0].shape
     small = (int(w * scale), int(h * scale))
     shrink = [cv2.resize(e.astype(np.uint8) * 255, small, interpolation=cv2.INTER_AREA) > 100 for e in evidence]
     hidden = [cv2.resize(m.astype(np.uint8) * 255, small, interpolation=cv2.INTER_AREA) > 100 for m in hands]
-    targets = [np.array([np.nonzero(e)[1].mean(), np.nonzero(e)[0].mean()]) for e in shrink]
-    return shrink, hidden, targets
+    return shrink, hidden
+
+
+def _centroids(masks) -> list[np.ndarray]:
+    """Per mask its pixels' centroid (x, y): where _placed moves each view's silhouette centroid to."""
+    return [np.array([np.nonzero(m)[1].mean(), np.nonzero(m)[0].mean()]) for m in masks]

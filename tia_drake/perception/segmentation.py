@@ -92,24 +92,35 @@ def background(frames: np.ndarray, *exclude: np.ndarray, least: float = 0.0,
     frames left over are its outliers), the next is tried, then none. `known`, (an image [H, W, 3], where [H, W]
     bool): the pixels where the caller knows the result is that image's, which are not worked out again; `only`
     [H, W] bool: the pixels the caller reads (the others are 0)."""
-    step = max(1, len(frames) // 24)
-    sub = np.ascontiguousarray(frames[::step])
-    masks = np.stack([m[::step] for m in exclude]) if exclude else np.zeros((0, *sub.shape[:3]), bool)
+    sub = np.ascontiguousarray(subsampled(frames))
+    masks = np.stack([subsampled(m) for m in exclude]) if exclude else np.zeros((0, *sub.shape[:3]), bool)
     image, where = known if known is not None else (np.zeros(sub.shape[1:], np.uint8), np.zeros(sub.shape[1:3], bool))
     todo = ~where if only is None else only & ~where
     return masked_median(sub, masks, max(1.0, least * len(sub)), np.ascontiguousarray(image, np.uint8), todo)
 
 
-def subsampled(masks: np.ndarray) -> np.ndarray:
-    """The frames of masks [T, H, W] that background() takes its median over."""
-    return masks[:: max(1, len(masks) // 24)]
+def subsampled(frames: np.ndarray) -> np.ndarray:
+    """The frames (or masks) [T, ...] that background() takes its median over."""
+    return frames[:: max(1, len(frames) // 24)]
+
+
+def unchanged_by(added: np.ndarray, hands: np.ndarray, was_lax: bool) -> np.ndarray:
+    """[H, W] bool: where a background with `added` [T, H, W] joined to each of its masks, and a tenth of the
+    frames needed (least=0.1), is the one before: `added` is free there in every frame it takes, and, where the
+    one before was `was_lax` (the hand mask alone, one free frame enough), the hand leaves a tenth of them free,
+    or none. For background()'s `known`."""
+    same = ~subsampled(added).any(axis=0)
+    if was_lax:
+        free = (~subsampled(hands)).sum(axis=0)
+        same &= (free >= max(1.0, 0.1 * len(subsampled(hands)))) | (free == 0)
+    return same
 
 
 def seldom_free(covered: np.ndarray, least: float) -> np.ndarray:
     """[H, W] bool: the pixels `covered` ([T, H, W] bool) leaves free in under `least` of the frames that
     background() takes its median over (its background is then a guess)."""
-    step = max(1, len(covered) // 24)
-    return (~covered[::step]).sum(axis=0) < max(1.0, least * len(covered[::step]))
+    sub = subsampled(covered)
+    return (~sub).sum(axis=0) < max(1.0, least * len(sub))
 
 
 def moving_parts(mask: np.ndarray, changed: np.ndarray, fraction: float, min_px: int = 0) -> np.ndarray:

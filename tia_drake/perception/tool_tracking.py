@@ -34,7 +34,7 @@ from tia_drake.perception.evidence import CHANGED_LEVELS, ToolEvidence
 from tia_drake.perception.global_search import GlobalSearch
 from tia_drake.perception.kernels import channel_difference
 from tia_drake.perception.poses import pose_error
-from tia_drake.perception.segmentation import background, lookup, seldom_free, subsampled
+from tia_drake.perception.segmentation import background, lookup, seldom_free, unchanged_by
 from tia_drake.perception.silhouette import MeshModel, project, render_silhouette, transform
 from tia_drake.perception.stereo import FeatureStereo, StereoBackend, projection_matrix, triangulate
 from tia_drake.perception.tool_model import ToolModel
@@ -238,7 +238,7 @@ class ToolTracker(GlobalSearch):
         plain = [background(f, m) for f, m in zip(frames, hand_masks)]
         table = self.evidence.distinct_table(plain)
         coloured = [None if table is None else np.stack([lookup(table, im) for im in f]) for f in frames]
-        stills = [p if c is None else background(f, m | c, m, least=0.1, known=(p, _as_before(c, m, True)))
+        stills = [p if c is None else background(f, m | c, m, least=0.1, known=(p, unchanged_by(c, m, True)))
                   for f, m, c, p in zip(frames, hand_masks, coloured, plain)]
         unknown = self.evidence.unknown_background(frames, hand_masks, plain)
         own = self.evidence.own_table(plain)
@@ -250,8 +250,8 @@ class ToolTracker(GlobalSearch):
         if not self.rebackground_px:
             return track
         covered = self.covered(track, Ks, X_TaskCamera, hand_masks[0].shape[1:])
-        again = [background(f, m | k, m, least=0.1, known=(s, _as_before(k, m, True))) if c is None
-                 else background(f, m | k | c, m | k, m, least=0.1, known=(s, _as_before(k, m, False)))
+        again = [background(f, m | k, m, least=0.1, known=(s, unchanged_by(k, m, True))) if c is None
+                 else background(f, m | k | c, m | k, m, least=0.1, known=(s, unchanged_by(k, m, False)))
                  for f, m, k, c, s in zip(frames, hand_masks, covered, coloured, stills)]
         if max(np.count_nonzero(channel_difference(a, s) > CHANGED_LEVELS)
                for a, s in zip(again, stills)) < self.rebackground_px:
@@ -289,18 +289,6 @@ class ToolTracker(GlobalSearch):
         tracking.forward(progress)
         tracking.sweeps()
         return tracking.result()
-
-
-def _as_before(added: np.ndarray, hands: np.ndarray, was_lax: bool) -> np.ndarray:
-    """[H, W] bool: where a background (segmentation.background) with `added` [T, H, W] joined to each of its
-    masks, and a tenth of the frames needed, is the one before: `added` is free there in every frame it takes,
-    and, where the one before was `was_lax` (the hand mask alone, one free frame enough), the hand leaves a tenth
-    of them free, or none."""
-    same = ~subsampled(added).any(axis=0)
-    if was_lax:
-        free = (~subsampled(hands)).sum(axis=0)
-        same &= (free >= max(1.0, 0.1 * len(subsampled(hands)))) | (free == 0)
-    return same
 
 
 def _as_pair(fit) -> tuple[np.ndarray, float]:
