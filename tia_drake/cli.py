@@ -11,6 +11,7 @@ import sys
 from tia_drake import DIAGRAMS_DIR, MODELS_DIR
 from tia_drake.errors import TiaError
 from tia_drake.evaluation.cli import add_evaluate, add_experiment, add_pipeline
+from tia_drake.recording.cli import add_recording
 
 DEFAULT_SCENARIO = DIAGRAMS_DIR / "default.yaml"
 
@@ -31,6 +32,7 @@ def make_parser() -> argparse.ArgumentParser:
     add_pipeline(sub)
     add_experiment(sub)
     _add_playback(sub)
+    add_recording(sub)
     return parser
 
 
