@@ -153,6 +153,7 @@ def _blank_episode(demos, frames=(3, 3)):
     ("no board", "board (8x6 DICT_4X4_50) is not seen in any of its 3 frames"),
     ("lengths", "videos differ in length"),
     ("millimetres", "in millimetres"),
+    ("lens", "6 distortion coefficients is not a model OpenCV knows"),
 ])
 def test_process_fails_in_one_line_and_leaves_the_earlier_dataset_alone(tmp_path, case, needle):
     """Bad recordings and a millimetre mesh: `tia process` exits 2 with one line naming the file and what
@@ -160,7 +161,11 @@ def test_process_fails_in_one_line_and_leaves_the_earlier_dataset_alone(tmp_path
     import trimesh
 
     demos = tmp_path / "demos"
-    _blank_episode(demos, frames=(3, 5) if case == "lengths" else (3, 3))
+    folder = _blank_episode(demos, frames=(3, 5) if case == "lengths" else (3, 3))
+    if case == "lens":
+        cameras = json.loads((folder / "cameras.json").read_text())
+        cameras["views"][1]["distortion"] = [0.1] * 6
+        (folder / "cameras.json").write_text(json.dumps(cameras))
     out = tmp_path / "hammer.zarr"
     out.mkdir()
     (out / "earlier").write_text("an earlier run's dataset")

@@ -75,6 +75,13 @@ def _add_collect(sub) -> None:
     col.add_argument("--tool-visual", default=None,
                      help="a scanned tool mesh (metres) the hand holds instead of the tool's own look")
     col.add_argument("--tool-texture", default=None, help="the scan's texture image (when its .mtl does not name it)")
+    col.add_argument("--size", default="640x480", metavar="WxH", help="image size (default: %(default)s)")
+    col.add_argument("--fps", type=float, default=10.0, help="frames per second of each view (default: 10)")
+    col.add_argument("--fov-y", type=float, default=51.0, help="vertical field of view, degrees (default: 51)")
+    col.add_argument("--distortion", default=None, metavar="K1,K2,P1,P2,K3",
+                     help="a lens on both cameras: OpenCV's distortion coefficients (default: a pinhole)")
+    col.add_argument("--view1-start", type=float, default=0.0, metavar="S",
+                     help="start the second video S seconds after the first, as two phones started by hand")
     col.add_argument("--quiet", action="store_true", help="no progress bar")
     col.set_defaults(module="collect")
 
@@ -99,6 +106,10 @@ def _add_process(sub) -> None:
                       help="the hand's pixels: the background behind them, black as the robot's arm is, or "
                            "none (left in: the no-masking ablation) (default: %(default)s)")
     proc.add_argument("--views", default="0,1", help="real views whose steps go in the buffer (default: 0,1)")
+    proc.add_argument("--sync", default="cameras",
+                      help="when view1 started on view0's clock: 'cameras' (cameras.json's start_s, else together), "
+                           "'auto' (from the motion both saw) or seconds (default: %(default)s)")
+    proc.add_argument("--rate", type=float, default=10.0, help="working frames per second (default: 10)")
     proc.add_argument("--quiet", action="store_true", help="no progress bar")
     proc.set_defaults(module="process")
 

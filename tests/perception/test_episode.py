@@ -9,6 +9,7 @@ import pytest
 
 from tia_drake.human.record import collect
 from tia_drake.perception.episode import open_episode
+from tia_drake.perception.footage import starts
 from tia_drake.perception.task_frame import PerceptionError
 
 
@@ -50,8 +51,8 @@ def test_inconsistent_recordings_fail_in_one_line(recorded, tmp_path):
     for _ in range(3):
         short.write(np.zeros((480, 640, 3), np.uint8))
     short.release()
-    with pytest.raises(PerceptionError, match="videos differ in length"):
-        open_episode(folder)
+    with pytest.raises(PerceptionError, match="videos differ in length .* pass --sync auto"):
+        starts(open_episode(folder))  # two phones started by hand: their start must come from somewhere
     (folder / "view1.mp4").write_bytes((folder / "view0.mp4").read_bytes()[:300])  # truncated
     with pytest.raises(PerceptionError, match="view1.mp4: (no frames|not a video)"):
         open_episode(folder)

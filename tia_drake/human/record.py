@@ -2,16 +2,17 @@
 
 Per episode, in ``<out>/episode_NNNN/`` (written in a hidden temporary folder, renamed when whole):
 
-* ``view0.mp4``, ``view1.mp4`` — 640x480 colour at 10 Hz (MPEG-4 part 2, ``mp4v``);
-* ``cameras.json`` — image size and intrinsics (K, zero distortion) per view: no extrinsics;
+* ``view0.mp4``, ``view1.mp4`` — 640x480 colour at 10 Hz (MPEG-4 part 2, ``mp4v``), or as a `Rig` asks: another
+  size, frame rate and lens, and views that start at different times (as two phones started by hand);
+* ``cameras.json`` — image size and intrinsics (K, the lens's distortion) per view: no extrinsics, no sync;
 * ``meta.json`` — task, tool, seed, frame rate, frame timestamps, the person's tempo and look;
 * ``ground_truth.npz`` — for scoring perception only: per frame ``X_TaskCamera`` [V, T, 4, 4] (it
   changes when the cameras are hand-held: ``--wobble``),
   ``X_TaskTool`` [T, 4, 4], ``hand_mask`` / ``tool_mask`` [V, T, H, W] (bool, from the render
-  labels), ``X_WTask``;
+  labels), ``X_WTask``, ``first_frame`` [V] (view v's video frame j is frame j + first_frame[v] here);
 * ``playback.html`` — the episode's meshcat recording (``--no-playback`` skips it).
 
-Frame j shows the scene at t = j / rate: its image is rendered by the periodic camera update at
+Frame j shows the scene at t = j / rate (plus the view's start): its image is rendered by the periodic camera update at
 that instant, which reads the state the simulator holds right after ``AdvanceTo(t)`` — the state
 the ground truth is read from.
 
@@ -52,6 +53,29 @@ class CollectError(TiaError, RuntimeError):
     """A demonstration that cannot be recorded (an unknown task, a full disk)."""
 
 
+@dataclass(frozen=True)
+class Rig:
+    """The cameras a demonstration is filmed with. The default is the tripods' RealSense-like 640x480 at 10 Hz,
+    a pinhole, both views started together; `distortion` (OpenCV's coefficients) puts a lens on both, and
+    `view1_start_s` starts the second video that much later than the first."""
+
+    width: int = 640
+    height: int = 480
+    fov_y_deg: float = 51.0
+    frame_rate_hz: float = RATE
+    distortion: tuple[float, ...] = ()
+    view1_start_s: float = 0.0
+
+    def optics(self) -> dict:
+        """TripodCamera's fields for this rig (a render finer than 640 px wide is not supersampled: its pixels
+        are already half the size)."""
+        return dict(fov_y_deg=self.fov_y_deg, supersample=2 if self.width <= 640 else 1,
+                    distortion=tuple(self.distortion))
+
+    def first_frames(self) -> list[int]:
+        return [0, int(round(self.view1_start_s * self.frame_rate_hz))]
+
+
 @dataclass
 class CollectStats:
     kept: int = 0
@@ -89,9 +113,9 @@ def prepare_out(out: Path, overwrite: bool) -> None:
         shutil.rmtree(folder)
 
 
-def _write_video(path: Path, frames: list[np.ndarray]) -> None:
+def _write_video(path: Path, frames: list[np.ndarray], rate: float = RATE) -> None:
     height, width = frames[0].shape[:2]
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), RATE, (width, height))
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), rate, (width, height))
     if not writer.isOpened():
         raise CollectError(f"{path}: OpenCV cannot write MPEG-4 video here")
     for rgb in frames:
@@ -100,10 +124,14 @@ def _write_video(path: Path, frames: list[np.ndarray]) -> None:
 
 
 def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: bool = True, meshcat=None,
-                   wobble_deg: float = 0.0, tool_visual=None, view0: tuple | None = None) -> dict:
+                   wobble_deg: float = 0.0, tool_visual=None, view0: tuple | None = None, rig: Rig = Rig()) -> dict:
     """Simulates and writes one demonstration into `folder` (which must exist and be empty); returns meta."""
-    station = MakeHumanStation(task=task, seed=seed, rate=RATE, speed=tempo, wobble_deg=wobble_deg,
-                               meshcat=meshcat if playback else None, tool_visual=tool_visual, view0=view0)
+    fps = rig.frame_rate_hz
+    cameras = tripod_cameras(seed, width=rig.width, height=rig.height, wobble_deg=wobble_deg, view0=view0,
+                             **rig.optics())
+    station = MakeHumanStation(task=task, seed=seed, cameras=cameras, rate=RATE, speed=tempo, wobble_deg=wobble_deg,
+                               meshcat=meshcat if playback else None, tool_visual=tool_visual, view0=view0,
+                               frame_rate=fps)
     simulator = Simulator(station.diagram)
     context = simulator.get_mutable_context()
     station.SetInitialState(context)
@@ -124,32 +152,38 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
                              for body in station.camera_bodies])
 
     def read_images():
-        for image, (rgb, hand, tool) in zip(station.images, views):
+        for camera, image, (rgb, hand, tool) in zip(station.cameras, station.images, views):
             image_context = image.GetMyContextFromRoot(context)
-            rgb.append(np.array(image.GetOutputPort("rgb").Eval(image_context)))
+            colour = np.array(image.GetOutputPort("rgb").Eval(image_context))
             label = image.GetOutputPort("label").Eval(image_context)
+            if camera.lens is not None:  # the padded pinhole render as the lens shows it
+                colour, label = camera.lens(colour), camera.lens(label, labels=True)
+            rgb.append(colour)
             hand.append(label == hand_index)
             tool.append(label == tool_index)
 
     read_state()  # t = 0
     limit = station.task.duration
-    k, done_at = 0, None
+    k, done_at, period = 0, None, 1.0 / fps
     while True:
         k += 1
-        simulator.AdvanceTo(k / RATE)
-        read_images()  # frame k - 1, rendered at (k - 1) / RATE
+        simulator.AdvanceTo(k * period)  # Drake's sample times are k * period; k / fps misses some by an ulp
+        read_images()  # frame k - 1, rendered at (k - 1) * period
         status = station.status(context)
         if status["success"] and done_at is None:
             done_at = context.get_time()
-        if (done_at is not None and context.get_time() >= done_at + AFTER_SUCCESS_S) or k / RATE >= limit:
+        if (done_at is not None and context.get_time() >= done_at + AFTER_SUCCESS_S) or k * period >= limit:
             break
         read_state()
     frames = k  # frames 0 .. k-1
     tool_poses, camera_poses = tool_poses[:frames], camera_poses[:frames]
-    for view, (rgb, _, _) in zip(station.cameras, views):
-        _write_video(folder / f"{view.name}.mp4", rgb)
+    first = rig.first_frames()
+    if first[1] >= frames - 1:
+        raise CollectError(f"view1 starts {rig.view1_start_s} s in, after the {frames / fps:.1f} s demonstration")
+    for view, (rgb, _, _), start in zip(station.cameras, views, first):
+        _write_video(folder / f"{view.name}.mp4", rgb[start:], fps)
     cameras = {"views": [{"name": c.name, "width": c.width, "height": c.height, "K": c.K().round(6).tolist(),
-                          "distortion": [0.0] * 5} for c in station.cameras]}
+                          "distortion": list(c.distortion) or [0.0] * 5} for c in station.cameras]}
     write_atomic(folder / "cameras.json", json.dumps(cameras, indent=1) + "\n")
     X_TaskCamera = np.array(camera_poses).transpose(1, 0, 2, 3)  # [V, T, 4, 4]
     with open(folder / "ground_truth.npz", "wb") as f:
@@ -157,14 +191,17 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
                             X_WTask=station.X_WTask.GetAsMatrix4(),
                             hand_mask=np.stack([np.stack(v[1]) for v in views]),
                             tool_mask=np.stack([np.stack(v[2]) for v in views]), tool=station.task.tool,
+                            first_frame=np.array(first),
                             **({} if tool_visual is None else {"X_ToolVisual": tool_visual.X_ToolVisual}))
     status = station.status(context)
-    meta = {"written_by": WRITER, "task": task, "tool": station.task.tool, "seed": seed, "frame_rate_hz": RATE,
-            "frames": frames, "timestamps_s": [round(j / RATE, 6) for j in range(frames)],
+    meta = {"written_by": WRITER, "task": task, "tool": station.task.tool, "seed": seed, "frame_rate_hz": fps,
+            "frames": frames, "timestamps_s": [round(j / fps, 6) for j in range(frames)],
             "success": status["success"], "completion_time_s": status["completion_time_s"],
             "tempo": tempo, "camera_wobble_deg": wobble_deg,
             "hand": {"skin_rgb": list(station.look.skin), "sleeve_rgb": list(station.look.sleeve)},
             "episode": station.episode, "views": [c.name for c in station.cameras]}
+    if rig != Rig():  # how it was filmed (cameras.json has the lens; the views' start is ground truth only)
+        meta["rig"] = {"width": rig.width, "height": rig.height, "fov_y_deg": rig.fov_y_deg, "frame_rate_hz": fps}
     if view0 is not None:  # the first camera stood where asked (the robot's camera), not drawn by seed
         meta["view0"] = {"eye": [float(v) for v in view0[0]], "target": [float(v) for v in view0[1]]}
     if tool_visual is not None:  # what the cameras saw in the hand: a scan (see human/scanned_tool.py)
@@ -213,14 +250,14 @@ def recorded_so_far(task: str, out: Path, seed: int) -> tuple[CollectStats, int]
         last = meta["seed"]
         stats.kept += 1
         stats.seeds.append(last)
-        stats.demo_seconds += meta["frames"] / RATE
+        stats.demo_seconds += meta["frames"] / meta.get("frame_rate_hz", RATE)
     stats.discarded = last - seed + 1 - stats.kept
     return stats, last + 1
 
 
 def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool = False, playback: bool = True,
             progress=None, wobble_deg: float = 0.0, tool_visual=None, view0: tuple | None = None,
-            extend: bool = False) -> CollectStats:
+            extend: bool = False, rig: Rig = Rig()) -> CollectStats:
     """Records `episodes` successful demonstrations of `task` into `out`, seeds from `seed` on (`view0`:
     (eye, target) of the first camera in the task frame, e.g. the robot camera's; else drawn by seed).
     `extend`: `out` holds the first episodes of this same request (same task, seed and cameras): keep them and
@@ -243,7 +280,7 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool 
         tmp = temporary_folder(final)
         start = time.perf_counter()
         try:
-            meta = record_episode(task, s, tmp, tempo, playback, meshcat, wobble_deg, tool_visual, view0)
+            meta = record_episode(task, s, tmp, tempo, playback, meshcat, wobble_deg, tool_visual, view0, rig)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
@@ -252,7 +289,7 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool 
             replace_folder(tmp, final)
             stats.kept += 1
             stats.seeds.append(s)
-            stats.demo_seconds += meta["frames"] / RATE
+            stats.demo_seconds += meta["frames"] / meta.get("frame_rate_hz", RATE)
         else:
             shutil.rmtree(tmp, ignore_errors=True)
             stats.discarded += 1

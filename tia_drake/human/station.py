@@ -14,6 +14,7 @@ ground truth come straight from them.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +43,7 @@ from tia_drake.human.hand import HandLook, X_ToolHand, hand_sdf
 from tia_drake.human.scanned_tool import add_scanned_visual, tool_sdf_without_visuals
 from tia_drake.oracle import scenario_for
 from tia_drake.policy.demonstrator import DemonstratorSource
+from tia_drake.recording.lens import Distorter, pinhole_pad
 from tia_drake.scenario import AxisMotion, Disturbance
 from tia_drake.scene_data import BOARD
 from tia_drake.shaking import AddShakingChain, DriveChain
@@ -77,34 +79,50 @@ class TripodCamera:
     fov_y_deg: float = 51.0  # 65 degrees across at 4:3, like a RealSense D415's colour camera
     wobble_deg: float = 0.0  # hand-held: band-limited sway of this RMS-like amplitude per axis (and 5 mm per degree)
     supersample: int = 2  # colour rendered this many times finer, then area-averaged
+    distortion: tuple[float, ...] = ()  # the lens's OpenCV coefficients (recording/lens.py); () a pinhole
 
     def info(self) -> CameraInfo:
         """The images' camera (what cameras.json describes)."""
         return CameraInfo(self.width, self.height, np.radians(self.fov_y_deg))
 
+    @functools.cached_property
+    def pad(self) -> int:
+        """Pixels the pinhole render reaches beyond the image on every side, to cover what the lens shows."""
+        return pinhole_pad(self.K(), self.distortion, self.width, self.height)
+
     def render_info(self) -> CameraInfo:
-        """The camera VTK renders with: `supersample` times finer. A real sensor's pixel integrates the light
-        that falls on it; VTK samples one ray per pixel, whose staircase edges move ChArUco corners by a
-        fraction of a pixel, which an area-averaged finer render mostly removes."""
+        """The camera VTK renders with: `supersample` times finer (and `pad` wider each side for a lens). A real
+        sensor's pixel integrates the light that falls on it; VTK samples one ray per pixel, whose staircase edges
+        move ChArUco corners by a fraction of a pixel, which an area-averaged finer render mostly removes."""
         s = self.supersample
-        return CameraInfo(s * self.width, s * self.height, np.radians(self.fov_y_deg))
+        fine = CameraInfo(s * self.width, s * self.height, np.radians(self.fov_y_deg))
+        if not self.pad:
+            return fine
+        return CameraInfo(s * (self.width + 2 * self.pad), s * (self.height + 2 * self.pad), fine.focal_x(),
+                          fine.focal_y(), fine.center_x() + s * self.pad, fine.center_y() + s * self.pad)
 
     def label_info(self) -> CameraInfo:
         """The camera the render labels are drawn with: the images' own pixels (a label is never blended),
         with the principal point where the area-averaged colour image has it."""
-        K = self.K()
-        return CameraInfo(self.width, self.height, K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5)
+        K, p = self.K(), self.pad
+        return CameraInfo(self.width + 2 * p, self.height + 2 * p, K[0, 0], K[1, 1], K[0, 2] + 0.5 + p,
+                          K[1, 2] + 0.5 + p)
 
     def K(self) -> np.ndarray:
         """OpenCV's intrinsic matrix for this camera's images. Drake measures pixel coordinates from the
         top-left pixel's corner, OpenCV from its centre: the principal point moves by half a pixel (a
         rendered box's edges land where this K projects them: tests/human/test_human.py); an image
         area-averaged from s x s finer pixels puts it at (c_fine + 0.5) / s - 0.5."""
-        K = cv_intrinsics(self.render_info())
         s = self.supersample
+        K = cv_intrinsics(CameraInfo(s * self.width, s * self.height, np.radians(self.fov_y_deg)))
         K[:2] /= s
         K[:2, 2] += 0.5 / s - 0.5
         return K
+
+    @functools.cached_property
+    def lens(self) -> Distorter | None:
+        """The warp from the padded pinhole render to the lens's image (None for a pinhole)."""
+        return Distorter(self.K(), self.distortion, self.width, self.height, self.pad) if self.pad else None
 
 
 def sees_board(camera: TripodCamera, margin_px: float = 10.0, min_square_px: float = 16.0) -> bool:
@@ -126,19 +144,19 @@ def sees_board(camera: TripodCamera, margin_px: float = 10.0, min_square_px: flo
 
 
 def tripod_cameras(seed: int, target=(-0.12, 0.0, 0.08), width: int = 640, height: int = 480,
-                   wobble_deg: float = 0.0, view0: tuple | None = None) -> list[TripodCamera]:
+                   wobble_deg: float = 0.0, view0: tuple | None = None, **optics) -> list[TripodCamera]:
     """Two seeded tripod viewpoints 0.6-1.2 m from the work area, 30-90 degrees apart, 30-55 degrees up,
     on the far side and right of the table (the person stands at its -x end), each with the whole
     ChArUco board in view and readable (a person setting up would re-aim a camera that misses it: redrawn).
     `view0` = (eye, target) in the task frame puts the first camera there instead (where the robot's camera
     will stand); the second is drawn 30-90 degrees round from it (two views 2-7 degrees apart tracked the
     hammer 4-15 degrees off; 28 degrees and more, 0.4-1.8). A fixed view0 that cannot read the board is a
-    ValueError."""
+    ValueError. `optics`: TripodCamera's fov_y_deg, supersample and distortion for every camera."""
     rng = np.random.default_rng([seed, 2718])
     fixed = None
     if view0 is not None:
         fixed = TripodCamera("view0", camera_look_at(np.asarray(view0[0], float), np.asarray(view0[1], float)),
-                             width, height, wobble_deg=wobble_deg)
+                             width, height, wobble_deg=wobble_deg, **optics)
         if not sees_board(fixed):
             raise ValueError(f"view0 at eye {list(view0[0])} looking at {list(view0[1])}: the whole ChArUco board is "
                              f"not in view and readable (squares >= 16 px); the task frame needs it")
@@ -155,7 +173,8 @@ def tripod_cameras(seed: int, target=(-0.12, 0.0, 0.08), width: int = 640, heigh
             t = np.asarray(target, float) + rng.uniform(-0.03, 0.03, 3)
             eye = t + distance * np.array([np.cos(elevation) * np.cos(a), np.cos(elevation) * np.sin(a),
                                            np.sin(elevation)])
-            cameras.append(TripodCamera(f"view{k}", camera_look_at(eye, t), width, height, wobble_deg=wobble_deg))
+            cameras.append(TripodCamera(f"view{k}", camera_look_at(eye, t), width, height, wobble_deg=wobble_deg,
+                                        **optics))
         if fixed is not None:
             cameras[0] = fixed
         if all(sees_board(c) for c in cameras):
@@ -194,8 +213,10 @@ class HumanStation:
 
 def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None = None, tool: str | None = None,
                      rate: float = 10.0, speed: float = 1.0, wobble_deg: float = 0.0,
-                     meshcat: Meshcat | None = None, tool_visual=None, view0: tuple | None = None) -> HumanStation:
-    """Builds the demonstration diagram for one episode of `task` (seeded: scene, hand, motion, cameras)."""
+                     meshcat: Meshcat | None = None, tool_visual=None, view0: tuple | None = None,
+                     frame_rate: float | None = None) -> HumanStation:
+    """Builds the demonstration diagram for one episode of `task` (seeded: scene, hand, motion, cameras). `rate`:
+    the person's replanning (Hz); `frame_rate`: the cameras' (default `rate`)."""
     task_obj = get_task(task)
     if tool is not None:
         task_obj = task_obj.with_tool(tool)
@@ -235,7 +256,7 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
     builder.Connect(player.get_output_port(), targets.get_input_port())
     builder.ExportOutput(proprio.get_output_port(), "X_TaskTool")
     builder.ExportOutput(player.get_output_port(), "X_TaskTool_commanded")
-    images = _AddHumanCameras(builder, plant, scene_graph, cameras, mounts, rate)
+    images = _AddHumanCameras(builder, plant, scene_graph, cameras, mounts, frame_rate or rate)
     visualizer = None
     if meshcat is not None:
         visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat,
@@ -301,7 +322,8 @@ def _AddHumanCameras(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph
         scene_graph.AddRenderer(_RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
     for camera, mount in zip(cameras, mounts):
         frame = plant.GetBodyFrameIdOrThrow(mount.end_body.index())
-        image = builder.AddNamedSystem(f"{camera.name}_image", CameraImage(camera.width, camera.height, 1.0 / rate))
+        size = (camera.width + 2 * camera.pad, camera.height + 2 * camera.pad)  # a lens warps it to the image's
+        image = builder.AddNamedSystem(f"{camera.name}_image", CameraImage(*size, 1.0 / rate))
         renders = (("color_image", camera.render_info(), "sensor"), ("label_image", camera.label_info(), "labels"))
         for port, info, suffix in renders:
             core = RenderCameraCore(_RENDERER, info, ClippingRange(0.01, 10.0), RigidTransform())

@@ -1,19 +1,22 @@
 """One recorded demonstration as perception sees it: two videos and their intrinsics, checked.
 
-Reads what `tia collect` (or a real rig) writes — ``view*.mp4`` and ``cameras.json`` (image size,
-K, distortion; no extrinsics) — and nothing else: ground truth stays out of perception. Every
-inconsistency is one clear error naming the file and what was expected.
+Reads what `tia collect` (or a real rig, docs/recording.md) writes — ``view*.mp4`` and ``cameras.json`` (image
+size, K, distortion, and optionally a view's frame rate and its start on view0's clock; no extrinsics) — and
+nothing else: ground truth stays out of perception. Every inconsistency is one clear error naming the file and
+what was expected. The views may differ in size, rate and length; footage.py brings them to one timeline.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from tia_drake.perception.task_frame import PerceptionError, read_video
+from tia_drake.recording.lens import LensError, check_distortion
 
 
 @dataclass(frozen=True)
@@ -23,24 +26,40 @@ class View:
     width: int
     height: int
     K: np.ndarray  # 3x3, OpenCV convention
-    distortion: np.ndarray  # OpenCV's 5 coefficients
+    distortion: np.ndarray  # OpenCV's coefficients (4, 5, 8, 12 or 14)
+    frames: int = 0  # in the video
+    frame_rate_hz: float = 10.0  # cameras.json's, else the video's own
+    start_s: float | None = None  # its first frame on view0's clock, where cameras.json says (else unknown)
 
 
 @dataclass(frozen=True)
 class RecordedEpisode:
     folder: Path
     views: list[View]
-    frames: int  # per view (all views have the same number)
+    frames: int  # of view0
 
 
-def _count_frames(view: View) -> int:
+def _count_frames(view: View) -> tuple[int, float]:
+    """(frames, the container's frame rate) of the view's video, its frame size checked."""
     count = 0
     for frame in read_video(view.video):
         if count == 0 and frame.shape[:2] != (view.height, view.width):
             raise PerceptionError(f"{view.video}: frames are {frame.shape[1]}x{frame.shape[0]}, but cameras.json says "
                                   f"{view.width}x{view.height}")
         count += 1
-    return count
+    video = cv2.VideoCapture(str(view.video))
+    rate = float(video.get(cv2.CAP_PROP_FPS))
+    video.release()
+    return count, rate
+
+
+def _view(folder: Path, v: dict) -> View:
+    start = v.get("start_s")
+    rate = v.get("frame_rate_hz")
+    return View(v["name"], folder / f"{v['name']}.mp4", int(v["width"]), int(v["height"]),
+                np.array(v["K"], float).reshape(3, 3),
+                check_distortion(v.get("distortion", [0.0] * 5), f"{folder / 'cameras.json'} view {v['name']!r}"),
+                0, 0.0 if rate is None else float(rate), None if start is None else float(start))
 
 
 def open_episode(folder: str | Path) -> RecordedEpisode:
@@ -48,9 +67,9 @@ def open_episode(folder: str | Path) -> RecordedEpisode:
     path = folder / "cameras.json"
     try:
         cameras = json.loads(path.read_text())
-        views = [View(v["name"], folder / f"{v['name']}.mp4", int(v["width"]), int(v["height"]),
-                      np.array(v["K"], float).reshape(3, 3), np.array(v.get("distortion", [0.0] * 5), float))
-                 for v in cameras["views"]]
+        views = [_view(folder, v) for v in cameras["views"]]
+    except LensError:
+        raise
     except FileNotFoundError:
         raise PerceptionError(f"{path}: not found (expected the views' image sizes and intrinsics)") from None
     except (ValueError, KeyError, TypeError) as e:
@@ -61,8 +80,13 @@ def open_episode(folder: str | Path) -> RecordedEpisode:
     for view in views:
         if not view.video.is_file():
             raise PerceptionError(f"{view.video}: video not found (cameras.json names view {view.name!r})")
-    counts = {view.name: _count_frames(view) for view in views}
-    if len(set(counts.values())) > 1:
-        raise PerceptionError(f"{folder}: the videos differ in length ({counts} frames); expected one frame per "
-                              f"instant in every view")
-    return RecordedEpisode(folder, views, next(iter(counts.values())))
+    for k, view in enumerate(views):
+        count, rate = _count_frames(view)
+        rate = view.frame_rate_hz or rate
+        if not (np.isfinite(rate) and 0.5 <= rate <= 1000.0):
+            raise PerceptionError(f"{view.video}: frame rate {rate} Hz; expected 0.5-1000 (give the view's "
+                                  f"'frame_rate_hz' in cameras.json)")
+        if not all(np.isfinite(view.K.ravel())) or view.K[0, 0] <= 0 or view.K[1, 1] <= 0:
+            raise PerceptionError(f"{path}: view {view.name!r} K {view.K.tolist()} is not a camera matrix")
+        views[k] = replace(view, frames=count, frame_rate_hz=rate)
+    return RecordedEpisode(folder, views, views[0].frames)

@@ -31,6 +31,7 @@ from tia_drake import MODELS_DIR
 from tia_drake.files import write_atomic
 from tia_drake.frames import pose_to_vector9
 from tia_drake.perception.episode import RecordedEpisode, open_episode
+from tia_drake.perception.footage import RATE, footage
 from tia_drake.perception.hand_net import LearnedSegmenter
 from tia_drake.perception.novel_views import NovelViewOptions, ToolPrior, reconstruct, render_view, sample_pose
 from tia_drake.perception.policy_view import PolicyView, policy_view_image
@@ -40,7 +41,7 @@ from tia_drake.perception.tool_model import load_tool_mesh, load_tool_model
 from tia_drake.perception.tool_tracking import LOST, ToolTracker
 from tia_drake.policy.dataset import Episode, write_dataset
 
-CACHE_VERSION = 22  # bump whenever what perception returns for a recording changes (docs/decisions.md)
+CACHE_VERSION = 23  # bump whenever what perception returns for a recording changes (docs/decisions.md)
 IMAGE_SIDE = 128
 TOOLS = MODELS_DIR / "tools"
 SEGMENTER = MODELS_DIR / "perception" / "hand_net"  # trained by `tia train-segmenter`; "colour" for the colour model
@@ -55,6 +56,9 @@ class EpisodePerception:
     X_TaskTool: np.ndarray  # [T, 4, 4], nan where lost
     status: np.ndarray  # [T]
     iou: np.ndarray  # [T]
+    times_s: np.ndarray | None = None  # [T] of the working frames on view0's clock (footage.py)
+    source: np.ndarray | None = None  # [V, T] the video frame each working frame is
+    starts_s: np.ndarray | None = None  # [V] each video's start on view0's clock
 
 
 def episode_folders(demos: str | Path) -> list[Path]:
@@ -101,18 +105,22 @@ def hand_masks(segmenter, frames: np.ndarray) -> np.ndarray:
 
 
 def perceive(folder: Path, tool: tuple[Path, Path | None], segmenter: str | Path = SEGMENTER,
-             progress=None) -> EpisodePerception:
-    """Runs every stage on one recording."""
+             progress=None, sync: str | float = "cameras", rate: float = RATE) -> EpisodePerception:
+    """Runs every stage on one recording's working frames (footage.py: `sync`, `rate`)."""
     episode = open_episode(folder)
-    frames = read_frames(episode)
-    tracks = [track_frames(f, view.K, view.distortion, str(view.video)) for f, view in zip(frames, episode.views)]
+    seen = footage(episode, sync, rate)
+    frames = seen.frames
+    tracks = [track_frames(f, K, None, str(view.video)) for f, K, view in zip(frames, seen.Ks, episode.views)]
     X_TaskCamera = np.stack([t.X_TaskCamera for t in tracks])
     segmenter = make_segmenter(segmenter, Appearance.from_meta(folder / "meta.json"))
     hands = [hand_masks(segmenter, f) for f in frames]
     tracker = ToolTracker(load_tool_model(tool[0], texture=tool[1]))
-    tool = tracker.track(frames, [v.K for v in episode.views], X_TaskCamera, hands, progress)
+    tool = tracker.track(frames, seen.Ks, X_TaskCamera, hands, progress)
     return EpisodePerception(folder, X_TaskCamera, np.stack([t.reprojection_rms_px for t in tracks]), np.stack(hands),
-                             tool.X_TaskTool, tool.status, tool.iou)
+                             tool.X_TaskTool, tool.status, tool.iou, seen.times_s, seen.source, seen.starts_s)
+
+
+TIMELINE = ("times_s", "source", "starts_s")  # EpisodePerception's fields that a test's own result may leave out
 
 
 def save(result: EpisodePerception, path: Path, settings: str) -> None:
@@ -120,7 +128,7 @@ def save(result: EpisodePerception, path: Path, settings: str) -> None:
     np.savez_compressed(buffer, version=CACHE_VERSION, settings=settings, X_TaskCamera=result.X_TaskCamera,
                         reprojection_rms_px=result.reprojection_rms_px, hand_shape=np.array(result.hand_masks.shape),
                         hand_bits=np.packbits(result.hand_masks), X_TaskTool=result.X_TaskTool, status=result.status,
-                        iou=result.iou)
+                        iou=result.iou, **{k: getattr(result, k) for k in TIMELINE if getattr(result, k) is not None})
     write_atomic(path, buffer.getvalue())
 
 
@@ -134,7 +142,7 @@ def load(path: Path, folder: Path, settings: str) -> EpisodePerception | None:
             shape = tuple(z["hand_shape"])
             hands = np.unpackbits(z["hand_bits"], count=int(np.prod(shape))).reshape(shape).astype(bool)
             return EpisodePerception(folder, z["X_TaskCamera"], z["reprojection_rms_px"], hands, z["X_TaskTool"],
-                                     z["status"], z["iou"])
+                                     z["status"], z["iou"], *(z[k] if k in z else None for k in TIMELINE))
     except (OSError, KeyError, ValueError):
         return None
 
@@ -262,28 +270,31 @@ def _recording_fingerprint(folder: Path) -> str:
 
 
 def _perceive_and_cache(folder: Path, tool: tuple[Path, Path | None], segmenter: str, path: Path,
-                        settings: str) -> None:
+                        settings: str, sync: str | float = "cameras", rate: float = RATE) -> None:
     torch.set_num_threads(1)  # one episode a core
-    save(perceive(folder, tool, segmenter), path, settings)
+    save(perceive(folder, tool, segmenter, sync=sync, rate=rate), path, settings)
 
 
-def _plans(folders: list[Path], cache: Path, tool_model, segmenter) -> list[tuple[Path, tuple, Path, str]]:
+def _plans(folders: list[Path], cache: Path, tool_model, segmenter, sync: str | float = "cameras",
+           rate: float = RATE) -> list[tuple[Path, tuple, Path, str]]:
     """(episode folder, tool model, cache file, settings) per episode."""
     plans = []
     for folder in folders:
         model = tool_source(folder, tool_model)
         plans.append((folder, model, cache / f"{folder.name}.npz",
                       json.dumps({"tool_model": [str(m) for m in model], "segmenter": _fingerprint(segmenter),
-                                 "recording": _recording_fingerprint(folder)})))
+                                 "recording": _recording_fingerprint(folder), "sync": str(sync), "rate": rate})))
     return plans
 
 
 def cached_results(folders: list[Path], out: str | Path, tool_model: str | Path | None = None,
-                   segmenter: str | Path = SEGMENTER) -> list[EpisodePerception]:
-    """What `tia process ... --out OUT` (same tool model and segmenter) cached for each episode folder."""
+                   segmenter: str | Path = SEGMENTER, sync: str | float = "cameras",
+                   rate: float = RATE) -> list[EpisodePerception]:
+    """What `tia process ... --out OUT` (same tool model, segmenter, sync and rate) cached for each episode."""
     out = Path(out)
     found = []
-    for folder, _, path, settings in _plans(folders, out.with_name(out.name + ".cache"), tool_model, segmenter):
+    for folder, _, path, settings in _plans(folders, out.with_name(out.name + ".cache"), tool_model, segmenter,
+                                            sync, rate):
         result = load(path, folder, settings)
         if result is None:
             raise PerceptionError(f"{path}: no perception results of this version for {folder} (expected `tia process "
@@ -295,8 +306,8 @@ def cached_results(folders: list[Path], out: str | Path, tool_model: str | Path 
 def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = None,
             segmenter: str | Path = SEGMENTER, quiet: bool = False, jobs: int = 1, novel_views: int = 0,
             novel_seed: int = 0, novel_options=None, hand_fill: str = "background",
-            views: tuple[int, ...] = (0, 1), policy_view: PolicyView | None = None
-            ) -> tuple[dict, list[EpisodePerception]]:
+            views: tuple[int, ...] = (0, 1), policy_view: PolicyView | None = None, sync: str | float = "cameras",
+            rate: float = RATE) -> tuple[dict, list[EpisodePerception]]:
     """Perceives every episode under `demos` (resuming from the cache; `jobs` episodes at a time) and
     writes the replay buffer `out`, with `novel_views` synthetic cameras per run of steps beside the two
     real ones (seeded by `novel_seed`; where they go: novel_views.NovelViewOptions). The hand's pixels
@@ -304,17 +315,20 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     robot's arm at deployment) or "none" (left in: the no-masking ablation); novel views are rendered from the
     background-filled frames. `views`: the real views whose steps the buffer holds (both by default; (0,) where
     view0 stood at the robot's camera).
-    `policy_view`: the images are that camera's view (policy_view.py) instead of the centred crops."""
+    `policy_view`: the images are that camera's view (policy_view.py) instead of the centred crops. `sync` and
+    `rate`: the views' timeline (footage.py)."""
     if hand_fill not in HAND_FILLS:
         raise PerceptionError(f"--hand-fill {hand_fill!r}: expected one of {', '.join(HAND_FILLS)}")
     if not views or any(v not in (0, 1) for v in views):
         raise PerceptionError(f"--views {','.join(map(str, views))}: expected 0, 1 or 0,1 (the recordings' two views)")
-
-
+    if novel_views < 0:
+        raise PerceptionError(f"--novel-views {novel_views}: expected 0 or more synthetic views per run")
+    if not (np.isfinite(rate) and 1.0 <= rate <= 100.0):
+        raise PerceptionError(f"--rate {rate}: expected 1 to 100 working frames per second")
     folders = episode_folders(demos)
     out = Path(out)
     cache = out.with_name(out.name + ".cache")
-    plans = _plans(folders, cache, tool_model, segmenter)
+    plans = _plans(folders, cache, tool_model, segmenter, sync, rate)
     for model in dict.fromkeys(p[1][0] for p in plans):  # a mesh in millimetres fails now, not an episode in
         load_tool_mesh(model)
     todo = [p for p in plans if load(p[2], p[0], p[3]) is None]
@@ -322,28 +336,48 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
                disable=quiet, unit="episode")
     if jobs > 1 and len(todo) > 1:
         with ProcessPoolExecutor(jobs) as pool:
-            for done in as_completed([pool.submit(_perceive_and_cache, f, m, str(segmenter), p, st)
+            for done in as_completed([pool.submit(_perceive_and_cache, f, m, str(segmenter), p, st, sync, rate)
                                       for f, m, p, st in todo]):
                 done.result()
                 bar.update()
     else:
         for folder, model, path, settings in todo:
-            save(perceive(folder, model, segmenter), path, settings)
+            save(perceive(folder, model, segmenter, sync=sync, rate=rate), path, settings)
             bar.update()
     bar.close()
-    if novel_views < 0:
-        raise PerceptionError(f"--novel-views {novel_views}: expected 0 or more synthetic views per run")
-    episodes, sources, lost, results = [], [], {}, []
+    results = [load(path, folder, settings) for folder, _, path, settings in plans]
+    episodes, sources = _buffer_episodes(plans, results, hand_fill, views, policy_view, novel_views, novel_seed,
+                                         novel_options, quiet, rate)
+    lost = {r.folder.name: int((r.status == LOST).sum()) for r in results}
+    augmentation = "none" if not novel_views else (
+        f"{novel_views} novel views per run (seed {novel_seed}): two-view reconstruction rendered at cameras "
+        f"between or around the real ones, same task-frame actions")
+    tasks = sorted({json.loads((f / "meta.json").read_text()).get("task", "unknown") for f in folders})
+    task = tasks[0] if len(tasks) == 1 else "mixed: " + ", ".join(tasks)  # checkpoints trained on it say so
+    hand = {"background": "filled by the background", "none": "left in (not masked)"}.get(hand_fill, "blacked out")
+    attrs = {"source": "human video (tia process)", "task": task, "demos": str(demos), "segmenter": str(segmenter),
+             "image": f"hand {hand}, {'centre crop' if policy_view is None else policy_view.label()}, "
+                      f"area-resized to {IMAGE_SIDE}", "augmentation": augmentation,
+             "hand_fill": hand_fill, "views": [f"view{v}" for v in views], "rate_hz": float(rate), "episodes": sources,
+             "frames_lost": lost}
+    write_dataset(out, episodes, attrs)
+    summary = {"episodes": len(folders), "buffer_episodes": len(episodes),
+               "steps": sum(len(e.action) for e in episodes), "frames_lost": sum(lost.values()), "cache": str(cache)}
+    return summary, results
+
+
+def _buffer_episodes(plans, results, hand_fill, views, policy_view, novel_views, novel_seed, novel_options, quiet,
+                     rate) -> tuple[list[Episode], list[dict]]:
+    """The replay buffer's episodes and where each came from: every run of steps of the real `views`, and
+    `novel_views` synthetic cameras per run (process)."""
+    episodes, sources = [], []
     rng = np.random.default_rng(novel_seed)
-    for folder, model, path, settings in tqdm(plans, desc="dataset", disable=quiet or not novel_views, unit="episode"):
-        result = load(path, folder, settings)
-        results.append(result)
-        lost[folder.name] = int((result.status == LOST).sum())
-        recording = open_episode(folder)
-        frames = read_frames(recording)
+    for (folder, model, _, _), result in tqdm(list(zip(plans, results)), desc="dataset",
+                                              disable=quiet or not novel_views, unit="episode"):
+        seen = footage(open_episode(folder), result.starts_s, rate)
+        frames, Ks = seen.frames, seen.Ks
         filled = filled_frames(result, frames)
         real = {"background": filled, "none": frames}.get(hand_fill) or blacked_frames(result, frames)
-        Ks = [v.K for v in recording.views]
         for view, first, images, tool_pose, action in masked_steps(result, real, Ks, policy_view, views):
             episodes.append(Episode(images, tool_pose, action, step_fit(result, first, len(action))))
             sources.append({"episode": folder.name, "view": f"view{view}", "first_frame": first, "synthetic": False})
@@ -354,18 +388,4 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
                 episodes.append(Episode(images, tool_pose, action, step_fit(result, first, len(action))))
                 sources.append({"episode": folder.name, "view": f"novel{k}", "first_frame": first, "synthetic": True,
                                 "camera": kind, "X_TaskCamera": np.round(X, 6).tolist()})
-    augmentation = "none" if not novel_views else (
-        f"{novel_views} novel views per run (seed {novel_seed}): two-view reconstruction rendered at cameras "
-        f"between or around the real ones, same task-frame actions")
-    tasks = sorted({json.loads((f / "meta.json").read_text()).get("task", "unknown") for f in folders})
-    task = tasks[0] if len(tasks) == 1 else "mixed: " + ", ".join(tasks)  # checkpoints trained on it say so
-    hand = {"background": "filled by the background", "none": "left in (not masked)"}.get(hand_fill, "blacked out")
-    attrs = {"source": "human video (tia process)", "task": task, "demos": str(demos), "segmenter": str(segmenter),
-             "image": f"hand {hand}, {'centre crop' if policy_view is None else policy_view.label()}, "
-                      f"area-resized to {IMAGE_SIDE}", "augmentation": augmentation,
-             "hand_fill": hand_fill, "views": [f"view{v}" for v in views], "rate_hz": 10.0, "episodes": sources,
-             "frames_lost": lost}
-    write_dataset(out, episodes, attrs)
-    summary = {"episodes": len(folders), "buffer_episodes": len(episodes),
-               "steps": sum(len(e.action) for e in episodes), "frames_lost": sum(lost.values()), "cache": str(cache)}
-    return summary, results
+    return episodes, sources

@@ -18,11 +18,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from tia_drake.files import write_atomic
+from tia_drake.perception.footage import prepared
 from tia_drake.perception.pipeline import EpisodePerception, tool_source
 from tia_drake.perception.silhouette import MeshModel, transform
 from tia_drake.perception.task_frame import PerceptionError
 from tia_drake.perception.tool_model import load_tool_mesh
 from tia_drake.perception.tool_tracking import LOST, pose_error
+from tia_drake.recording.lens import distorted
 
 ADD_MAX = 0.10  # m
 
@@ -41,6 +43,35 @@ def auc(errors: np.ndarray, limit: float = ADD_MAX) -> float:
     return float(np.trapezoid(accuracy, thresholds) / limit)
 
 
+def _truth_frames(result: EpisodePerception, first: np.ndarray) -> np.ndarray:
+    """[V, T] the ground truth's frame (the simulator's, which view v's video joins at first[v]) of each view's
+    working frame."""
+    V, T = result.X_TaskCamera.shape[:2]
+    source = np.tile(np.arange(T), (V, 1)) if result.source is None else result.source
+    return source + first[:, None]
+
+
+def _truth_hands(result: EpisodePerception, hand_true: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """[V, T, h, w] the true hand masks of the working frames, undistorted and resized as the frames were."""
+    hands = np.stack([hand_true[v, frames[v]] for v in range(len(frames))])
+    if result.source is None:  # a result made without footage.py: frames as recorded
+        return hands
+    views = json.loads((result.folder / "cameras.json").read_text())["views"]
+    lenses = [(np.array(v["K"], float), np.array(v.get("distortion", [0.0] * 5), float)) for v in views]
+    if hands.shape[2:] == result.hand_masks.shape[2:] and not any(distorted(d) for _, d in lenses):
+        return hands
+    return np.stack([np.stack([prepared(mask.astype(np.uint8), *lenses[v], labels=True) > 0 for mask in hands[v]])
+                     for v in range(len(hands))])
+
+
+def _sync_error_ms(result: EpisodePerception, first: np.ndarray) -> float:
+    """How far perception's start of view1 (on view0's clock) is from the truth's, in ms (0 for synced views)."""
+    if result.starts_s is None:
+        return 0.0
+    rate = json.loads((result.folder / "meta.json").read_text())["frame_rate_hz"]  # the simulator's frames
+    return float(1000.0 * abs((result.starts_s[1] - result.starts_s[0]) - (first[1] - first[0]) / rate))
+
+
 def score_episode(result: EpisodePerception, model: MeshModel) -> dict:
     path = result.folder / "ground_truth.npz"
     if not path.is_file():
@@ -49,6 +80,11 @@ def score_episode(result: EpisodePerception, model: MeshModel) -> dict:
         camera_true, tool_true, hand_true = truth["X_TaskCamera"], truth["X_TaskTool"], truth["hand_mask"]
         if "X_ToolVisual" in truth:  # the hand held a scan: perception tracked the scan's own frame
             tool_true = tool_true @ truth["X_ToolVisual"]
+        first = truth["first_frame"] if "first_frame" in truth else np.zeros(len(camera_true), int)
+    frames = _truth_frames(result, first)
+    camera_true = np.stack([camera_true[v, frames[v]] for v in range(len(frames))])
+    tool_true = tool_true[frames[0]]
+    hand_true = _truth_hands(result, hand_true, frames)
     cam = [(*pose_error(result.X_TaskCamera[v, t], camera_true[v, t]),
             np.linalg.norm(np.linalg.inv(result.X_TaskCamera[v, t])[:3, 3] - np.linalg.inv(camera_true[v, t])[:3, 3]))
            for v in range(len(camera_true)) for t in range(camera_true.shape[1])
@@ -68,7 +104,7 @@ def score_episode(result: EpisodePerception, model: MeshModel) -> dict:
     cam = np.array(cam) if cam else np.full((1, 3), np.nan)
     tool = tool if len(tool) else np.full((1, 3), np.nan)
     return {"episode": result.folder.name, "frames": int(len(found)), **_summary(cam, tool, adds, np.array(ious)),
-            "frames_lost": int((~found).sum()),
+            "frames_lost": int((~found).sum()), "sync_error_ms": _sync_error_ms(result, first),
             "_errors": (cam, tool, adds, np.array(ious))}
 
 
@@ -93,7 +129,7 @@ COLUMNS = [("episode", "{}"), ("frames", "{}"), ("task_frame_mm", "{:.2f}"), ("t
            ("camera_mm", "{:.2f}"),
            ("tool_mm_median", "{:.1f}"), ("tool_mm_p95", "{:.1f}"), ("tool_deg_median", "{:.2f}"),
            ("tool_deg_p95", "{:.1f}"), ("tool_centre_mm_median", "{:.1f}"), ("add_s_auc", "{:.3f}"),
-           ("hand_iou_median", "{:.3f}"), ("frames_lost", "{}")]
+           ("hand_iou_median", "{:.3f}"), ("frames_lost", "{}"), ("sync_error_ms", "{:.1f}")]
 
 
 def score(results: list[EpisodePerception], tool_model: str | Path | None, out: Path) -> str:
@@ -110,7 +146,8 @@ def score(results: list[EpisodePerception], tool_model: str | Path | None, out: 
     adds = np.concatenate([r["_errors"][2] for r in rows])
     ious = np.concatenate([r["_errors"][3] for r in rows])
     total = {"episode": "all", "frames": sum(r["frames"] for r in rows), **_summary(cam, tool, adds, ious),
-             "frames_lost": sum(r["frames_lost"] for r in rows)}
+             "frames_lost": sum(r["frames_lost"] for r in rows),
+             "sync_error_ms": max(r["sync_error_ms"] for r in rows)}
     rows = [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows] + [total]
     header = "| " + " | ".join(name for name, _ in COLUMNS) + " |"
     lines = [header, "|" + "---|" * len(COLUMNS)]
