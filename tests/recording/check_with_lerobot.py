@@ -1,7 +1,7 @@
 """An export read back by lerobot's own LeRobotDataset, compared with the zarr frame by frame.
 
 Not part of the suite: lerobot's loader imports torchvision, which does not import beside this project's torch
-(README). Run it with a Python that has `lerobot-dataset` (or lerobot) and zarr:
+(README). Run it with a Python that has `lerobot-dataset` (or lerobot), torchcodec and zarr (with FFmpeg's libraries):
 
     python tests/recording/check_with_lerobot.py DATASET.zarr EXPORT_DIR
 
@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import zarr
 
+BACKEND = "torchcodec"  # lerobot's default; its pyav path reads through torchvision.io.VideoReader, gone in 0.29
+
 try:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 except ImportError:
@@ -24,9 +26,9 @@ def main(dataset: str, export: str) -> int:
     root = zarr.open_group(dataset, mode="r")
     image, action = np.asarray(root["data/image"][:]), np.asarray(root["data/action"][:], np.float32)
     state = np.asarray(root["data/tool_pose"][:], np.float32)
-    loaded = LeRobotDataset(f"local/{Path(export).name}", root=export, video_backend="pyav")
+    loaded = LeRobotDataset(f"local/{Path(export).name}", root=export, video_backend=BACKEND)
     print(f"{export}: {loaded.num_episodes} episodes, {loaded.num_frames} frames (zarr: {len(action)}), "
-          f"fps {loaded.fps}, features {sorted(loaded.features)}")
+          f"fps {loaded.fps}, tasks {loaded.meta.tasks.index.tolist()}, features {sorted(loaded.features)}")
     if loaded.num_frames != len(action):
         return 1
     worst = {"action": 0.0, "observation.state": 0.0, "observation.image": 0}

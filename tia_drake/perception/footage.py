@@ -33,6 +33,10 @@ class Footage:
     times_s: np.ndarray  # [T] on view0's clock
     source: np.ndarray  # [V, T] the video frame each working frame is
     starts_s: np.ndarray  # [V] each video's first frame on view0's clock
+    # per view [T, H, W] grey, the same instants as recorded (lens and size), where they differ from `frames`: the
+    # board is found in them (task_frame.py takes the lens), since a far board's squares shrink below what the
+    # detector reads when the frame is resized to the working size
+    recorded: list[np.ndarray | None] | None = None
 
 
 def work_camera(K: np.ndarray, width: int, height: int) -> tuple[np.ndarray, tuple[int, int]]:
@@ -108,13 +112,18 @@ def footage(episode: RecordedEpisode, sync: str | float = "cameras", rate: float
     """The episode's working frames (module docstring)."""
     starts_s = starts(episode, sync)
     times, source = timeline(episode, starts_s, rate)
-    frames, Ks = [], []
+    frames, Ks, recorded = [], [], []
     for view, wanted in zip(episode.views, source):
-        keep = {}
+        keep, grey = {}, {}
+        as_recorded = distorted(view.distortion) or work_camera(view.K, view.width, view.height)[1] != (
+            view.width, view.height)
         needed = set(wanted.tolist())
         for j, image in enumerate(read_video(view.video)):
             if j in needed:
                 keep[j] = prepared(image, view.K, view.distortion)
+                if as_recorded:
+                    grey[j] = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
         frames.append(np.stack([keep[j] for j in wanted]))
+        recorded.append(np.stack([grey[j] for j in wanted]) if as_recorded else None)
         Ks.append(work_camera(view.K, view.width, view.height)[0])
-    return Footage(frames, Ks, times, source, starts_s)
+    return Footage(frames, Ks, times, source, starts_s, recorded)

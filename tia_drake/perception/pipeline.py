@@ -110,7 +110,9 @@ def perceive(folder: Path, tool: tuple[Path, Path | None], segmenter: str | Path
     episode = open_episode(folder)
     seen = footage(episode, sync, rate)
     frames = seen.frames
-    tracks = [track_frames(f, K, None, str(view.video)) for f, K, view in zip(frames, seen.Ks, episode.views)]
+    tracks = [track_frames(f, K, None, str(view.video)) if raw is None else
+              track_frames(raw, view.K, view.distortion, str(view.video))  # X_TaskCamera is the working camera's too
+              for f, raw, K, view in zip(frames, seen.recorded, seen.Ks, episode.views)]
     X_TaskCamera = np.stack([t.X_TaskCamera for t in tracks])
     segmenter = make_segmenter(segmenter, Appearance.from_meta(folder / "meta.json"))
     hands = [hand_masks(segmenter, f) for f in frames]
