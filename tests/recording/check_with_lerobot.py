@@ -5,6 +5,13 @@ Not part of the suite: lerobot's loader imports torchvision, which does not impo
 
     python tests/recording/check_with_lerobot.py DATASET.zarr EXPORT_DIR
 
+Such a Python, as made on this project's machine (2026-12-24; torch 2.14.1 is the CUDA build, used on the CPU):
+
+    apt-get install ffmpeg
+    python3 -m venv /tmp/lrvenv
+    /tmp/lrvenv/bin/pip install torch==2.14.1 torchvision==0.29.1
+    /tmp/lrvenv/bin/pip install lerobot-dataset==0.4.4 zarr==3.1.6 torchcodec
+
 It prints the frames compared and the largest differences, and exits 1 on any mismatch.
 """
 
