@@ -17,6 +17,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from fpdf import FPDF
 from PIL import Image
 
 from tia_drake.errors import TiaError
@@ -95,8 +96,6 @@ def _label() -> str:
 
 
 def _pdf(paper: str) -> tuple[bytes, int]:
-    from fpdf import FPDF  # fpdf2
-
     layout = tiles(paper)
     side = 1000.0 * BOARD["square"]
     image = board_image(PX_PER_SQUARE)

@@ -13,11 +13,15 @@ episode came from. Layout (LeRobot's v3.0): ``meta/info.json``, ``meta/stats.jso
 
 from __future__ import annotations
 
+import fractions
 import json
 import shutil
 from pathlib import Path
 
+import av
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from tia_drake.errors import TiaError
 from tia_drake.files import replace_folder, temporary_folder
@@ -58,10 +62,6 @@ def _features(buffer: ReplayBuffer, fps: float) -> dict:
 
 def _write_video(path: Path, images: np.ndarray, fps: float) -> None:
     """Every frame, losslessly (libx264rgb at qp 0), frame k at pts k of time base 1/fps."""
-    import fractions
-
-    import av
-
     path.parent.mkdir(parents=True, exist_ok=True)
     with av.open(str(path), mode="w") as container:
         rate = fractions.Fraction(fps).limit_denominator(1000)
@@ -106,8 +106,6 @@ def _columns(buffer: ReplayBuffer, fps: float) -> dict:
 
 
 def _table(columns: dict):
-    import pyarrow as pa
-
     arrays = {}
     for key, value in columns.items():
         if isinstance(value, list):  # strings, lists of strings
@@ -139,8 +137,6 @@ def _episodes_table(buffer: ReplayBuffer, task: str, fps: float, sources: list) 
 def _tasks_table(tasks: list[str]):
     """meta/tasks.parquet as pandas writes a DataFrame indexed by the task strings (LeRobot reads it with
     pandas.read_parquet), without pandas: the index is the column pandas' schema metadata names."""
-    import pyarrow as pa
-
     pandas_meta = {"index_columns": ["__index_level_0__"], "column_indexes": [
         {"name": None, "field_name": None, "pandas_type": "unicode", "numpy_type": "object", "metadata": None}],
         "columns": [{"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64",
@@ -154,8 +150,6 @@ def _tasks_table(tasks: list[str]):
 
 def export_lerobot(dataset: str | Path, out: str | Path, repo_id: str | None = None) -> dict:
     """Writes the LeRobotDataset; returns its info.json."""
-    import pyarrow.parquet as pq
-
     dataset, out = Path(dataset), Path(out)
     if (out / "meta" / "info.json").exists() or (out.is_dir() and any(out.iterdir())):
         raise ExportError(f"--out {out}: already holds {'a LeRobotDataset' if (out / 'meta').exists() else 'files'}; "
