@@ -6,7 +6,18 @@ import numpy as np
 import pytest
 import torch
 
-from tia_drake.perception.hand_net import CHANNELS, HandNet, HandNetConfig, load_hand_net, save_hand_net
+from tia_drake.human.record import collect
+from tia_drake.perception.episode import open_episode
+from tia_drake.perception.hand_net import (
+    CHANNELS,
+    HandNet,
+    HandNetConfig,
+    LearnedSegmenter,
+    load_hand_net,
+    save_hand_net,
+)
+from tia_drake.perception.pipeline import SEGMENTER, hand_masks, read_frames
+from tia_drake.perception.segmentation import Appearance
 from tia_drake.perception.task_frame import PerceptionError
 
 
@@ -116,3 +127,36 @@ def test_the_segmenters_training_seeds_are_none_a_demonstration_or_an_evaluation
     used = set(range(PipelineRequest.demo_seed + 1000)) | set(PipelineRequest("hammer", "out").seeds)
     assert picked and shipped and not (picked | shipped) & used
     assert min(picked | shipped) >= TRAINING_SEED
+
+
+def test_onnxruntime_gives_the_torch_networks_masks_on_a_recording(tmp_path):
+    """The shipped segmenter run by onnxruntime (the default) and by torch: the same hand masks, pixel for pixel,
+    on a recorded episode of both views, and logits within float32 noise."""
+    collect("hammer", 1, tmp_path / "demos", seed=3, playback=False)
+    folder = tmp_path / "demos" / "episode_0000"
+    look = Appearance.from_meta(folder / "meta.json")
+    for frames in read_frames(open_episode(folder)):
+        onnx = hand_masks(LearnedSegmenter(SEGMENTER, look), frames)
+        plain = hand_masks(LearnedSegmenter(SEGMENTER, look, runtime="torch"), frames)
+        assert onnx.any() and np.array_equal(onnx, plain)
+    x, prompt = torch.rand(3, CHANNELS, 64, 80), torch.rand(3, 6)
+    segmenter = LearnedSegmenter(SEGMENTER, look)
+    with torch.no_grad():
+        cues = np.round(x.numpy().transpose(0, 2, 3, 1) * 255).astype(np.uint8)  # as the cues arrive
+        expected = segmenter.model(torch.from_numpy(cues).permute(0, 3, 1, 2).float() / 255.0, prompt).numpy()
+        np.testing.assert_allclose(segmenter._logits(cues, prompt.numpy()).numpy(), expected, atol=1e-3)
+
+
+def test_the_likeness_kernel_is_numpys_float32_formula_byte_for_byte():
+    from tia_drake.perception.hand_net import NEAR_CHROMA, likenesses
+
+    rng = np.random.default_rng(2)
+    image = rng.integers(0, 256, (40, 60, 3), dtype=np.uint8)
+    image[:5] = 0  # black pixels: their sum is floored at 1
+    albedos = [(0.92, 0.74, 0.58), (0.14, 0.28, 0.55)]
+    rgb = image.astype(np.float32)
+    chroma = rgb / np.maximum(rgb.sum(-1, keepdims=True), 1.0)
+    for got, albedo in zip(likenesses(image, albedos), albedos):
+        a = np.asarray(albedo, np.float32)
+        d = np.linalg.norm(chroma - a / max(float(a.sum()), 1e-3), axis=-1)
+        np.testing.assert_array_equal(got, (255 * np.clip(1 - d / NEAR_CHROMA, 0, 1)).astype(np.uint8))

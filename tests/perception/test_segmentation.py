@@ -173,6 +173,49 @@ def test_hand_regions_away_from_the_arm_that_leaves_the_image_are_dropped():
     np.testing.assert_array_equal(attached_to_arm(inside), inside)
 
 
+def test_the_region_tests_in_the_masks_box_are_the_whole_images():
+    """attached_to_arm and moving_parts work in the mask's bounding box only: the same result as over the whole
+    image (random blobs, many touching the image's edges, some masks empty)."""
+    import cv2
+
+    from tia_drake.perception.segmentation import attached_to_arm
+
+    def whole_image(mask, reach_px):
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+        if count <= 2:
+            return mask
+        x, y, w, h = (stats[:, i] for i in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
+        edge = (x == 0) | (y == 0) | (x + w == mask.shape[1]) | (y + h == mask.shape[0])
+        edge[0] = False
+        if not edge.any():
+            return mask
+        arm = np.isin(labels, np.flatnonzero(edge)).astype(np.uint8)
+        near = cv2.dilate(arm, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * reach_px + 1,) * 2)) > 0
+        keep = np.zeros(count, bool)
+        keep[np.unique(labels[near & mask])] = True
+        keep[0] = False
+        return keep[labels]
+
+    def moving_whole(mask, changed, fraction):
+        count, labels = cv2.connectedComponents(mask.astype(np.uint8))
+        if count <= 1:
+            return mask
+        moved = np.bincount(labels[changed], minlength=count)
+        keep = moved >= fraction * np.bincount(labels.ravel(), minlength=count)
+        keep[0] = False
+        return keep[labels]
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        mask = np.zeros((120, 160), np.uint8)
+        for _ in range(rng.integers(0, 8)):
+            centre = (int(rng.integers(-20, 180)), int(rng.integers(-20, 140)))
+            cv2.circle(mask, centre, int(rng.integers(2, 30)), 1, -1)
+        changed = rng.uniform(size=mask.shape) < rng.uniform(0.1, 0.6)
+        np.testing.assert_array_equal(attached_to_arm(mask > 0, 25), whole_image(mask > 0, 25))
+        np.testing.assert_array_equal(moving_parts(mask > 0, changed, 0.3), moving_whole(mask > 0, changed, 0.3))
+
+
 def test_the_background_is_numpys_masked_median_value_for_value():
     """segmentation.background (a compiled per-pixel median) against np.nanmedian over the frames each pixel's
     first mask with enough free frames leaves, then np.median over all: odd and even counts, a subsampled

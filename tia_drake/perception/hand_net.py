@@ -12,20 +12,25 @@ on); stored as ``model.safetensors`` + ``config.json`` (never pickle).
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import io
 import json
 import os
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
+import onnxruntime
 import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
 from tia_drake.files import replace_folder, temporary_folder
-from tia_drake.perception.kernels import channel_difference
+from tia_drake.perception.kernels import channel_difference, chroma_likeness
 from tia_drake.perception.segmentation import (
     MOVING_LEVELS,
     Appearance,
@@ -104,13 +109,12 @@ class HandNet(nn.Module):
         return self.head(x)
 
 
-def likeness(frame: np.ndarray, albedo) -> np.ndarray:
-    """[H, W] uint8: 255 where the pixel's chromaticity is the albedo's, falling to 0 at NEAR_CHROMA."""
-    rgb = frame.astype(np.float32)
-    chroma = rgb / np.maximum(rgb.sum(-1, keepdims=True), 1.0)
-    a = np.asarray(albedo, np.float32)
-    d = np.linalg.norm(chroma - a / max(float(a.sum()), 1e-3), axis=-1)
-    return (255 * np.clip(1 - d / NEAR_CHROMA, 0, 1)).astype(np.uint8)
+def likenesses(frame: np.ndarray, albedos) -> np.ndarray:
+    """[K, H, W] uint8 per albedo: 255 where the pixel's chromaticity (colour over r + g + b) is the albedo's,
+    falling linearly to 0 at NEAR_CHROMA (kernels.chroma_likeness)."""
+    a = np.asarray(albedos, np.float32)
+    normalised = np.stack([v / np.float32(max(float(v.sum()), 1e-3)) for v in a]).astype(np.float32)
+    return chroma_likeness(np.ascontiguousarray(frame), normalised, NEAR_CHROMA)
 
 
 def _change(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -130,8 +134,7 @@ def cues(frames: np.ndarray, appearance: Appearance, every: int = 1) -> np.ndarr
     last = len(frames) - 1
     for i, t in enumerate(chosen):
         f = frames[t]
-        out[i, ..., 3] = likeness(f, appearance.skin)
-        out[i, ..., 4] = likeness(f, appearance.sleeve)
+        out[i, ..., 3], out[i, ..., 4] = likenesses(f, [appearance.skin, appearance.sleeve])
         out[i, ..., 5] = _change(f, still)
         before, after = frames[max(t - TIME_STEP, 0)], frames[min(t + TIME_STEP, last)]
         out[i, ..., 6] = np.maximum(_change(f, before), _change(f, after))
@@ -182,14 +185,51 @@ def load_hand_net(folder: str | Path) -> HandNet:
     return model.eval()
 
 
-class LearnedSegmenter:
-    """SegmentationBackend of a trained HandNet, prompted like the colour model. Of the network's mask,
-    the regions of which under `moving_fraction` differs from the background are left out (a wooden
-    board the colour of the person's skin)."""
+def export_hand_net(model: HandNet) -> bytes:
+    """The network as ONNX bytes, any batch and size (multiples of 16)."""
+    f = io.BytesIO()
+    example = (torch.zeros(1, CHANNELS, 64, 64), torch.zeros(1, PROMPT))
+    axes = {"full": {0: "batch", 2: "height", 3: "width"}, "prompt": {0: "batch"},
+            "logits": {0: "batch", 2: "height", 3: "width"}}
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation, as policy/onnx_sampler.py's
+        torch.onnx.export(model.eval(), example, f, dynamo=False, input_names=["full", "prompt"],
+                          output_names=["logits"], dynamic_axes=axes, opset_version=18)
+    return f.getvalue()
 
-    def __init__(self, folder: str | Path, appearance: Appearance, batch: int = 4, moving_fraction: float = 0.3):
+
+@functools.lru_cache(maxsize=4)
+def _session(folder: str, weights_sha: str, threads: int) -> onnxruntime.InferenceSession:
+    """One onnxruntime session per segmenter and process (every episode's segmenter shares it)."""
+    options = onnxruntime.SessionOptions()
+    options.intra_op_num_threads = threads
+    options.inter_op_num_threads = 1
+    options.log_severity_level = 3
+    return onnxruntime.InferenceSession(export_hand_net(load_hand_net(folder)), options,
+                                        providers=["CPUExecutionProvider"])
+
+
+class LearnedSegmenter:
+    """SegmentationBackend of a trained HandNet, prompted like the colour model, run by onnxruntime (1.6x
+    torch's speed on these small convolutions; docs/decisions.md). Of the network's mask, the regions of which
+    under `moving_fraction` differs from the background are left out (a wooden board the colour of the
+    person's skin)."""
+
+    def __init__(self, folder: str | Path, appearance: Appearance, batch: int = 4, moving_fraction: float = 0.3,
+                 runtime: str = "onnx"):
         self.model, self.appearance, self.batch = load_hand_net(folder), appearance, batch
         self.moving_fraction = moving_fraction
+        self.session = None  # runtime "torch": the module itself (benchmarks/hand_mask_speed.py compares them)
+        if runtime == "onnx":
+            sha = hashlib.sha256((Path(folder) / "model.safetensors").read_bytes()).hexdigest()
+            self.session = _session(str(Path(folder).resolve()), sha, torch.get_num_threads())
+        elif runtime != "torch":
+            raise PerceptionError(f"segmenter runtime {runtime!r}: expected onnx or torch")
+
+    def _logits(self, chunk: np.ndarray, prompt: np.ndarray) -> torch.Tensor:
+        if self.session is None:
+            return self.model(to_tensor(chunk), torch.from_numpy(prompt))
+        return torch.from_numpy(self.session.run(None, {"full": to_tensor(chunk).numpy(), "prompt": prompt})[0])
 
     @torch.no_grad()
     def hand_masks(self, frames: np.ndarray) -> np.ndarray:
@@ -199,10 +239,10 @@ class LearnedSegmenter:
         h, w = x.shape[1:3]
         ph, pw = (-h) % 16, (-w) % 16
         out = []
-        prompt = torch.from_numpy(prompt_vector(self.appearance))[None]
+        prompt = prompt_vector(self.appearance)[None]
         for i in range(0, len(x), self.batch):
             chunk = np.pad(x[i:i + self.batch], ((0, 0), (0, ph), (0, pw), (0, 0)), mode="edge")
-            logits = self.model(to_tensor(chunk), prompt.expand(len(chunk), -1))[:, :, :h, :w]
+            logits = self._logits(chunk, np.repeat(prompt, len(chunk), axis=0))[:, :, :h, :w]
             if (h, w) != frames.shape[1:3]:
                 logits = nn.functional.interpolate(logits, size=frames.shape[1:3], mode="bilinear", align_corners=False)
             out.append((logits[:, 0] > 0).numpy())

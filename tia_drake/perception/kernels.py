@@ -462,3 +462,25 @@ def channel_sum(image: np.ndarray) -> np.ndarray:
             for c in range(channels):
                 out[i, j] += image[i, j, c]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def chroma_likeness(image: np.ndarray, albedos: np.ndarray, near: float) -> np.ndarray:
+    """uint8 [K, H, W]: per albedo (rows of `albedos` [K, 3], normalised to sum 1) 255 where a pixel's
+    chromaticity (its colour over r + g + b) is the albedo's, falling linearly to 0 at distance `near`; float32
+    throughout, operation for operation as hand_net.likeness, so the same bytes."""
+    h, w, _ = image.shape
+    k = albedos.shape[0]
+    out = np.empty((k, h, w), np.uint8)
+    one, full, reach = np.float32(1.0), np.float32(255.0), np.float32(near)
+    for i in range(h):
+        for j in range(w):
+            r, g, b = np.float32(image[i, j, 0]), np.float32(image[i, j, 1]), np.float32(image[i, j, 2])
+            total = max(r + g + b, one)
+            cr, cg, cb = r / total, g / total, b / total
+            for a in range(k):
+                dr, dg, db = cr - albedos[a, 0], cg - albedos[a, 1], cb - albedos[a, 2]
+                d = np.sqrt(dr * dr + dg * dg + db * db)
+                v = min(max(one - d / reach, np.float32(0.0)), one)
+                out[a, i, j] = np.uint8(full * v)
+    return out

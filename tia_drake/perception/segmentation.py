@@ -126,13 +126,19 @@ def seldom_free(covered: np.ndarray, least: float) -> np.ndarray:
 def moving_parts(mask: np.ndarray, changed: np.ndarray, fraction: float, min_px: int = 0) -> np.ndarray:
     """The connected regions of `mask` ([H, W] bool) of which at least `fraction` of the pixels, and at
     least `min_px`, are `changed`: a hand moves somewhere in a video, a static table part never does."""
-    count, labels = cv2.connectedComponents(mask.astype(np.uint8))
+    bx, by, bw, bh = cv2.boundingRect(mask.astype(np.uint8))  # every region lies in the mask's bounding box
+    if bw == 0:
+        return mask.astype(bool)
+    box = (slice(by, by + bh), slice(bx, bx + bw))
+    count, labels = cv2.connectedComponents(mask[box].astype(np.uint8))
     if count <= 1:
         return mask.astype(bool)
-    moved = np.bincount(labels[changed], minlength=count)
+    moved = np.bincount(labels[changed[box]], minlength=count)
     keep = moved >= np.maximum(min_px, fraction * np.bincount(labels.ravel(), minlength=count))
     keep[0] = False
-    return keep[labels]
+    out = np.zeros(mask.shape, bool)
+    out[box] = keep[labels]
+    return out
 
 
 def attached_to_arm(mask: np.ndarray, reach_px: int = 40) -> np.ndarray:
@@ -140,22 +146,28 @@ def attached_to_arm(mask: np.ndarray, reach_px: int = 40) -> np.ndarray:
     the person's forearm always leaves the frame, so a blob far from it (a bun in the air, the brown
     of a sleeve's colour) is not the hand; the fist itself, split off the forearm by the handle across
     it, is near. Where no region reaches the image's edge, all of them."""
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    # worked out in the mask's bounding box: every region lies in it, and only the mask's pixels are asked
+    bx, by, bw, bh = cv2.boundingRect(mask.astype(np.uint8))
+    if bw == 0:
+        return mask.astype(bool)
+    box = (slice(by, by + bh), slice(bx, bx + bw))
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask[box].astype(np.uint8), connectivity=8)
     if count <= 2:
         return mask.astype(bool)
     h, w = mask.shape
-    x, y, width, height = (stats[:, i] for i in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH,
-                                                 cv2.CC_STAT_HEIGHT))
-    edge = (x == 0) | (y == 0) | (x + width == w) | (y + height == h)
+    x, y = stats[:, cv2.CC_STAT_LEFT] + bx, stats[:, cv2.CC_STAT_TOP] + by
+    edge = (x == 0) | (y == 0) | (x + stats[:, cv2.CC_STAT_WIDTH] == w) | (y + stats[:, cv2.CC_STAT_HEIGHT] == h)
     edge[0] = False
     if not edge.any():
         return mask.astype(bool)
-    arm = np.isin(labels, np.flatnonzero(edge)).astype(np.uint8)
+    arm = edge[labels].astype(np.uint8)
     near = cv2.dilate(arm, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * reach_px + 1,) * 2)) > 0
     keep = np.zeros(count, bool)
-    keep[np.unique(labels[near & mask])] = True
+    keep[np.unique(labels[near & (labels > 0)])] = True
     keep[0] = False
-    return keep[labels]
+    out = np.zeros(mask.shape, bool)
+    out[box] = keep[labels]
+    return out
 
 
 STILL_LEVELS = 12  # a pixel within this many grey levels of its hand-free background shows that background
@@ -175,12 +187,15 @@ def without_still_regions(frames: np.ndarray, masks: np.ndarray, least: float = 
     guessed = seldom_free(masks, least)
     out = masks.copy()
     for t, (image, mask) in enumerate(zip(frames, masks)):
-        shows = mask & ~guessed & ~moving(image, still, STILL_LEVELS)
-        if shows.sum() < min_px:
+        bx, by, bw, bh = cv2.boundingRect(mask.astype(np.uint8))  # worked out where the mask is
+        box = (slice(by, by + bh), slice(bx, bx + bw))
+        shows = mask[box] & ~guessed[box] & ~moving(image[box], still[box], STILL_LEVELS)
+        if np.count_nonzero(shows) < min_px:
             continue
         _, labels, stats, _ = cv2.connectedComponentsWithStats(shows.astype(np.uint8), connectivity=8)
-        big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= min_px) + 1  # label 0 is what is not `shows`
-        out[t] &= ~np.isin(labels, big)
+        big = np.zeros(len(stats), bool)
+        big[1:] = stats[1:, cv2.CC_STAT_AREA] >= min_px  # label 0 is what is not `shows`
+        out[t][box] &= ~big[labels]
     return out
 
 
