@@ -128,14 +128,14 @@ def test_evaluation_commands_fail_with_one_line_and_nothing_else(tmp_path, args,
     assert not (tmp_path / "run").exists()
 
 
-def _blank_episode(demos, frames=(3, 3)):
+def _blank_episode(demos, frames=(3, 3), name="episode_0000"):
     """An episode folder as `tia collect` writes it, with grey videos (no board in them)."""
     import json
 
     import cv2
     import numpy as np
 
-    folder = demos / "episode_0000"
+    folder = demos / name
     folder.mkdir(parents=True)
     K = [[503.17, 0.0, 319.5], [0.0, 503.17, 239.5], [0.0, 0.0, 1.0]]
     (folder / "cameras.json").write_text(json.dumps({"views": [
@@ -151,6 +151,7 @@ def _blank_episode(demos, frames=(3, 3)):
 
 @pytest.mark.parametrize("case, needle", [  # (videos of different lengths or sizes: tests/perception/test_episode.py)
     ("no board", "board (8x6 DICT_4X4_50) is not seen in any of its 3 frames"),
+    ("in a worker", "board (8x6 DICT_4X4_50) is not seen in any of its 3 frames"),  # --jobs 2
     ("lengths", "videos differ in length"),
     ("millimetres", "in millimetres"),
     ("lens", "6 distortion coefficients is not a model OpenCV knows"),
@@ -162,6 +163,10 @@ def test_process_fails_in_one_line_and_leaves_the_earlier_dataset_alone(tmp_path
 
     demos = tmp_path / "demos"
     folder = _blank_episode(demos, frames=(3, 5) if case == "lengths" else (3, 3))
+    extra = []
+    if case == "in a worker":
+        _blank_episode(demos, name="episode_0001")
+        extra = ["--jobs", "2"]
     if case == "lens":
         cameras = json.loads((folder / "cameras.json").read_text())
         cameras["views"][1]["distortion"] = [0.1] * 6
@@ -169,7 +174,6 @@ def test_process_fails_in_one_line_and_leaves_the_earlier_dataset_alone(tmp_path
     out = tmp_path / "hammer.zarr"
     out.mkdir()
     (out / "earlier").write_text("an earlier run's dataset")
-    extra = []
     if case == "millimetres":
         trimesh.creation.box((120.0, 30.0, 20.0)).export(tmp_path / "hammer_mm.obj")
         extra = ["--tool-model", str(tmp_path / "hammer_mm.obj")]

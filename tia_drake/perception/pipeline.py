@@ -271,10 +271,19 @@ def _recording_fingerprint(folder: Path) -> str:
     return digest.hexdigest()[:16]
 
 
-def _perceive_and_cache(folder: Path, tool: tuple[Path, Path | None], segmenter: str, path: Path,
-                        settings: str, sync: str | float = "cameras", rate: float = RATE) -> None:
-    torch.set_num_threads(1)  # one episode a core
-    save(perceive(folder, tool, segmenter, sync=sync, rate=rate), path, settings)
+def _episode_job(plan: tuple[Path, tuple, Path, str], segmenter: str, sync: str | float, rate: float,
+                 build: dict, index: int, threads: int | None = None) -> tuple[list[Episode], list[dict]]:
+    """One episode's work, in a worker where `threads` is given: its perception (from the cache where it holds,
+    else perceived and cached) and its part of the replay buffer (_buffer_episodes; `build` its settings,
+    `index` the episode's place, which seeds its novel cameras)."""
+    if threads is not None:
+        torch.set_num_threads(threads)  # one episode a core
+    folder, model, path, settings = plan
+    result = load(path, folder, settings)
+    if result is None:
+        result = perceive(folder, model, segmenter, sync=sync, rate=rate)
+        save(result, path, settings)
+    return _buffer_episodes(plan, result, index=index, rate=rate, **build)
 
 
 def _plans(folders: list[Path], cache: Path, tool_model, segmenter, sync: str | float = "cameras",
@@ -333,23 +342,25 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     plans = _plans(folders, cache, tool_model, segmenter, sync, rate)
     for model in dict.fromkeys(p[1][0] for p in plans):  # a mesh in millimetres fails now, not an episode in
         load_tool_mesh(model)
-    todo = [p for p in plans if load(p[2], p[0], p[3]) is None]
-    bar = tqdm(total=len(folders), initial=len(folders) - len(todo), desc=f"process {Path(demos).name}",
-               disable=quiet, unit="episode")
-    if jobs > 1 and len(todo) > 1:
+    build = {"hand_fill": hand_fill, "views": views, "policy_view": policy_view, "novel_views": novel_views,
+             "novel_seed": novel_seed, "novel_options": novel_options}
+    bar = tqdm(total=len(folders), desc=f"process {Path(demos).name}", disable=quiet, unit="episode")
+    parts: list = [None] * len(plans)
+    if jobs > 1 and len(plans) > 1:  # each worker perceives an episode and cuts its steps: both stages in parallel
         with ProcessPoolExecutor(jobs) as pool:
-            for done in as_completed([pool.submit(_perceive_and_cache, f, m, str(segmenter), p, st, sync, rate)
-                                      for f, m, p, st in todo]):
-                done.result()
+            futures = {pool.submit(_episode_job, plan, str(segmenter), sync, rate, build, k, 1): k
+                       for k, plan in enumerate(plans)}
+            for future in as_completed(futures):
+                parts[futures[future]] = future.result()
                 bar.update()
     else:
-        for folder, model, path, settings in todo:
-            save(perceive(folder, model, segmenter, sync=sync, rate=rate), path, settings)
+        for k, plan in enumerate(plans):
+            parts[k] = _episode_job(plan, str(segmenter), sync, rate, build, k)
             bar.update()
     bar.close()
     results = [load(path, folder, settings) for folder, _, path, settings in plans]
-    episodes, sources = _buffer_episodes(plans, results, hand_fill, views, policy_view, novel_views, novel_seed,
-                                         novel_options, quiet, rate)
+    episodes = [e for part in parts for e in part[0]]
+    sources = [source for part in parts for source in part[1]]
     lost = {r.folder.name: int((r.status == LOST).sum()) for r in results}
     augmentation = "none" if not novel_views else (
         f"{novel_views} novel views per run (seed {novel_seed}): two-view reconstruction rendered at cameras "
@@ -368,26 +379,26 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     return summary, results
 
 
-def _buffer_episodes(plans, results, hand_fill, views, policy_view, novel_views, novel_seed, novel_options, quiet,
-                     rate) -> tuple[list[Episode], list[dict]]:
-    """The replay buffer's episodes and where each came from: every run of steps of the real `views`, and
-    `novel_views` synthetic cameras per run (process)."""
+def _buffer_episodes(plan, result: EpisodePerception, hand_fill: str, views, policy_view, novel_views: int,
+                     novel_seed: int, novel_options, index: int, rate: float) -> tuple[list[Episode], list[dict]]:
+    """One episode's part of the replay buffer and where each of its buffer episodes came from: every run of
+    steps of the real `views`, and `novel_views` synthetic cameras per run, seeded by (`novel_seed`, `index`):
+    an episode's novel cameras do not depend on the other episodes (process)."""
+    folder, model = plan[0], plan[1]
     episodes, sources = [], []
-    rng = np.random.default_rng(novel_seed)
-    for (folder, model, _, _), result in tqdm(list(zip(plans, results)), desc="dataset",
-                                              disable=quiet or not novel_views, unit="episode"):
-        seen = footage(open_episode(folder), result.starts_s, rate)
-        frames, Ks = seen.frames, seen.Ks
-        filled = filled_frames(result, frames)
-        real = {"background": filled, "none": frames}.get(hand_fill) or blacked_frames(result, frames)
-        for view, first, images, tool_pose, action in masked_steps(result, real, Ks, policy_view, views):
+    seen = footage(open_episode(folder), result.starts_s, rate)
+    frames, Ks = seen.frames, seen.Ks
+    filled = filled_frames(result, frames)
+    real = {"background": filled, "none": frames}.get(hand_fill) or blacked_frames(result, frames)
+    for view, first, images, tool_pose, action in masked_steps(result, real, Ks, policy_view, views):
+        episodes.append(Episode(images, tool_pose, action, step_fit(result, first, len(action))))
+        sources.append({"episode": folder.name, "view": f"view{view}", "first_frame": first, "synthetic": False})
+    if novel_views:
+        mesh = load_tool_mesh(model[0])
+        rng = np.random.default_rng([novel_seed, index])
+        for k, kind, X, first, images, tool_pose, action in novel_steps(result, filled, Ks, novel_views, rng,
+                                                                         novel_options, mesh, policy_view):
             episodes.append(Episode(images, tool_pose, action, step_fit(result, first, len(action))))
-            sources.append({"episode": folder.name, "view": f"view{view}", "first_frame": first, "synthetic": False})
-        if novel_views:
-            mesh = load_tool_mesh(model[0])
-            for k, kind, X, first, images, tool_pose, action in novel_steps(result, filled, Ks, novel_views, rng,
-                                                                             novel_options, mesh, policy_view):
-                episodes.append(Episode(images, tool_pose, action, step_fit(result, first, len(action))))
-                sources.append({"episode": folder.name, "view": f"novel{k}", "first_frame": first, "synthetic": True,
-                                "camera": kind, "X_TaskCamera": np.round(X, 6).tolist()})
+            sources.append({"episode": folder.name, "view": f"novel{k}", "first_frame": first, "synthetic": True,
+                            "camera": kind, "X_TaskCamera": np.round(X, 6).tolist()})
     return episodes, sources
