@@ -185,3 +185,28 @@ def test_the_fit_kernels_rotation_vector_inverts_rodrigues_up_to_a_half_turn():
             np.testing.assert_allclose(found, Rotation.from_matrix(R).as_rotvec(), atol=1e-7)
         else:  # near a half turn the vector's sign is arbitrary
             np.testing.assert_allclose(rotation(found), R, atol=1e-7)
+
+
+def test_the_silhouette_iou_and_the_fits_reach_counted_in_the_box_are_the_whole_images():
+    """silhouette_iou counts in the drawn silhouette's box and ToolTracker._reach dilates there only: both
+    equal the whole-image computation (the silhouette drawn into the image, every pixel counted, dilated)."""
+    from tia_drake.perception.contour_fit import SilhouetteView, silhouette_iou
+    from tia_drake.perception.tool_model import load_tool_model
+    from tia_drake.perception.tool_tracking import ToolTracker
+
+    tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"))
+    model = tracker.model
+    rng = np.random.default_rng(4)
+    for seed in range(10):
+        X_TaskCamera, X_TaskTool = _camera(30.0 * seed), _pose(seed)
+        X_TaskTool[:3, 3] += rng.normal(0.0, 0.25, 3) * (seed % 3 == 0)  # some silhouettes cut by the border
+        drawn = render_silhouette(model, np.linalg.inv(X_TaskCamera) @ X_TaskTool, K, (480, 640)).astype(bool)
+        shifted = np.roll(drawn, (int(rng.integers(-6, 7)), int(rng.integers(-6, 7))), axis=(0, 1))
+        mask = shifted & (rng.random((480, 640)) > 0.1)
+        occluder = rng.random((480, 640)) > 0.97
+        seen = ~occluder
+        union = np.count_nonzero((drawn | mask) & seen)
+        whole = np.count_nonzero(drawn & mask & seen) / union if union else 0.0
+        assert silhouette_iou(model, X_TaskTool, SilhouetteView(K, X_TaskCamera, mask, occluder)) == whole
+        reach = cv2.dilate(drawn.astype(np.uint8), tracker.roi) > 0
+        np.testing.assert_array_equal(tracker._reach(X_TaskTool, K, X_TaskCamera, (480, 640)), reach)

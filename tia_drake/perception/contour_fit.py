@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from tia_drake.perception.fit_kernel import icp
-from tia_drake.perception.silhouette import DRAWN_GROW, MeshModel, render_silhouette, transform
+from tia_drake.perception.silhouette import DRAWN_GROW, MeshModel, drawn_box, transform
 
 HALF_PIXEL = 0.5  # a binary mask's edge lies this far outside the centres of its outermost pixels
 INNER_PX = 2.0  # a pixel's cover is its contrast over that of the pixel this far inside the outline
@@ -83,11 +83,21 @@ class _Cameras:
 
 
 def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteView) -> float:
+    """The IoU of the drawn silhouette and the tool mask over the pixels the occluder leaves seen, counted in the
+    silhouette's box: |drawn & mask| there, |drawn| + |mask| - that the union (count_nonzero: a bool sum is 20x
+    slower)."""
     X_CameraTool = np.linalg.inv(view.X_TaskCamera) @ X_TaskTool
-    rendered = render_silhouette(model, X_CameraTool, view.K, view.tool_mask.shape).astype(bool)
     seen = ~view.occluder_mask
-    union = np.count_nonzero((rendered | view.tool_mask) & seen)  # count_nonzero: a bool sum is 20x slower
-    return float(np.count_nonzero((rendered & view.tool_mask) & seen) / union) if union else 0.0
+    mask = np.count_nonzero(view.tool_mask & seen)
+    drawn = drawn_box(model, X_CameraTool, view.K, view.tool_mask.shape)
+    if drawn is None:
+        return 0.0
+    box, x0, y0 = drawn
+    cut = (slice(y0, y0 + box.shape[0]), slice(x0, x0 + box.shape[1]))
+    inside = box.astype(bool) & seen[cut]
+    both = np.count_nonzero(inside & view.tool_mask[cut])
+    union = np.count_nonzero(inside) + mask - both
+    return float(both / union) if union else 0.0
 
 
 def nearest_occluder_pixel(view: SilhouetteView) -> np.ndarray | None:

@@ -116,18 +116,28 @@ def render_silhouette(model: MeshModel, X_CameraTool: np.ndarray, K: np.ndarray,
     when at least half of it is covered (for straight edges: when its centre is), like a camera's label
     image. Sampled `supersample` x `supersample` times per pixel within the projection's bounding box, a
     sample counted within DRAWN_GROW of a triangle, as a polygon fill marks the samples its edges cross."""
+    mask = np.zeros(shape, np.uint8)
+    drawn = drawn_box(model, X_CameraTool, K, shape, supersample)
+    if drawn is not None:
+        box, x0, y0 = drawn
+        mask[y0:y0 + box.shape[0], x0:x0 + box.shape[1]] = box
+    return mask
+
+
+def drawn_box(model: MeshModel, X_CameraTool: np.ndarray, K: np.ndarray, shape: tuple[int, int],
+              supersample: int = 4) -> tuple[np.ndarray, int, int] | None:
+    """(uint8 box, x0, y0): render_silhouette's mask within the projection's bounding box, whose corner is
+    (x0, y0); None where the box is outside the image."""
     uv = project(K, transform(X_CameraTool, model.vertices))
     h, w = shape
-    mask = np.zeros(shape, np.uint8)
     x0, y0 = np.maximum(np.floor(uv.min(axis=0)).astype(int) - 1, 0)
     x1, y1 = np.minimum(np.ceil(uv.max(axis=0)).astype(int) + 2, [w, h])
     if x1 <= x0 or y1 <= y0:
-        return mask
+        return None
     eye = np.linalg.inv(X_CameraTool)[:3, 3]  # faces turned away are covered by those turned to the camera
     front = np.einsum("ij,ij->i", model.face_normals, eye - model.face_centres) > 0
-    mask[y0:y1, x0:x1] = raster_box(uv, model.faces, front, int(x0), int(y0), int(x1 - x0), int(y1 - y0), supersample,
-                                       DRAWN_GROW)
-    return mask
+    return raster_box(uv, model.faces, front, int(x0), int(y0), int(x1 - x0), int(y1 - y0), supersample,
+                      DRAWN_GROW), int(x0), int(y0)
 
 
 def contour_points(model: MeshModel, X_CameraTool: np.ndarray, spacing: float = 0.004) -> np.ndarray:

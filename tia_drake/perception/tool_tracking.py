@@ -35,7 +35,7 @@ from tia_drake.perception.global_search import GlobalSearch
 from tia_drake.perception.kernels import channel_difference
 from tia_drake.perception.poses import pose_error
 from tia_drake.perception.segmentation import background, lookup, seldom_free, unchanged_by
-from tia_drake.perception.silhouette import MeshModel, project, render_silhouette, transform
+from tia_drake.perception.silhouette import MeshModel, drawn_box, project, render_silhouette, transform
 from tia_drake.perception.stereo import FeatureStereo, StereoBackend, projection_matrix, triangulate
 from tia_drake.perception.tool_model import ToolModel
 from tia_drake.perception.tracking_pass import INITIALISED, LOST, TRACKED, ToolTrack, TrackingPass
@@ -116,6 +116,22 @@ class ToolTracker(GlobalSearch):
                                          supersample).astype(bool))
         return out
 
+    def _reach(self, X_TaskTool, K, X_TaskCamera, shape) -> np.ndarray:
+        """bool [H, W]: the pixels within roi_px (a square) of the tool's silhouette at X_TaskTool, dilated in
+        the silhouette's box grown by that much only (nothing outside it is reached)."""
+        out = np.zeros(shape, bool)
+        drawn = drawn_box(self.model, np.linalg.inv(X_TaskCamera) @ X_TaskTool, K, shape)
+        if drawn is None:
+            return out
+        box, x0, y0 = drawn
+        r, (h, w) = self.config.roi_px, shape
+        top, left = max(y0 - r, 0), max(x0 - r, 0)
+        bottom, right = min(y0 + box.shape[0] + r, h), min(x0 + box.shape[1] + r, w)
+        grown = np.zeros((bottom - top, right - left), np.uint8)
+        grown[y0 - top:y0 - top + box.shape[0], x0 - left:x0 - left + box.shape[1]] = box
+        out[top:bottom, left:right] = cv2.dilate(grown, self.roi) > 0
+        return out
+
     def _better_neighbour(self, ious, status, t, step) -> bool:
         """Whether frame t's neighbour before it in a sweep (t - step) fitted better than t by `sweep_gain`."""
         n = t - step
@@ -145,10 +161,9 @@ class ToolTracker(GlobalSearch):
         the bottle) the pose keeps the neighbour's. Not to a constant-velocity start: its extrapolation of
         what the outline cannot see is noise doubled. Returns (X, mean IoU)."""
         views = []
-        near = self._silhouettes(X0, Ks, X_TaskCameras, hands[0].shape)
         hidden = hands if others is None else [h | o for h, o in zip(hands, others)]
-        for K, X_TC, colour, occluder, sil, contrast in zip(Ks, X_TaskCameras, colours, hidden, near, contrasts):
-            roi = cv2.dilate(sil.astype(np.uint8), self.roi).astype(bool)
+        for K, X_TC, colour, occluder, contrast in zip(Ks, X_TaskCameras, colours, hidden, contrasts):
+            roi = self._reach(X0, K, X_TC, hands[0].shape)
             views.append(SilhouetteView(K, X_TC, colour & roi, occluder, contrast))
         prior = 0.0 if anchor is None else self.prior_pairs
         if self.held is None:
