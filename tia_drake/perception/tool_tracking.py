@@ -61,9 +61,9 @@ class TrackerConfig:
     decisive_tie: float = 0.1  # ... unless the other fits better by this
     hop_deg: float = 45.0  # the global search's winners turned up to this far ...
     hop_step_deg: float = 5.0  # ... in these steps about three axes
-    hop_refits: int = 2  # of the turns, this many refit
-    search_keep: int = 3  # the global search refines this many of its best-placed candidates ...
-    hop_top: int = 2  # ... and turns this many of the refined
+    hop_refits: int = 3  # of the turns, this many refit
+    search_keep: int = 5  # the global search refines this many of its best-placed candidates ...
+    hop_top: int = 3  # ... and turns this many of the refined
     prior_pairs: float = 0.5  # the pull of a fit back to its neighbour's pose, as that many outline pairs
     rebackground_px: int = 200  # 0: one background; else tracked again where it moved this many pixels
     hint_alone: bool = False  # tracked again, a frame that fitted well starts from its own pose only
