@@ -87,11 +87,11 @@ def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteVie
     silhouette's box: |drawn & mask| there, |drawn| + |mask| - that the union (count_nonzero: a bool sum is 20x
     slower)."""
     X_CameraTool = np.linalg.inv(view.X_TaskCamera) @ X_TaskTool
+    drawn = drawn_box(model, X_CameraTool, view.K, view.tool_mask.shape)
+    if drawn is None:  # nothing drawn: no pixel in common
+        return 0.0
     seen = ~view.occluder_mask
     mask = np.count_nonzero(view.tool_mask & seen)
-    drawn = drawn_box(model, X_CameraTool, view.K, view.tool_mask.shape)
-    if drawn is None:
-        return 0.0
     box, x0, y0 = drawn
     cut = (slice(y0, y0 + box.shape[0]), slice(x0, x0 + box.shape[1]))
     inside = box.astype(bool) & seen[cut]

@@ -272,10 +272,11 @@ def _recording_fingerprint(folder: Path) -> str:
 
 
 def _episode_job(plan: tuple[Path, tuple, Path, str], segmenter: str, sync: str | float, rate: float,
-                 build: dict, index: int, threads: int | None = None) -> tuple[list[Episode], list[dict]]:
+                 build: dict, index: int, threads: int | None = None) -> tuple[EpisodePerception, list[Episode],
+                                                                            list[dict]]:
     """One episode's work, in a worker where `threads` is given: its perception (from the cache where it holds,
-    else perceived and cached) and its part of the replay buffer (_buffer_episodes; `build` its settings,
-    `index` the episode's place, which seeds its novel cameras)."""
+    else perceived and cached; the cache is lossless, so both give the same buffer) and its part of the replay
+    buffer (_buffer_episodes; `build` its settings, `index` the episode's place, which seeds its novel cameras)."""
     if threads is not None:
         torch.set_num_threads(threads)  # one episode a core
     folder, model, path, settings = plan
@@ -283,7 +284,7 @@ def _episode_job(plan: tuple[Path, tuple, Path, str], segmenter: str, sync: str 
     if result is None:
         result = perceive(folder, model, segmenter, sync=sync, rate=rate)
         save(result, path, settings)
-    return _buffer_episodes(plan, result, index=index, rate=rate, **build)
+    return result, *_buffer_episodes(plan, result, index=index, rate=rate, **build)
 
 
 def _plans(folders: list[Path], cache: Path, tool_model, segmenter, sync: str | float = "cameras",
@@ -321,8 +322,8 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
             rate: float = RATE) -> tuple[dict, list[EpisodePerception]]:
     """Perceives every episode under `demos` (resuming from the cache; `jobs` episodes at a time) and
     writes the replay buffer `out`, with `novel_views` synthetic cameras per run of steps beside the two
-    real ones (seeded by `novel_seed`; where they go: novel_views.NovelViewOptions). The hand's pixels
-    in the real views: `hand_fill` "background" (the static background behind them), "black" (as the
+    real ones (seeded by `novel_seed` and each episode's place; where they go: novel_views.NovelViewOptions).
+    The hand's pixels in the real views: `hand_fill` "background" (the static background behind them), "black" (as the
     robot's arm at deployment) or "none" (left in: the no-masking ablation); novel views are rendered from the
     background-filled frames. `views`: the real views whose steps the buffer holds (both by default; (0,) where
     view0 stood at the robot's camera).
@@ -358,9 +359,9 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
             parts[k] = _episode_job(plan, str(segmenter), sync, rate, build, k)
             bar.update()
     bar.close()
-    results = [load(path, folder, settings) for folder, _, path, settings in plans]
-    episodes = [e for part in parts for e in part[0]]
-    sources = [source for part in parts for source in part[1]]
+    results = [part[0] for part in parts]
+    episodes = [e for part in parts for e in part[1]]
+    sources = [source for part in parts for source in part[2]]
     lost = {r.folder.name: int((r.status == LOST).sum()) for r in results}
     augmentation = "none" if not novel_views else (
         f"{novel_views} novel views per run (seed {novel_seed}): two-view reconstruction rendered at cameras "
