@@ -76,7 +76,8 @@ def _add_collect(sub) -> None:
                      help="a scanned tool mesh (metres) the hand holds instead of the tool's own look")
     col.add_argument("--tool-texture", default=None, help="the scan's texture image (when its .mtl does not name it)")
     col.add_argument("--size", default="640x480", metavar="WxH", help="image size (default: %(default)s)")
-    col.add_argument("--fps", type=float, default=10.0, help="frames per second of each view (default: 10)")
+    col.add_argument("--fps", type=float, default=None,
+                     help="frames per second of each view (default: the task's, 30 for soccer and the flips, else 10)")
     col.add_argument("--fov-y", type=float, default=51.0, help="vertical field of view, degrees (default: 51)")
     col.add_argument("--distortion", default=None, metavar="K1,K2,P1,P2,K3",
                      help="a lens on both cameras: OpenCV's distortion coefficients (default: a pinhole)")
@@ -109,7 +110,8 @@ def _add_process(sub) -> None:
     proc.add_argument("--sync", default="cameras",
                       help="when view1 started on view0's clock: 'cameras' (cameras.json's start_s, else together), "
                            "'auto' (from the motion both saw) or seconds (default: %(default)s)")
-    proc.add_argument("--rate", type=float, default=10.0, help="working frames per second (default: 10)")
+    proc.add_argument("--rate", type=float, default=None,
+                      help="working frames per second, the dataset's step rate (default: the recordings' frame rate)")
     proc.add_argument("--quiet", action="store_true", help="no progress bar")
     proc.set_defaults(module="process")
 

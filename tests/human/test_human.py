@@ -176,6 +176,30 @@ def test_a_failed_demonstration_is_discarded_and_leaves_nothing(tmp_path, monkey
     assert sorted(p.name for p in (tmp_path / "demos").iterdir()) == ["episode_0000"]
 
 
+def test_each_task_is_filmed_at_its_own_frame_rate_unless_told(tmp_path, monkeypatch):
+    """The kick and the flips at the D415's 30 Hz, the rest at 10 Hz; `tia collect --fps` and a Rig override it."""
+    import tia_drake.human.record as record
+    from tia_drake.cli import make_parser
+    from tia_drake.commands.collect import _rig
+
+    filmed = {}
+
+    def quick(task, seed, folder, tempo, playback, meshcat, wobble, visual, view0, rig):
+        filmed[task] = rig.frame_rate_hz
+        folder.mkdir(parents=True, exist_ok=True)
+        return {"written_by": record.WRITER, "task": task, "seed": seed, "frames": 30, "success": True}
+
+    monkeypatch.setattr(record, "record_episode", quick)
+    for task in ("hammer", "soccer", "flip_egg", "scoop"):
+        collect(task, 1, tmp_path / task, playback=False)
+    assert filmed == {"hammer": 10.0, "soccer": 30.0, "flip_egg": 30.0, "scoop": 10.0}
+    collect("soccer", 1, tmp_path / "slow", playback=False, rig=record.Rig(frame_rate_hz=10.0))
+    assert filmed["soccer"] == 10.0
+    parse = make_parser().parse_args
+    assert _rig(parse(["collect", "--task", "soccer", "--out", "x"])).frame_rate_hz == 30.0
+    assert _rig(parse(["collect", "--task", "soccer", "--out", "x", "--fps", "15"])).frame_rate_hz == 15.0
+
+
 def test_extending_a_collection_keeps_its_episodes_and_matches_recording_all_at_once(tmp_path, monkeypatch):
     """`extend` goes on from the seed after the last kept episode (recordings are deterministic per seed), with
     the discarded ones counted as a single run would; a folder of another request is refused, untouched."""

@@ -7,8 +7,8 @@ import cv2
 import numpy as np
 import pytest
 
-from tia_drake.human.record import collect
-from tia_drake.perception.episode import open_episode
+from tia_drake.human.record import Rig, collect
+from tia_drake.perception.episode import frame_rates, open_episode
 from tia_drake.perception.footage import starts
 from tia_drake.perception.task_frame import PerceptionError
 
@@ -16,7 +16,7 @@ from tia_drake.perception.task_frame import PerceptionError
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     out = tmp_path_factory.mktemp("demos") / "soccer"
-    collect("soccer", 1, out, seed=1, playback=False)
+    collect("soccer", 1, out, seed=1, playback=False, rig=Rig())  # 10 Hz: a third of soccer's own 30 Hz frames
     return out / "episode_0000"
 
 
@@ -31,6 +31,21 @@ def test_a_recorded_episode_opens_with_both_views(recorded):
     meta = json.loads((recorded / "meta.json").read_text())
     assert [v.name for v in episode.views] == ["view0", "view1"] and episode.frames == meta["frames"]
     assert episode.views[0].K.shape == (3, 3) and episode.views[0].width == 640
+
+
+def test_the_working_frame_rate_is_the_recordings_own(recorded, tmp_path):
+    """`tia process` without --rate works on every recorded frame; recordings at two rates need --rate."""
+    from tia_drake.perception.pipeline import recorded_rate
+
+    assert frame_rates(recorded) == [10.0, 10.0] and recorded_rate([recorded]) == 10.0
+    fast = _copy(recorded, tmp_path / "fast")
+    cameras = json.loads((fast / "cameras.json").read_text())
+    for view in cameras["views"]:
+        view["frame_rate_hz"] = 30.0  # a phone's own clock, as real recordings give it
+    (fast / "cameras.json").write_text(json.dumps(cameras))
+    assert frame_rates(fast) == [30.0, 30.0] and recorded_rate([fast]) == 30.0
+    with pytest.raises(PerceptionError, match="recordings at 10, 30 frames per second; pass --rate HZ"):
+        recorded_rate([recorded, fast])
 
 
 def test_inconsistent_recordings_fail_in_one_line(recorded, tmp_path):

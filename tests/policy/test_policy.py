@@ -246,6 +246,17 @@ def test_bad_datasets_give_one_clear_error(dataset, tmp_path):
         write_dataset(tmp_path / "empty.zarr", [], {})
 
 
+def test_training_refuses_steps_at_another_rate_than_the_recipes(tmp_path):
+    """A dataset perceived at 30 Hz trained with a 10 Hz recipe would play back three times too slowly."""
+    rng = np.random.default_rng(0)
+    path = tmp_path / "fast.zarr"
+    write_dataset(path, [_episode(rng), _episode(rng)], {"source": "test", "rate_hz": 30.0})
+    with pytest.raises(DatasetError, match=r"fast.zarr: steps at 30 Hz; the recipe's step_dt 0.1 s expects 10 Hz"):
+        train(path, tmp_path / "run", PolicyConfig(**TINY))
+    assert not (tmp_path / "run").exists()
+    ReplayBuffer(path).check_rate(1.0 / 30.0)  # a recipe at the dataset's rate takes it
+
+
 def test_checkpoint_drives_the_station(tmp_path):
     """A (tiny, untrained) checkpoint as the policy source of the hammer station: it runs, sees 128x128 images."""
     from tia_drake.oracle import scenario_for

@@ -28,7 +28,7 @@ def test_a_distorted_30_hz_offset_recording_is_perceived_as_well_as_a_clean_one(
         assert main(["calibrate", str(video), "--out", str(calibrated), "--name", view["name"]]) == 0
     (episode / "cameras.json").write_text(calibrated.read_text())
     out = tmp_path / "hd.zarr"
-    assert main(["process", str(demos), "--out", str(out), "--sync", "auto", "--score", "--quiet",
+    assert main(["process", str(demos), "--out", str(out), "--sync", "auto", "--score", "--quiet", "--rate", "10",
                  "--tool-model", str(_models() / "tools" / "hammer")]) == 0
     assert "view1 started +0.3" in capsys.readouterr().out
     (row, _) = json.loads((tmp_path / "hd.zarr.score.json").read_text())

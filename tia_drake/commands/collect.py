@@ -13,8 +13,8 @@ from tia_drake.tasks import get_task
 
 def run(args) -> int:
     view0 = None if args.view0 is None else parse_eye_target(args.view0, "--view0")
-    rig = _rig(args)
     check_request(args.task, args.episodes, args.wobble, view0, args.seed)  # before the bar: a bad request is one line
+    rig = _rig(args)
     prepare_out(Path(args.out), args.overwrite)
     tool_visual = None
     if args.tool_visual is not None:
@@ -44,8 +44,9 @@ def _rig(args) -> Rig:
         raise TiaError(f"--size {args.size!r}: expected WIDTHxHEIGHT in pixels, e.g. 1280x720") from None
     if not (64 <= width <= 4096 and 64 <= height <= 4096):
         raise TiaError(f"--size {args.size}: expected 64 to 4096 pixels each way")
-    if not 1.0 <= args.fps <= 120.0:
-        raise TiaError(f"--fps {args.fps}: expected 1 to 120 frames per second")
+    fps = get_task(args.task).frame_rate_hz if args.fps is None else args.fps
+    if not 1.0 <= fps <= 120.0:
+        raise TiaError(f"--fps {fps}: expected 1 to 120 frames per second")
     if not 10.0 <= args.fov_y <= 120.0:
         raise TiaError(f"--fov-y {args.fov_y}: expected 10 to 120 degrees")
     if not 0.0 <= args.view1_start <= 2.0:
@@ -57,4 +58,4 @@ def _rig(args) -> Rig:
         except ValueError:
             raise TiaError(f"--distortion {args.distortion!r}: expected comma-separated numbers") from None
         distortion = tuple(float(v) for v in check_distortion(values, "--distortion"))
-    return Rig(width, height, args.fov_y, args.fps, distortion, args.view1_start)
+    return Rig(width, height, args.fov_y, fps, distortion, args.view1_start)

@@ -158,7 +158,8 @@ def _collect(request: PipelineRequest, out: Path, log) -> dict:
     demos = out / "demos"
     asked = {"task": request.task, "episodes": request.episodes, "seed": request.demo_seed,
              "view0": [list(request.camera[0]), list(request.camera[1])],
-             "view1": "30-90 deg round from view0"}  # demos recorded before that rule are recorded again
+             "view1": "30-90 deg round from view0", "fps": TASKS[request.task].frame_rate_hz}
+    # (demos recorded before a rule here was added are recorded again)
     marker = demos / "request.json"
     held = json.loads(marker.read_text()) if marker.is_file() else None
     if held == asked:
@@ -207,7 +208,8 @@ def _process(request: PipelineRequest, out: Path, log) -> str:
     start = time.perf_counter()
     summary, results = process(out / "demos", out / "dataset.zarr", quiet=True, jobs=request.jobs,
                                novel_views=request.novel_views, hand_fill="black" if request.masking else "none",
-                               views=request.views, policy_view=request.view())
+                               views=request.views, policy_view=request.view(),
+                               rate=1.0 / _policy_config(request).step_dt)  # the dataset's steps are the policy's
     wall = time.perf_counter() - start
     table = score(results, None, out / "dataset.zarr")
     log(f"process: {summary['steps']} steps in {summary['buffer_episodes']} runs, "

@@ -257,12 +257,14 @@ def recorded_so_far(task: str, out: Path, seed: int) -> tuple[CollectStats, int]
 
 def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool = False, playback: bool = True,
             progress=None, wobble_deg: float = 0.0, tool_visual=None, view0: tuple | None = None,
-            extend: bool = False, rig: Rig = Rig()) -> CollectStats:
+            extend: bool = False, rig: Rig | None = None) -> CollectStats:
     """Records `episodes` successful demonstrations of `task` into `out`, seeds from `seed` on (`view0`:
     (eye, target) of the first camera in the task frame, e.g. the robot camera's; else drawn by seed).
     `extend`: `out` holds the first episodes of this same request (same task, seed and cameras): keep them and
-    record only the rest (the caller checks the cameras; see `recorded_so_far`)."""
+    record only the rest (the caller checks the cameras; see `recorded_so_far`). `rig`: the cameras (default:
+    the tripods at the task's frame rate)."""
     check_request(task, episodes, wobble_deg, view0, seed)  # before anything is written
+    rig = Rig(frame_rate_hz=TASKS[task].frame_rate_hz) if rig is None else rig
     out = Path(out)
     if extend:
         stats, s = recorded_so_far(task, out, seed)

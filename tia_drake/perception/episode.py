@@ -47,10 +47,14 @@ def _count_frames(view: View) -> tuple[int, float]:
             raise PerceptionError(f"{view.video}: frames are {frame.shape[1]}x{frame.shape[0]}, but cameras.json says "
                                   f"{view.width}x{view.height}")
         count += 1
+    return count, _container_rate(view)
+
+
+def _container_rate(view: View) -> float:
     video = cv2.VideoCapture(str(view.video))
     rate = float(video.get(cv2.CAP_PROP_FPS))
     video.release()
-    return count, rate
+    return rate
 
 
 def _view(folder: Path, v: dict) -> View:
@@ -62,8 +66,29 @@ def _view(folder: Path, v: dict) -> View:
                 0, 0.0 if rate is None else float(rate), None if start is None else float(start))
 
 
+def frame_rates(folder: str | Path) -> list[float]:
+    """Each view's frame rate (cameras.json's, else its video container's), without decoding the videos."""
+    return [view.frame_rate_hz or _container_rate(view) for view in _views(Path(folder))]
+
+
 def open_episode(folder: str | Path) -> RecordedEpisode:
     folder = Path(folder)
+    views = _views(folder)
+    for k, view in enumerate(views):
+        count, rate = _count_frames(view)
+        rate = view.frame_rate_hz or rate
+        if not (np.isfinite(rate) and 0.5 <= rate <= 1000.0):
+            raise PerceptionError(f"{view.video}: frame rate {rate} Hz; expected 0.5-1000 (give the view's "
+                                  f"'frame_rate_hz' in cameras.json)")
+        if not all(np.isfinite(view.K.ravel())) or view.K[0, 0] <= 0 or view.K[1, 1] <= 0:
+            raise PerceptionError(f"{folder / 'cameras.json'}: view {view.name!r} K {view.K.tolist()} is not a "
+                                  "camera matrix")
+        views[k] = replace(view, frames=count, frame_rate_hz=rate)
+    return RecordedEpisode(folder, views, views[0].frames)
+
+
+def _views(folder: Path) -> list[View]:
+    """cameras.json's views, each with a video file (not opened yet)."""
     path = folder / "cameras.json"
     try:
         cameras = json.loads(path.read_text())
@@ -80,13 +105,4 @@ def open_episode(folder: str | Path) -> RecordedEpisode:
     for view in views:
         if not view.video.is_file():
             raise PerceptionError(f"{view.video}: video not found (cameras.json names view {view.name!r})")
-    for k, view in enumerate(views):
-        count, rate = _count_frames(view)
-        rate = view.frame_rate_hz or rate
-        if not (np.isfinite(rate) and 0.5 <= rate <= 1000.0):
-            raise PerceptionError(f"{view.video}: frame rate {rate} Hz; expected 0.5-1000 (give the view's "
-                                  f"'frame_rate_hz' in cameras.json)")
-        if not all(np.isfinite(view.K.ravel())) or view.K[0, 0] <= 0 or view.K[1, 1] <= 0:
-            raise PerceptionError(f"{path}: view {view.name!r} K {view.K.tolist()} is not a camera matrix")
-        views[k] = replace(view, frames=count, frame_rate_hz=rate)
-    return RecordedEpisode(folder, views, views[0].frames)
+    return views

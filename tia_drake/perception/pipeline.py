@@ -30,7 +30,7 @@ from tqdm import tqdm
 from tia_drake import MODELS_DIR
 from tia_drake.files import write_atomic
 from tia_drake.frames import pose_to_vector9
-from tia_drake.perception.episode import RecordedEpisode, open_episode
+from tia_drake.perception.episode import RecordedEpisode, frame_rates, open_episode
 from tia_drake.perception.footage import RATE, footage
 from tia_drake.perception.hand_net import LearnedSegmenter
 from tia_drake.perception.novel_views import NovelViewOptions, ToolPrior, reconstruct, render_view, sample_pose
@@ -301,9 +301,10 @@ def _plans(folders: list[Path], cache: Path, tool_model, segmenter, sync: str | 
 
 def cached_results(folders: list[Path], out: str | Path, tool_model: str | Path | None = None,
                    segmenter: str | Path = SEGMENTER, sync: str | float = "cameras",
-                   rate: float = RATE) -> list[EpisodePerception]:
+                   rate: float | None = None) -> list[EpisodePerception]:
     """What `tia process ... --out OUT` (same tool model, segmenter, sync and rate) cached for each episode."""
     out = Path(out)
+    rate = recorded_rate(folders) if rate is None else rate
     found = []
     for folder, _, path, settings in _plans(folders, out.with_name(out.name + ".cache"), tool_model, segmenter,
                                             sync, rate):
@@ -319,7 +320,7 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
             segmenter: str | Path = SEGMENTER, quiet: bool = False, jobs: int = 1, novel_views: int = 0,
             novel_seed: int = 0, novel_options=None, hand_fill: str = "background",
             views: tuple[int, ...] = (0, 1), policy_view: PolicyView | None = None, sync: str | float = "cameras",
-            rate: float = RATE) -> tuple[dict, list[EpisodePerception]]:
+            rate: float | None = None) -> tuple[dict, list[EpisodePerception]]:
     """Perceives every episode under `demos` (resuming from the cache; `jobs` episodes at a time) and
     writes the replay buffer `out`, with `novel_views` synthetic cameras per run of steps beside the two
     real ones (seeded by `novel_seed` and each episode's place; where they go: novel_views.NovelViewOptions).
@@ -328,16 +329,17 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     background-filled frames. `views`: the real views whose steps the buffer holds (both by default; (0,) where
     view0 stood at the robot's camera).
     `policy_view`: the images are that camera's view (policy_view.py) instead of the centred crops. `sync` and
-    `rate`: the views' timeline (footage.py)."""
+    `rate`: the views' timeline (footage.py; `rate` None: every frame of the recordings, recorded_rate)."""
     if hand_fill not in HAND_FILLS:
         raise PerceptionError(f"--hand-fill {hand_fill!r}: expected one of {', '.join(HAND_FILLS)}")
     if not views or any(v not in (0, 1) for v in views):
         raise PerceptionError(f"--views {','.join(map(str, views))}: expected 0, 1 or 0,1 (the recordings' two views)")
     if novel_views < 0:
         raise PerceptionError(f"--novel-views {novel_views}: expected 0 or more synthetic views per run")
+    folders = episode_folders(demos)
+    rate = recorded_rate(folders) if rate is None else rate
     if not (np.isfinite(rate) and 1.0 <= rate <= 100.0):
         raise PerceptionError(f"--rate {rate}: expected 1 to 100 working frames per second")
-    folders = episode_folders(demos)
     out = Path(out)
     cache = out.with_name(out.name + ".cache")
     plans = _plans(folders, cache, tool_model, segmenter, sync, rate)
@@ -378,6 +380,16 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     summary = {"episodes": len(folders), "buffer_episodes": len(episodes),
                "steps": sum(len(e.action) for e in episodes), "frames_lost": sum(lost.values()), "cache": str(cache)}
     return summary, results
+
+
+def recorded_rate(folders: list[Path]) -> float:
+    """The frame rate every recording was filmed at (each its slowest view's): the working frames are then every
+    frame, where the tracker follows a fast motion best. Recordings at different rates need an explicit --rate."""
+    rates = {min(frame_rates(folder)) for folder in folders}
+    if len(rates) > 1:
+        raise PerceptionError(f"{folders[0].parent}: recordings at {', '.join(f'{r:g}' for r in sorted(rates))} "
+                              "frames per second; pass --rate HZ for the working frames")
+    return float(rates.pop())
 
 
 def _buffer_episodes(plan, result: EpisodePerception, hand_fill: str, views, policy_view, novel_views: int,

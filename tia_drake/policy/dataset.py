@@ -97,6 +97,16 @@ class ReplayBuffer:
                                f"{self.tool_pose.shape}, action {self.action.shape}; expected N rows of 9")
         if np.any(np.diff(self.episode_ends) <= 0) or self.episode_ends[-1] != n:
             raise DatasetError(f"{path}: meta/episode_ends must increase and end at N = {n}")
+        self.path = path
+
+    def check_rate(self, step_dt: float) -> None:
+        """Raises DatasetError where the buffer's steps (attrs rate_hz; a buffer without it is taken as it is) are
+        not `step_dt` apart: a policy trained on 30 Hz steps as 10 Hz ones would move three times too slowly."""
+        rate = self.attrs.get("rate_hz")
+        if rate is not None and abs(float(rate) * step_dt - 1.0) > 1e-6:
+            raise DatasetError(f"{self.path}: steps at {float(rate):g} Hz; the recipe's step_dt {step_dt:g} s expects "
+                               f"{1.0 / step_dt:g} Hz (`tia process --rate {1.0 / step_dt:g}`, or a recipe with "
+                               f"step_dt {1.0 / float(rate):.6g})")
 
     @property
     def num_episodes(self) -> int:

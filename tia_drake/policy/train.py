@@ -178,6 +178,7 @@ def train(dataset: str | Path, out: str | Path, config: PolicyConfig, resume: bo
     configure_torch(config.torch_threads)
     torch.manual_seed(config.seed)
     buffer = ReplayBuffer(dataset, config.image_size)
+    buffer.check_rate(config.step_dt)
     train_eps, val_eps = split_episodes(buffer.num_episodes, config)
     sampler = SequenceSampler(buffer, train_eps, config.horizon, config.n_obs_steps, config.n_action_steps)
     val_sampler = (SequenceSampler(buffer, val_eps, config.horizon, config.n_obs_steps, config.n_action_steps)

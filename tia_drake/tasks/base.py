@@ -184,6 +184,9 @@ class Task:
     paper: dict = {}  # the paper's numbers for this task (success, completion time, human demo time)
     duration: float = 10.0  # default episode length (s)
     hold_time: float = 0.0  # success: ``succeeded`` must hold this long without a break (s)
+    # the human video's frames per second (`tia collect`'s default): a motion over in a few tenths of a second
+    # (a kick, a flick) is filmed at the D415's 30 Hz, where the tracker follows it from frame to frame
+    frame_rate_hz: float = 10.0
 
     def allowed_tools(self) -> tuple[str, ...]:
         return self.tools or (self.tool,)

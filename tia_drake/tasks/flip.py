@@ -101,6 +101,7 @@ def pan_grip(tool: str) -> np.ndarray:
 class PanFlip(Task):
     tools = PANS
     duration = 5.0
+    frame_rate_hz = 30.0  # the flick: at 10 Hz the pan moves up to 19 cm and turns up to 25 degrees between frames
 
     def __init__(self, food: str, tool: str = "pan_large", motion: FlipMotion = FlipMotion()):
         self.food = FOODS[food]

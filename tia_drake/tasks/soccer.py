@@ -53,6 +53,7 @@ class Soccer(Task):
     tool = "golf_club"
     paper = {"success": "6/10", "completion_time_s": 2.0, "human_demo_s_per_episode": 3.9}
     duration = 4.0
+    frame_rate_hz = 30.0  # the kick: at 10 Hz the club moves up to 8 cm between frames
 
     def sample(self, seed: int) -> dict:
         rng = np.random.default_rng([seed, 202])
