@@ -44,7 +44,7 @@ def _rig(args) -> Rig:
         raise TiaError(f"--size {args.size!r}: expected WIDTHxHEIGHT in pixels, e.g. 1280x720") from None
     if not (64 <= width <= 4096 and 64 <= height <= 4096):
         raise TiaError(f"--size {args.size}: expected 64 to 4096 pixels each way")
-    fps = get_task(args.task).frame_rate_hz if args.fps is None else args.fps
+    fps = Rig.for_task(args.task).frame_rate_hz if args.fps is None else args.fps
     if not 1.0 <= fps <= 120.0:
         raise TiaError(f"--fps {fps}: expected 1 to 120 frames per second")
     if not 10.0 <= args.fov_y <= 120.0:

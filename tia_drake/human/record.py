@@ -72,6 +72,11 @@ class Rig:
         return dict(fov_y_deg=self.fov_y_deg, supersample=2 if self.width <= 640 else 1,
                     distortion=tuple(self.distortion))
 
+    @classmethod
+    def for_task(cls, task: str) -> "Rig":
+        """The tripods at the task's own frame rate (Task.frame_rate_hz): what `tia collect` films with unless told."""
+        return cls(frame_rate_hz=TASKS[task].frame_rate_hz)
+
     def first_frames(self) -> list[int]:
         return [0, int(round(self.view1_start_s * self.frame_rate_hz))]
 
@@ -124,8 +129,11 @@ def _write_video(path: Path, frames: list[np.ndarray], rate: float = RATE) -> No
 
 
 def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: bool = True, meshcat=None,
-                   wobble_deg: float = 0.0, tool_visual=None, view0: tuple | None = None, rig: Rig = Rig()) -> dict:
-    """Simulates and writes one demonstration into `folder` (which must exist and be empty); returns meta."""
+                   wobble_deg: float = 0.0, tool_visual=None, view0: tuple | None = None,
+                   rig: Rig | None = None) -> dict:
+    """Simulates and writes one demonstration into `folder` (which must exist and be empty); returns meta. `rig`:
+    the cameras (default Rig.for_task)."""
+    rig = Rig.for_task(task) if rig is None else rig
     fps = rig.frame_rate_hz
     cameras = tripod_cameras(seed, width=rig.width, height=rig.height, wobble_deg=wobble_deg, view0=view0,
                              **rig.optics())
@@ -200,7 +208,7 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
             "tempo": tempo, "camera_wobble_deg": wobble_deg,
             "hand": {"skin_rgb": list(station.look.skin), "sleeve_rgb": list(station.look.sleeve)},
             "episode": station.episode, "views": [c.name for c in station.cameras]}
-    if rig != Rig():  # how it was filmed (cameras.json has the lens; the views' start is ground truth only)
+    if rig != Rig.for_task(task):  # filmed otherwise (cameras.json has the lens; the views' start is ground truth only)
         meta["rig"] = {"width": rig.width, "height": rig.height, "fov_y_deg": rig.fov_y_deg, "frame_rate_hz": fps}
     if view0 is not None:  # the first camera stood where asked (the robot's camera), not drawn by seed
         meta["view0"] = {"eye": [float(v) for v in view0[0]], "target": [float(v) for v in view0[1]]}
@@ -261,10 +269,10 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool 
     """Records `episodes` successful demonstrations of `task` into `out`, seeds from `seed` on (`view0`:
     (eye, target) of the first camera in the task frame, e.g. the robot camera's; else drawn by seed).
     `extend`: `out` holds the first episodes of this same request (same task, seed and cameras): keep them and
-    record only the rest (the caller checks the cameras; see `recorded_so_far`). `rig`: the cameras (default:
-    the tripods at the task's frame rate)."""
+    record only the rest (the caller checks the cameras; see `recorded_so_far`). `rig`: the cameras (default
+    Rig.for_task)."""
     check_request(task, episodes, wobble_deg, view0, seed)  # before anything is written
-    rig = Rig(frame_rate_hz=TASKS[task].frame_rate_hz) if rig is None else rig
+    rig = Rig.for_task(task) if rig is None else rig
     out = Path(out)
     if extend:
         stats, s = recorded_so_far(task, out, seed)

@@ -39,18 +39,21 @@ class RecordedEpisode:
     frames: int  # of view0
 
 
-def _count_frames(view: View) -> tuple[int, float]:
-    """(frames, the container's frame rate) of the view's video, its frame size checked."""
+def _count_frames(view: View) -> int:
+    """The view's video's frames, their size checked."""
     count = 0
     for frame in read_video(view.video):
         if count == 0 and frame.shape[:2] != (view.height, view.width):
             raise PerceptionError(f"{view.video}: frames are {frame.shape[1]}x{frame.shape[0]}, but cameras.json says "
                                   f"{view.width}x{view.height}")
         count += 1
-    return count, _container_rate(view)
+    return count
 
 
-def _container_rate(view: View) -> float:
+def _rate(view: View) -> float:
+    """The view's frame rate: cameras.json's, else its video container's."""
+    if view.frame_rate_hz:
+        return view.frame_rate_hz
     video = cv2.VideoCapture(str(view.video))
     rate = float(video.get(cv2.CAP_PROP_FPS))
     video.release()
@@ -68,15 +71,14 @@ def _view(folder: Path, v: dict) -> View:
 
 def frame_rates(folder: str | Path) -> list[float]:
     """Each view's frame rate (cameras.json's, else its video container's), without decoding the videos."""
-    return [view.frame_rate_hz or _container_rate(view) for view in _views(Path(folder))]
+    return [_rate(view) for view in _views(Path(folder))]
 
 
 def open_episode(folder: str | Path) -> RecordedEpisode:
     folder = Path(folder)
     views = _views(folder)
     for k, view in enumerate(views):
-        count, rate = _count_frames(view)
-        rate = view.frame_rate_hz or rate
+        count, rate = _count_frames(view), _rate(view)
         if not (np.isfinite(rate) and 0.5 <= rate <= 1000.0):
             raise PerceptionError(f"{view.video}: frame rate {rate} Hz; expected 0.5-1000 (give the view's "
                                   f"'frame_rate_hz' in cameras.json)")
