@@ -58,7 +58,8 @@ def main() -> None:
     errors, searches, seconds, lost, relocations = [], 0, 0.0, 0, 0
     for folder in episode_folders(args.demos)[: args.episodes]:
         episode, frames, X, hands = inputs(folder, args.segmenter, args.cache)
-        tracker = ToolTracker(load_tool_model(*tool_source(folder, None)), config)
+        model, texture = tool_source(folder, None)
+        tracker = ToolTracker(load_tool_model(model, texture=texture), config)
         start = time.perf_counter()
         track = tracker.track(frames, [v.K for v in episode.views], X, hands)
         spent = time.perf_counter() - start

@@ -31,7 +31,7 @@ from tia_drake import MODELS_DIR
 from tia_drake.files import write_atomic
 from tia_drake.frames import pose_to_vector9
 from tia_drake.perception.episode import RecordedEpisode, frame_rates, open_episode
-from tia_drake.perception.footage import RATE, footage
+from tia_drake.perception.footage import RATE, Footage, footage
 from tia_drake.perception.hand_net import LearnedSegmenter
 from tia_drake.perception.novel_views import NovelViewOptions, ToolPrior, reconstruct, render_view, sample_pose
 from tia_drake.perception.policy_view import PolicyView, policy_view_image
@@ -105,10 +105,12 @@ def hand_masks(segmenter, frames: np.ndarray) -> np.ndarray:
 
 
 def perceive(folder: Path, tool: tuple[Path, Path | None], segmenter: str | Path = SEGMENTER,
-             progress=None, sync: str | float = "cameras", rate: float = RATE) -> EpisodePerception:
-    """Runs every stage on one recording's working frames (footage.py: `sync`, `rate`)."""
+             progress=None, sync: str | float = "cameras", rate: float = RATE,
+             seen: Footage | None = None) -> EpisodePerception:
+    """Runs every stage on one recording's working frames (footage.py: `sync`, `rate`; `seen`, those frames where
+    the caller has decoded them already)."""
     episode = open_episode(folder)
-    seen = footage(episode, sync, rate)
+    seen = footage(episode, sync, rate) if seen is None else seen
     frames = seen.frames
     tracks = [track_frames(f, K, None, str(view.video)) if raw is None else
               track_frames(raw, view.K, view.distortion, str(view.video))  # X_TaskCamera is the working camera's too
@@ -280,11 +282,12 @@ def _episode_job(plan: tuple[Path, tuple, Path, str], segmenter: str, sync: str 
     if threads is not None:
         torch.set_num_threads(threads)  # one episode a core
     folder, model, path, settings = plan
-    result = load(path, folder, settings)
-    if result is None:
-        result = perceive(folder, model, segmenter, sync=sync, rate=rate)
+    result, seen = load(path, folder, settings), None
+    if result is None:  # its frames decoded once, for perception and the buffer both
+        seen = footage(open_episode(folder), sync, rate)
+        result = perceive(folder, model, segmenter, sync=sync, rate=rate, seen=seen)
         save(result, path, settings)
-    return result, *_buffer_episodes(plan, result, index=index, rate=rate, **build)
+    return result, *_buffer_episodes(plan, result, index=index, rate=rate, seen=seen, **build)
 
 
 def _plans(folders: list[Path], cache: Path, tool_model, segmenter, sync: str | float = "cameras",
@@ -350,9 +353,10 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     bar = tqdm(total=len(folders), desc=f"process {Path(demos).name}", disable=quiet, unit="episode")
     parts: list = [None] * len(plans)
     if jobs > 1 and len(plans) > 1:  # each worker perceives an episode and cuts its steps: both stages in parallel
+        # the longest episodes first, so that a long one last in line does not leave the other cores idle
+        order = sorted(range(len(plans)), key=lambda k: -open_episode(plans[k][0]).frames)
         with ProcessPoolExecutor(jobs) as pool:
-            futures = {pool.submit(_episode_job, plan, str(segmenter), sync, rate, build, k, 1): k
-                       for k, plan in enumerate(plans)}
+            futures = {pool.submit(_episode_job, plans[k], str(segmenter), sync, rate, build, k, 1): k for k in order}
             for future in as_completed(futures):
                 parts[futures[future]] = future.result()
                 bar.update()
@@ -393,13 +397,15 @@ def recorded_rate(folders: list[Path]) -> float:
 
 
 def _buffer_episodes(plan, result: EpisodePerception, hand_fill: str, views, policy_view, novel_views: int,
-                     novel_seed: int, novel_options, index: int, rate: float) -> tuple[list[Episode], list[dict]]:
+                     novel_seed: int, novel_options, index: int, rate: float,
+                     seen: Footage | None = None) -> tuple[list[Episode], list[dict]]:
     """One episode's part of the replay buffer and where each of its buffer episodes came from: every run of
     steps of the real `views`, and `novel_views` synthetic cameras per run, seeded by (`novel_seed`, `index`):
-    an episode's novel cameras do not depend on the other episodes (process)."""
+    an episode's novel cameras do not depend on the other episodes (process). `seen`: the working frames where
+    perception has just decoded them (the same as decoding them again at the result's starts)."""
     folder, model = plan[0], plan[1]
     episodes, sources = [], []
-    seen = footage(open_episode(folder), result.starts_s, rate)
+    seen = footage(open_episode(folder), result.starts_s, rate) if seen is None else seen
     frames, Ks = seen.frames, seen.Ks
     filled = filled_frames(result, frames)
     real = {"background": filled, "none": frames}.get(hand_fill) or blacked_frames(result, frames)

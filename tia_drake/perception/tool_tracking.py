@@ -69,6 +69,7 @@ class TrackerConfig:
     hint_alone: bool = False  # tracked again, a frame that fitted well starts from its own pose only
     fit_iterations: int = 12  # point-to-point pairings of a fit before its point-to-line ones
     gauss_newton_steps: int = 3  # a fit's steps per pairing of outline and contour
+    contour_spacing_m: float = 0.001  # a fit pairs one model contour point this far apart along each rim edge
     settle_rad: float = 2e-4  # a fit's phase ends where a pairing's steps turn the tool less than this ...
     settle_m: float = 2e-5  # ... and move it less than this
     coarse_rad: float = 0.0  # the point-to-point phase ends (at its least reach) on a round under this ...
@@ -165,20 +166,18 @@ class ToolTracker(GlobalSearch):
         for K, X_TC, colour, occluder, contrast in zip(Ks, X_TaskCameras, colours, hidden, contrasts):
             roi = self._reach(X0, K, X_TC, hands[0].shape)
             views.append(SilhouetteView(K, X_TC, colour & roi, occluder, contrast))
-        prior = 0.0 if anchor is None else self.prior_pairs
-        if self.held is None:
-            return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, prior_pairs=prior, anchor=anchor,
-                                         settle=self.settle, coarse=self.coarse,
-                                         coarse_stride=self.config.coarse_stride, steps=self.config.gauss_newton_steps))
-        # the hand's nearest-pixel map, once per hand mask (a frame's fits all share it)
-        if self._nearest is None or any(a is not b for a, b in zip(self._nearest[0], hands)):
-            self._nearest = (list(hands), nearest_maps([nearest_occluder_pixel(SilhouetteView(K, X_TC, hand, hand))
-                                                        for K, X_TC, hand in zip(Ks, X_TaskCameras, hands)],
-                                                       hands[0].shape))
-        return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, grip=self.held[0], settle=self.settle,
-                                     coarse=self.coarse, coarse_stride=self.config.coarse_stride,
-                                     steps=self.config.gauss_newton_steps,
-                                     nearest=self._nearest[1], prior_pairs=prior, anchor=anchor))
+        c = self.config
+        options = dict(settle=self.settle, coarse=self.coarse, coarse_stride=c.coarse_stride,
+                       steps=c.gauss_newton_steps, spacing=c.contour_spacing_m, anchor=anchor,
+                       prior_pairs=0.0 if anchor is None else self.prior_pairs)
+        if self.held is not None:
+            # the hand's nearest-pixel map, once per hand mask (a frame's fits all share it)
+            if self._nearest is None or any(a is not b for a, b in zip(self._nearest[0], hands)):
+                self._nearest = (list(hands), nearest_maps([nearest_occluder_pixel(SilhouetteView(K, X_TC, h, h))
+                                                            for K, X_TC, h in zip(Ks, X_TaskCameras, hands)],
+                                                           hands[0].shape))
+            options.update(grip=self.held[0], nearest=self._nearest[1])
+        return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, **options))
 
     # -- global initialisation ----------------------------------------------------------------
     def half_turn_choice(self, fit, other, hands, Ks, X_TaskCameras):
