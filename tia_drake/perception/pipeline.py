@@ -106,10 +106,10 @@ def hand_masks(segmenter, frames: np.ndarray) -> np.ndarray:
 
 def perceive(folder: Path, tool: tuple[Path, Path | None], segmenter: str | Path = SEGMENTER,
              progress=None, sync: str | float = "cameras", rate: float = RATE,
-             seen: Footage | None = None) -> EpisodePerception:
-    """Runs every stage on one recording's working frames (footage.py: `sync`, `rate`; `seen`, those frames where
-    the caller has decoded them already)."""
-    episode = open_episode(folder)
+             opened: tuple[RecordedEpisode, Footage] | None = None) -> EpisodePerception:
+    """Runs every stage on one recording's working frames (footage.py: `sync`, `rate`; `opened`, the episode and
+    those frames where the caller has them already: opening an episode decodes its videos to count their frames)."""
+    episode, seen = opened if opened is not None else (open_episode(folder), None)
     seen = footage(episode, sync, rate) if seen is None else seen
     frames = seen.frames
     tracks = [track_frames(f, K, None, str(view.video)) if raw is None else
@@ -284,8 +284,9 @@ def _episode_job(plan: tuple[Path, tuple, Path, str], segmenter: str, sync: str 
     folder, model, path, settings = plan
     result, seen = load(path, folder, settings), None
     if result is None:  # its frames decoded once, for perception and the buffer both
-        seen = footage(open_episode(folder), sync, rate)
-        result = perceive(folder, model, segmenter, sync=sync, rate=rate, seen=seen)
+        episode = open_episode(folder)
+        seen = footage(episode, sync, rate)
+        result = perceive(folder, model, segmenter, sync=sync, rate=rate, opened=(episode, seen))
         save(result, path, settings)
     return result, *_buffer_episodes(plan, result, index=index, rate=rate, seen=seen, **build)
 
@@ -353,10 +354,9 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     bar = tqdm(total=len(folders), desc=f"process {Path(demos).name}", disable=quiet, unit="episode")
     parts: list = [None] * len(plans)
     if jobs > 1 and len(plans) > 1:  # each worker perceives an episode and cuts its steps: both stages in parallel
-        # the longest episodes first, so that a long one last in line does not leave the other cores idle
-        order = sorted(range(len(plans)), key=lambda k: -open_episode(plans[k][0]).frames)
         with ProcessPoolExecutor(jobs) as pool:
-            futures = {pool.submit(_episode_job, plans[k], str(segmenter), sync, rate, build, k, 1): k for k in order}
+            futures = {pool.submit(_episode_job, plan, str(segmenter), sync, rate, build, k, 1): k
+                       for k, plan in enumerate(plans)}
             for future in as_completed(futures):
                 parts[futures[future]] = future.result()
                 bar.update()
