@@ -109,8 +109,11 @@ def perceive(folder: Path, tool: tuple[Path, Path | None], segmenter: str | Path
              opened: tuple[RecordedEpisode, Footage] | None = None) -> EpisodePerception:
     """Runs every stage on one recording's working frames (footage.py: `sync`, `rate`; `opened`, the episode and
     those frames where the caller has them already: opening an episode decodes its videos to count their frames)."""
-    episode, seen = opened if opened is not None else (open_episode(folder), None)
-    seen = footage(episode, sync, rate) if seen is None else seen
+    if opened is None:
+        episode = open_episode(folder)
+        seen = footage(episode, sync, rate)
+    else:
+        episode, seen = opened
     frames = seen.frames
     tracks = [track_frames(f, K, None, str(view.video)) if raw is None else
               track_frames(raw, view.K, view.distortion, str(view.video))  # X_TaskCamera is the working camera's too
