@@ -59,6 +59,8 @@ class TrackingPass:
         self.ious = np.zeros(T)
         self.searches = self.relocations = 0
         self.seen = [t for t in range(T) if not np.isnan(X_TaskCamera[:, t]).any()]
+        self.from_neighbour = np.zeros(T, bool)  # the forward pass fitted the frame from its neighbour's starts
+        self.forward_state = None  # (poses, statuses, IoUs) as the forward pass left them
 
     # -- per frame ------------------------------------------------------------------------------------------
     def cameras(self, t) -> list[np.ndarray]:
@@ -132,12 +134,14 @@ class TrackingPass:
                 self.forward_frame(t)
             if progress is not None:
                 progress()
+        self.forward_state = (self.poses.copy(), self.status.copy(), self.ious.copy())
 
     def forward_frame(self, t) -> None:
         tr, cams = self.tracker, self.cameras(t)
         tries = []  # (start, anchor)
         if not (self.hinted(t) and self.config.hint_alone):
             tries += [(X0, self.trusted(t - 1)) for X0 in self.starts(t, 1)]
+            self.from_neighbour[t] = True
         if self.hinted(t):  # anchored to itself: a neighbour a strike away would drag it back
             tries.append((self.hints.X_TaskTool[t], self.hints.X_TaskTool[t]))
         seen = self.observe(t, 1, [X0 for X0, _ in tries])
@@ -196,8 +200,19 @@ class TrackingPass:
         for step in (-1, 1):
             for t in (reversed(self.seen) if step < 0 else self.seen):
                 if self.ious[t] < self.tracker.sweep_iou and self.tracker._better_neighbour(self.ious, self.status,
-                                                                                             t, step):
+                                                                                             t, step) \
+                        and not (step > 0 and self.as_forward_left(t)):
                     self.sweep_frame(t, step)
+
+    def as_forward_left(self, t) -> bool:
+        """Whether frame t was fitted from its neighbour's starts in the forward pass and the two frames before it
+        are as that pass left them: the forward sweep would repeat those fits."""
+        if not self.from_neighbour[t] or self.forward_state is None:
+            return False
+        poses, status, ious = self.forward_state
+        before = [n for n in (t - 1, t - 2) if n >= 0]
+        return all(status[n] == self.status[n] and ious[n] == self.ious[n]
+                   and np.array_equal(poses[n], self.poses[n], equal_nan=True) for n in before)
 
     def sweep_frame(self, t, step) -> None:
         tr, cams = self.tracker, self.cameras(t)
