@@ -13,8 +13,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from tia_drake.perception.kernels import place_candidates
+from tia_drake.perception.poses import pose_error
 from tia_drake.perception.silhouette import DRAWN_GROW, transform
 from tia_drake.perception.stereo import projection_matrix, triangulate
+
+SAME_M, SAME_DEG = 0.0005, 0.5  # two fits this close sit in one basin
 
 
 class GlobalSearch:
@@ -134,8 +137,8 @@ class GlobalSearch:
             return None, 0.0
         # the best few turned: the winner may sit in a wrong basin as deep as the right one's rim
         fits.sort(key=lambda f: -f[1])
-        best, best_iou = max((self._hop(f, contrasts, hands, seen, Ks, X_TaskCameras) for f in fits[:hop_top]),
-                             key=lambda f: f[1])
+        best, best_iou = max((self._hop(f, contrasts, hands, seen, Ks, X_TaskCameras)
+                              for f in self._apart(fits[:hop_top])), key=lambda f: f[1])
         if self.flip_symmetric:
             return best, best_iou
         # a half turn about the handle (a spoon's bowl up or down) changes a silhouette little: where the two
@@ -162,6 +165,15 @@ class GlobalSearch:
         seen = evidence if near is None else near
         return max((self._fit(X, contrasts, hands, seen, Ks, X_TaskCameras) for X in placed), key=lambda f: f[1])
 
+    def _apart(self, fits: list) -> list:
+        """Of fits (pose, IoU), best first, those not within SAME_M and SAME_DEG of a better one (up to the tool's
+        symmetries): a basin that two candidates fell into is turned about once."""
+        out = []
+        for fit in fits:
+            if all(not _same(pose_error(fit[0], other[0], self.model.symmetries)) for other in out):
+                out.append(fit)
+        return out
+
     def _hop(self, fit, contrasts, hands, seen, Ks, X_TaskCameras):
         """The best of a fit (pose, IoU) and the fits from its turns about three axes (every hop_step_deg up
         to hop_deg either way), of which the `hop_refits` whose silhouettes best overlap the evidence (at
@@ -178,6 +190,10 @@ class GlobalSearch:
             if iou > fit[1]:
                 fit = (X, iou)
         return fit
+
+
+def _same(error: tuple[float, float]) -> bool:
+    return error[0] < SAME_M and error[1] < SAME_DEG
 
 
 def _shrunk(evidence, hands, scale: float):
