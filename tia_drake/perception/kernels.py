@@ -19,10 +19,12 @@ def raster_box(uv: np.ndarray, faces: np.ndarray, front: np.ndarray, x0: int, y0
     `grow`: when it lies within that many sample spacings of one, in x or y)."""
     fine = np.zeros((height * n, width * n), np.uint8)
     fh, fw = height * n, width * n
+    cs = np.empty(3)
+    ds = np.empty(3)
+    kinds = np.empty(3, np.int64)
     for f in range(faces.shape[0]):
         if not front[f]:
             continue
-        # fine sample (i, j) sits at coarse (x0 - 0.5 + (j + 0.5) / n, y0 - 0.5 + (i + 0.5) / n)
         ax = (uv[faces[f, 0], 0] - x0 + 0.5) * n - 0.5
         ay = (uv[faces[f, 0], 1] - y0 + 0.5) * n - 0.5
         bx = (uv[faces[f, 1], 0] - x0 + 0.5) * n - 0.5
@@ -37,20 +39,39 @@ def raster_box(uv: np.ndarray, faces: np.ndarray, front: np.ndarray, x0: int, y0
         hi_x = min(int(np.floor(max(ax, bx, cx) + grow)), fw - 1)
         lo_y = max(int(np.ceil(min(ay, by, cy) - grow)), 0)
         hi_y = min(int(np.floor(max(ay, by, cy) + grow)), fh - 1)
-        for y in range(lo_y, hi_y + 1):  # per row, the span where all three edge functions are >= 0
+        if lo_x > hi_x or lo_y > hi_y:
+            continue
+        # each edge function is slope x + A y + B, so its bound on x is affine in y: worked out once per face, not
+        # per row (x >= c y + d where kind is 1, x <= c y + d where -1; kind 0, along x: no row where A y + B < 0)
+        e = 0
+        for (px, py, qx, qy) in ((ax, ay, bx, by), (bx, by, cx, cy), (cx, cy, ax, ay)):
+            slope = -sign * (qy - py)
+            A = sign * (qx - px)
+            B = sign * (-(qx - px) * py + (qy - py) * px) + grow * (abs(qx - px) + abs(qy - py))
+            if slope > 0.0:
+                kinds[e] = 1
+                cs[e], ds[e] = -A / slope, -B / slope
+            elif slope < 0.0:
+                kinds[e] = -1
+                cs[e], ds[e] = -A / slope, -B / slope
+            else:
+                kinds[e] = 0
+                cs[e], ds[e] = A, B
+            e += 1
+        for y in range(lo_y, hi_y + 1):
             left, right = float(lo_x), float(hi_x)
-            for (px, py, qx, qy) in ((ax, ay, bx, by), (bx, by, cx, cy), (cx, cy, ax, ay)):
-                # sign * ((qx - px) (y - py) - (qy - py) (x - px)) = slope x + offset
-                slope = -sign * (qy - py)
-                offset = sign * ((qx - px) * (y - py) + (qy - py) * px) + grow * (abs(qx - px) + abs(qy - py))
-                if slope > 0.0:
-                    left = max(left, -offset / slope)
-                elif slope < 0.0:
-                    right = min(right, -offset / slope)
-                elif offset < 0.0:
+            for k in range(3):
+                b = cs[k] * y + ds[k]
+                if kinds[k] == 1:
+                    left = max(left, b)
+                elif kinds[k] == -1:
+                    right = min(right, b)
+                elif b < 0.0:
                     right = left - 1.0
             for x in range(int(np.ceil(left)), int(np.floor(right)) + 1):
                 fine[y, x] = 1
+    if n == 1:
+        return fine
     out = np.zeros((height, width), np.uint8)
     need = n * n
     for i in range(height):
