@@ -210,3 +210,36 @@ def test_the_silhouette_iou_and_the_fits_reach_counted_in_the_box_are_the_whole_
         assert silhouette_iou(model, X_TaskTool, SilhouetteView(K, X_TaskCamera, mask, occluder)) == whole
         reach = cv2.dilate(drawn.astype(np.uint8), tracker.roi) > 0
         np.testing.assert_array_equal(tracker._reach(X_TaskTool, K, X_TaskCamera, (480, 640)), reach)
+
+
+def test_the_contour_fits_rim_is_drawn_again_only_once_the_silhouette_moved_past_its_staleness():
+    """kernels.visible_contour with a kept rim: drawn the first time (vertex pixels inf), kept while the vertices
+    moved under stale_px (the same points as the pose it was drawn at would give, from that rim), drawn again
+    past it, and then the same points as a rim drawn afresh at that pose."""
+    from tia_drake.perception.fit_kernel import rims_for
+    from tia_drake.perception.kernels import visible_contour
+
+    model = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hammer"))
+    occluder = np.zeros((480, 640), bool)
+
+    def contour(X_CameraTool, rims):
+        rim, drawn_at, box, stale = rims
+        return visible_contour(model.vertices, model.faces, model.edges, model.edge_faces, model.face_normals,
+                               model.face_centres, X_CameraTool, K, occluder, 0.001, DRAWN_GROW, rim[0], drawn_at[0],
+                               box[0], stale)
+
+    X = np.linalg.inv(_camera(0.0)) @ _pose(3)
+    kept = rims_for(1, 480, 640, len(model.vertices), 1.0)
+    first, _ = contour(X, kept)
+    assert len(first) > 100 and np.isfinite(kept[1]).all()
+    drawn_at = kept[1].copy()
+    nudged = X.copy()
+    nudged[0, 3] += 0.0005  # about a third of a pixel at 0.9 m
+    contour(nudged, kept)
+    np.testing.assert_array_equal(kept[1], drawn_at)  # not drawn again
+    moved = X.copy()
+    moved[0, 3] += 0.005  # about 3 pixels
+    again, _ = contour(moved, kept)
+    assert not np.array_equal(kept[1], drawn_at)
+    fresh, _ = contour(moved, rims_for(1, 480, 640, len(model.vertices), 1.0))
+    np.testing.assert_array_equal(again, fresh)

@@ -103,7 +103,7 @@ def test_the_contour_fit_places_a_change_masks_edge_within_its_pixels():
 
 def test_a_grip_outside_the_hand_is_pulled_to_the_nearest_hand_pixel():
     from tia_drake.perception.contour_fit import nearest_maps, nearest_occluder_pixel
-    from tia_drake.perception.fit_kernel import _round_pairs
+    from tia_drake.perception.fit_kernel import _round_pairs, rims_for
     from tia_drake.perception.silhouette import DRAWN_GROW
 
     model = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hammer"))
@@ -120,7 +120,7 @@ def test_a_grip_outside_the_hand_is_pulled_to_the_nearest_hand_pixel():
         view_, points, targets, normals, _, _ = _round_pairs(
             X, model.vertices, model.faces, model.edges, model.edge_faces, model.face_normals, model.face_centres,
             np.eye(4)[None], K[None], hand[None], outline, np.array([[1.0, 0.0]]), np.array([0, 1]), 0.5, 0.001,
-            DRAWN_GROW, grip, 5, nearest, 1)
+            DRAWN_GROW, grip, 5, nearest, 1, rims_for(1, *hand.shape, len(model.vertices), 0.0))
         return points, targets, normals
 
     points, targets, normals = grip_pairs((250.0, 230.0))

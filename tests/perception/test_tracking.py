@@ -112,3 +112,49 @@ def test_a_frames_starts_are_its_neighbours_pose_and_the_constant_velocity_predi
     assert len(backward) == 1 and np.array_equal(backward[0], truth[1])
     assert tracking.starts(1, -1) == [] and tracking.starts(3, 1) == []
     assert tracking.trusted(0) is None and tracking.trusted(1) is not None
+
+
+def test_the_forward_sweep_repeats_no_fit_of_the_forward_pass():
+    """Every frame is a sweep candidate (sweep_iou 1): the forward sweep skips the frames whose neighbours are as
+    the forward pass left them, which it would fit from the same starts again. The poses are those of a tracking
+    that refits them all, with fewer fits."""
+    from tia_drake.perception.tracking_pass import TrackingPass
+
+    truth = _strike(8)
+    results = {}
+    for skip in (True, False):
+        tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"),
+                              TrackerConfig(rotations=200, sweep_iou=1.0, rebackground_px=0))
+        fits, fit = [0], tracker._fit
+
+        def counted(*args, **kwargs):
+            fits[0] += 1
+            return fit(*args, **kwargs)
+
+        tracker._fit = counted
+        frames, X_TaskCamera, hands = _filmed(tracker, truth)
+        original = TrackingPass.as_forward_left
+        try:
+            if not skip:
+                TrackingPass.as_forward_left = lambda self, t: False
+            track = tracker.track(frames, [K, K], X_TaskCamera, hands)
+        finally:
+            TrackingPass.as_forward_left = original
+        results[skip] = (track.X_TaskTool, fits[0])
+    np.testing.assert_array_equal(results[True][0], results[False][0])
+    assert results[True][1] < results[False][1], (results[True][1], results[False][1])
+
+
+def test_the_search_turns_a_basin_two_of_its_fits_share_once():
+    """GlobalSearch._apart: of fits best first, one within 0.5 mm and 0.5 degrees of a better one is dropped, the
+    hammer's symmetric twin of a better fit too; a fit 3 degrees off stays."""
+    from scipy.spatial.transform import Rotation
+
+    tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), TrackerConfig(rotations=10))
+    X = _strike(3)[1]
+    twin = X @ tracker.model.symmetries[1]
+    twin[:3, 3] += [0.0002, 0.0, 0.0]
+    turned = X.copy()
+    turned[:3, :3] = Rotation.from_rotvec(np.radians(3.0) * np.array([0.0, 0.0, 1.0])).as_matrix() @ X[:3, :3]
+    kept = tracker._apart([(X, 0.9), (twin, 0.89), (turned, 0.8), (X.copy(), 0.7)])
+    assert [iou for _, iou in kept] == [0.9, 0.8]

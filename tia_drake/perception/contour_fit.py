@@ -126,7 +126,7 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
                  grip: np.ndarray | None = None, grip_weight: int = 20, nearest=None,
                  prior_pairs: float = 0.0, anchor: np.ndarray | None = None,
                  settle: tuple[float, float] = (1e-5, 5e-6), coarse: tuple[float, float] = (0.0, 0.0),
-                 coarse_stride: int = 1, steps: int = 3) -> ContourFit:
+                 coarse_stride: int = 1, steps: int = 3, rim_stale_px: float = 0.0) -> ContourFit:
     """The fitted pose from X_TaskTool. `grip`, a tool-frame point the hand holds (the occluder): where it
     projects outside the hand mask it is pulled to the nearest hand pixel, as `grip_weight` outline pairs.
     `nearest`: per view nearest_occluder_pixel of it (or nearest_maps of those), where the caller has it already
@@ -137,7 +137,9 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
     a pairing's steps that move the pose less than this end its phase; `coarse`, the same for the
     point-to-point phase once its reach is down to MIN_REACH_PX (where the re-pairing of pixels keeps it
     jittering). `coarse_stride`: that phase pairs every such outline pixel, and contour points that much
-    further apart (fit_kernel.icp); `steps`, the Gauss-Newton steps per pairing."""
+    further apart (fit_kernel.icp); `steps`, the Gauss-Newton steps per pairing; `rim_stale_px`, how far (pixels)
+    the drawn silhouette may move before the outline that tells contour points on it from those behind it is drawn
+    again (0: every pairing)."""
     outlines = [_outline(v) for v in views]
     if grip is None:
         nearest = np.full((len(views), 1, 1, 2), -1, np.int32)
@@ -161,6 +163,7 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
                           cameras.X_CameraTask, cameras.K, occluders, outline, across, starts,
                           np.zeros(3) if grip is None else np.asarray(grip, float), 0 if grip is None else grip_weight,
                           maps, iterations, float(reach_px), float(scale_px), float(spacing),
-                          DRAWN_GROW, refine, *map(float, settle), *map(float, coarse), int(coarse_stride), int(steps))
+                          DRAWN_GROW, refine, *map(float, settle), *map(float, coarse), int(coarse_stride), int(steps),
+                          float(rim_stale_px))
     iou = float(np.mean([silhouette_iou(model, X, v) for v in views]))
     return ContourFit(X, rms, float(inliers), iou)

@@ -83,18 +83,21 @@ def _offset(X: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:
 
 @numba.njit(cache=True, nogil=True)
 def _round_pairs(X, vertices, faces, edges, edge_faces, face_normals, face_centres, X_CameraTask, K, occluders,
-                 outline, normals, starts, reach, spacing, grow, grip, grip_weight, nearest, stride):
+                 outline, normals, starts, reach, spacing, grow, grip, grip_weight, nearest, stride, rims):
     """One round's pairs at pose X: per view, projected contour points with their nearest outline pixel and
     outline pixels with their nearest contour point, both within `reach`, and the grip pulled to the hand
-    (contour_fit.fit_contours); every `stride`-th outline pixel only. Returns (view [n], model points [n, 3],
+    (contour_fit.fit_contours); every `stride`-th outline pixel only. `rims`, the drawn silhouettes' outlines
+    kept from round to round (rims_for; kernels.visible_contour). Returns (view [n], model points [n, 3],
     targets [n, 2], normals [n, 2], contour points within reach, contour points seen)."""
+    rim, drawn_at, boxes, stale_px = rims
     V = X_CameraTask.shape[0]
     found_P, found_uv = [], []
     size = 0
     for v in range(V):
         X_CameraTool = np.ascontiguousarray(X_CameraTask[v]) @ X
         P, uv = visible_contour(vertices, faces, edges, edge_faces, face_normals, face_centres, X_CameraTool,
-                                np.ascontiguousarray(K[v]), occluders[v], spacing, grow)
+                                np.ascontiguousarray(K[v]), occluders[v], spacing, grow, rim[v], drawn_at[v],
+                                boxes[v], stale_px)
         found_P.append(P)
         found_uv.append(uv)
         if starts[v + 1] > starts[v]:
@@ -142,17 +145,27 @@ def _round_pairs(X, vertices, faces, edges, edge_faces, face_normals, face_centr
 
 
 @numba.njit(cache=True, nogil=True)
+def rims_for(views: int, height: int, width: int, vertices: int, stale_px: float):
+    """A fit's outlines of the drawn silhouettes, per view, as _round_pairs keeps them: (rim [V, H, W] bool,
+    vertex pixels when drawn [V, N, 2] (inf: not yet), boxes drawn [V, 4], stale_px)."""
+    return (np.zeros((views, height, width), np.bool_), np.full((views, vertices, 2), np.inf),
+            np.zeros((views, 4), np.int64), stale_px)
+
+
+@numba.njit(cache=True, nogil=True)
 def icp(X_start, X_anchor, weights, vertices, faces, edges, edge_faces, face_normals, face_centres, centroid,
         X_CameraTask, K, occluders, outline, normals, starts, grip, grip_weight, nearest,
         iterations, reach_px, scale_px, spacing, grow, refine, settle_rad, settle_m, coarse_rad, coarse_m,
-        coarse_stride, steps):
+        coarse_stride, steps, rim_stale_px):
     """The fitted pose from X_start, as contour_fit.fit_contours describes. Outline pixels [M, 2] and
     their normals of view v are rows starts[v]:starts[v + 1]; `weights` [6] the pull to X_anchor (all 0:
     none); grip_weight 0: no grip; `nearest` [V, H, W, 2] each pixel's nearest occluder pixel (-1: no map).
     `coarse_stride`: the point-to-point rounds pair every such outline pixel and contour points that much
-    further apart; `steps` Gauss-Newton steps per pairing. Returns (X, rms of the last inlier offsets in pixels,
+    further apart; `steps` Gauss-Newton steps per pairing; `rim_stale_px`, how far the silhouette's vertices may
+    move before its outline is drawn again. Returns (X, rms of the last inlier offsets in pixels,
     inlier fraction)."""
     X = X_start.copy()
+    rims = rims_for(X_CameraTask.shape[0], occluders.shape[1], occluders.shape[2], vertices.shape[0], rim_stale_px)
     pulled = weights.sum() > 0
     rms, inliers = np.nan, 0.0
     # first each pair's whole offset counts (point to point: a wide basin), with a shrinking reach, until the
@@ -163,7 +176,7 @@ def icp(X_start, X_anchor, weights, vertices, faces, edges, edge_faces, face_nor
         stride = coarse_stride if slide != 0.0 else 1
         view, points, targets, directions, matched, total = _round_pairs(
             X, vertices, faces, edges, edge_faces, face_normals, face_centres, X_CameraTask, K, occluders, outline,
-            normals, starts, reach, spacing * stride, grow, grip, grip_weight, nearest, stride)
+            normals, starts, reach, spacing * stride, grow, grip, grip_weight, nearest, stride, rims)
         inliers = matched / max(total, 1)
         if view.shape[0] < 12:
             break

@@ -302,12 +302,15 @@ def nearest_within(queries: np.ndarray, points: np.ndarray, reach: float):
 @numba.njit(cache=True, nogil=True)
 def visible_contour(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, edge_faces: np.ndarray,
                     face_normals: np.ndarray, face_centres: np.ndarray, X_CameraTool: np.ndarray, K: np.ndarray,
-                    occluder: np.ndarray, spacing: float, grow: float):
+                    occluder: np.ndarray, spacing: float, grow: float, rim: np.ndarray, drawn_at: np.ndarray,
+                    box: np.ndarray, stale_px: float):
     """The tool-frame points of the mesh's occluding contour (one every `spacing` metres along each edge
     between a face turned to the camera and one turned away) that this view sees as the silhouette's
     outline: inside the image, not behind the `occluder` mask [H, W], and within a pixel (3 x 3) of the
     outline of the silhouette drawn at the image's resolution (rim edges behind the tool itself project
-    inside it). Returns (points [m, 3], their pixels [m, 2])."""
+    inside it). That outline, `rim` [H, W] bool, is drawn again only where a vertex has moved more than
+    `stale_px` in x or y from `drawn_at` [N, 2], its vertices' pixels when last drawn (inf: never), within
+    `box` [4] (x0, y0, x1, y1); all three are updated in place. Returns (points [m, 3], their pixels [m, 2])."""
     h, w = occluder.shape
     R = np.ascontiguousarray(X_CameraTool[:3, :3])
     t = np.ascontiguousarray(X_CameraTool[:3, 3])
@@ -318,27 +321,17 @@ def visible_contour(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, 
                     + face_normals[f, 1] * (eye[1] - face_centres[f, 1])
                     + face_normals[f, 2] * (eye[2] - face_centres[f, 2])) > 0
     uv_v = np.empty((vertices.shape[0], 2))
+    moved = 0.0
     for k in range(vertices.shape[0]):
         qx = R[0, 0] * vertices[k, 0] + R[0, 1] * vertices[k, 1] + R[0, 2] * vertices[k, 2] + t[0]
         qy = R[1, 0] * vertices[k, 0] + R[1, 1] * vertices[k, 1] + R[1, 2] * vertices[k, 2] + t[1]
         qz = max(R[2, 0] * vertices[k, 0] + R[2, 1] * vertices[k, 1] + R[2, 2] * vertices[k, 2] + t[2], 1e-6)
         uv_v[k, 0] = K[0, 0] * qx / qz + K[0, 2]
         uv_v[k, 1] = K[1, 1] * qy / qz + K[1, 2]
-    x0 = max(int(np.floor(uv_v[:, 0].min())) - 3, 0)
-    y0 = max(int(np.floor(uv_v[:, 1].min())) - 3, 0)
-    x1 = min(int(np.ceil(uv_v[:, 0].max())) + 4, w)
-    y1 = min(int(np.ceil(uv_v[:, 1].max())) + 4, h)
-    rim = np.zeros((max(y1 - y0, 1), max(x1 - x0, 1)), np.bool_)
-    if x1 > x0 and y1 > y0:
-        box = raster_box(uv_v, faces, front, x0, y0, x1 - x0, y1 - y0, 1, grow)
-        bh, bw = box.shape
-        for i in range(bh):
-            for j in range(bw):
-                if box[i, j]:  # an outline pixel: inside, with a neighbour outside (the box's border is inside)
-                    for a in range(max(i - 1, 0), min(i + 2, bh)):
-                        for b in range(max(j - 1, 0), min(j + 2, bw)):
-                            if not box[a, b]:
-                                rim[i, j] = True
+        moved = max(moved, abs(uv_v[k, 0] - drawn_at[k, 0]), abs(uv_v[k, 1] - drawn_at[k, 1]))
+    if not moved <= stale_px:  # (nan and inf: drawn afresh)
+        draw_rim(uv_v, faces, front, grow, rim, box)
+        drawn_at[:] = uv_v
     total = 0
     for e in range(edges.shape[0]):
         if front[edge_faces[e, 0]] != front[edge_faces[e, 1]]:
@@ -349,7 +342,6 @@ def visible_contour(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, 
     points = np.empty((total, 3))
     pixels = np.empty((total, 2))
     m = 0
-    rh, rw = rim.shape
     for e in range(edges.shape[0]):
         if front[edge_faces[e, 0]] == front[edge_faces[e, 1]]:
             continue
@@ -370,8 +362,8 @@ def visible_contour(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, 
             if occluder[i, j]:
                 continue
             near = False
-            for a_ in range(max(i - 1 - y0, 0), min(i + 2 - y0, rh)):
-                for b_ in range(max(j - 1 - x0, 0), min(j + 2 - x0, rw)):
+            for a_ in range(max(i - 1, 0), min(i + 2, h)):
+                for b_ in range(max(j - 1, 0), min(j + 2, w)):
                     if rim[a_, b_]:
                         near = True
             if near:
@@ -379,6 +371,32 @@ def visible_contour(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, 
                 pixels[m, 0], pixels[m, 1] = u, v
                 m += 1
     return points[:m], pixels[:m]
+
+
+@numba.njit(cache=True, nogil=True)
+def draw_rim(uv_v: np.ndarray, faces: np.ndarray, front: np.ndarray, grow: float, rim: np.ndarray,
+             box: np.ndarray) -> None:
+    """The outline of the silhouette of the front faces at vertex pixels `uv_v` into `rim` [H, W] bool: its
+    pixels inside with a neighbour (3 x 3) outside; the last one drawn, in `box` [4] (x0, y0, x1, y1), is
+    cleared first, and `box` becomes this one's."""
+    h, w = rim.shape
+    rim[box[1]:box[3], box[0]:box[2]] = False
+    x0 = max(int(np.floor(uv_v[:, 0].min())) - 3, 0)
+    y0 = max(int(np.floor(uv_v[:, 1].min())) - 3, 0)
+    x1 = min(int(np.ceil(uv_v[:, 0].max())) + 4, w)
+    y1 = min(int(np.ceil(uv_v[:, 1].max())) + 4, h)
+    box[0], box[1], box[2], box[3] = x0, y0, max(x1, x0), max(y1, y0)
+    if x1 <= x0 or y1 <= y0:
+        return
+    inside = raster_box(uv_v, faces, front, x0, y0, x1 - x0, y1 - y0, 1, grow)
+    bh, bw = inside.shape
+    for i in range(bh):
+        for j in range(bw):
+            if inside[i, j]:  # an outline pixel: inside, with a neighbour outside (the box's border is inside)
+                for a in range(max(i - 1, 0), min(i + 2, bh)):
+                    for b in range(max(j - 1, 0), min(j + 2, bw)):
+                        if not inside[a, b]:
+                            rim[y0 + i, x0 + j] = True
 
 
 @numba.njit(cache=True, nogil=True)

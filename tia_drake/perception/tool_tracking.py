@@ -9,7 +9,8 @@ initialised globally, with no hint: the tool's 3-D position from the two views (
 the tool, else the centres of the changed regions that hold tool colours), rotations about the triangulated
 long axis and about the direction to the hand (then a seeded random set; where the last frame has a pose, its
 rotation and its turns too) scored by the two-view silhouette IoU, the best few refined by the contour fit;
-the best three's turns by 5 to 45 degrees about three axes scored the same way and the best of those refit.
+the best three's turns by 5 to 45 degrees about three axes (a basin two of them share, once) scored the same
+way and the best of those refit.
 Every fit pulls the tool's grip into the hand where a view shows it outside (a pan's handle, thin, leaves its
 outline weak: a pan spun about its rim's axis fits nearly as well). Where the fit and its half turn about the
 handle score alike (a spoon bowl up or down), the one with the hand on the side the tool model says a person
@@ -75,6 +76,7 @@ class TrackerConfig:
     coarse_rad: float = 0.0  # the point-to-point phase ends (at its least reach) on a round under this ...
     coarse_m: float = 0.0  # ... and this
     coarse_stride: int = 1  # the point-to-point phase pairs every such outline pixel (contour points as sparse)
+    rim_stale_px: float = 0.0  # a fit draws the silhouette's outline again once its vertices moved this far
     relocate: bool = False  # a lost fit is first tried from its starts moved onto the tool's seen centre
     first_sweeps: bool = True  # False: a first tracking that a second follows is not swept (the second is)
 
@@ -169,6 +171,7 @@ class ToolTracker(GlobalSearch):
         c = self.config
         options = dict(settle=self.settle, coarse=self.coarse, coarse_stride=c.coarse_stride,
                        steps=c.gauss_newton_steps, spacing=c.contour_spacing_m, anchor=anchor,
+                       rim_stale_px=c.rim_stale_px,
                        prior_pairs=0.0 if anchor is None else self.prior_pairs)
         if self.held is not None:
             # the hand's nearest-pixel map, once per hand mask (a frame's fits all share it)

@@ -196,7 +196,7 @@ class TrackingPass:
 
     def sweeps(self) -> None:
         """Backward, then forward: each frame under sweep_iou refit from the neighbour that came out better by
-        sweep_gain."""
+        sweep_gain, except, going forward, a frame whose fits would be the forward pass's again."""
         for step in (-1, 1):
             for t in (reversed(self.seen) if step < 0 else self.seen):
                 if self.ious[t] < self.tracker.sweep_iou and self.tracker._better_neighbour(self.ious, self.status,
