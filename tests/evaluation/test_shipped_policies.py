@@ -33,7 +33,7 @@ def test_every_shipped_policy_loads_with_its_scenario_and_no_outside_paths():
 @pytest.mark.parametrize("seed", [0])
 def test_the_shipped_hammer_policy_drives_a_nail_on_an_unseen_seed(tmp_path, seed):
     """`tia evaluate models/policies/hammer/scenario.yaml --policy models/policies/hammer`, seed 0 (never a
-    demonstration's): the nail goes the whole way in, as it did when the policy was shipped (18/20 on 0-19)."""
+    demonstration's): the nail goes the whole way in, as it did when the policy was shipped (19/20 on 0-19)."""
     folder = POLICIES / "hammer"
     rows = evaluate(folder / "scenario.yaml", str(folder), [seed], [Conditions()], tmp_path, workers=1)
     result = json.loads(next(tmp_path.rglob("result.json")).read_text())
