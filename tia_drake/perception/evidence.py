@@ -13,7 +13,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from tia_drake.perception.kernels import channel_sum
+from tia_drake.perception.image_kernels import channel_sum
 from tia_drake.perception.segmentation import colour_table, lookup, moving, seldom_free
 
 CHANGED_LEVELS = 12  # a pixel of the tool's evidence differs from its background by more grey levels than this

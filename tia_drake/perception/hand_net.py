@@ -30,7 +30,7 @@ from safetensors.torch import load_file, save_file
 from torch import nn
 
 from tia_drake.files import replace_folder, temporary_folder
-from tia_drake.perception.kernels import channel_difference, chroma_likeness
+from tia_drake.perception.image_kernels import channel_difference, chroma_likeness
 from tia_drake.perception.segmentation import (
     MOVING_LEVELS,
     Appearance,
@@ -111,7 +111,7 @@ class HandNet(nn.Module):
 
 def likenesses(frame: np.ndarray, albedos) -> np.ndarray:
     """[K, H, W] uint8 per albedo: 255 where the pixel's chromaticity (colour over r + g + b) is the albedo's,
-    falling linearly to 0 at NEAR_CHROMA (kernels.chroma_likeness)."""
+    falling linearly to 0 at NEAR_CHROMA (image_kernels.chroma_likeness)."""
     a = np.asarray(albedos, np.float32)
     normalised = np.stack([v / np.float32(max(float(v.sum()), 1e-3)) for v in a]).astype(np.float32)
     return chroma_likeness(np.ascontiguousarray(frame), normalised, NEAR_CHROMA)

@@ -108,7 +108,7 @@ def perceive(folder: Path, tool: tuple[Path, Path | None], segmenter: str | Path
              progress=None, sync: str | float = "cameras", rate: float = RATE,
              opened: tuple[RecordedEpisode, Footage] | None = None) -> EpisodePerception:
     """Runs every stage on one recording's working frames (footage.py: `sync`, `rate`; `opened`, the episode and
-    those frames where the caller has them already: opening an episode decodes its videos to count their frames)."""
+    those frames where the caller has them already, so that neither is read twice)."""
     if opened is None:
         episode = open_episode(folder)
         seen = footage(episode, sync, rate)

@@ -23,7 +23,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-from tia_drake.perception.kernels import channel_difference, colour_lookup, masked_median
+from tia_drake.perception.image_kernels import channel_difference, colour_lookup, masked_median
 from tia_drake.perception.task_frame import PerceptionError
 
 RGB = tuple[float, float, float]

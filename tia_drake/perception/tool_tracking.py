@@ -33,7 +33,7 @@ from scipy.spatial.transform import Rotation
 from tia_drake.perception.contour_fit import SilhouetteView, fit_contours, nearest_maps, nearest_occluder_pixel
 from tia_drake.perception.evidence import CHANGED_LEVELS, ToolEvidence
 from tia_drake.perception.global_search import GlobalSearch
-from tia_drake.perception.kernels import channel_difference
+from tia_drake.perception.image_kernels import channel_difference
 from tia_drake.perception.poses import pose_error
 from tia_drake.perception.segmentation import background, lookup, seldom_free, unchanged_by
 from tia_drake.perception.silhouette import MeshModel, drawn_box, project, render_silhouette, transform

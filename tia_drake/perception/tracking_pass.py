@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from tia_drake.perception.kernels import channel_difference
+from tia_drake.perception.image_kernels import channel_difference
 from tia_drake.perception.poses import smooth
 
 TRACKED, INITIALISED, LOST = 0, 1, 2
