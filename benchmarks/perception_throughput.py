@@ -44,7 +44,7 @@ def main() -> None:
     parser.add_argument("--process-episodes", type=int, default=8, help="episodes of the whole `tia process`")
     args = parser.parse_args()
     stages: dict[str, list[float]] = {"decode": [], "task frame": [], "hand masks": [], "tool pose": []}
-    searches, frames_tracked = 0, 0
+    searches, relocations, frames_tracked = 0, 0, 0
     folders = episode_folders(args.demos)[: args.episodes]
     for folder in folders:
         start = time.perf_counter()
@@ -62,6 +62,7 @@ def main() -> None:
         track = tracker.track(frames, [v.K for v in episode.views], np.stack([t.X_TaskCamera for t in tracks]), hands)
         marks.append(time.perf_counter())
         searches, frames_tracked = searches + track.searches, frames_tracked + pairs
+        relocations += track.relocations
         for name, a, b in zip(stages, [start] + marks[:-1], marks):
             stages[name].append(1000.0 * (b - a) / pairs)
     total = 0.0
@@ -72,7 +73,7 @@ def main() -> None:
     rate = 1000.0 / total
     print(f"{'all':12} {total:16.1f}   -> {rate:.2f} frame pairs/s in one process")
     print(f"global searches: {100.0 * searches / max(frames_tracked, 1):.1f} per 100 frames "
-          f"({searches} in {frames_tracked})")
+          f"({searches} in {frames_tracked}; {relocations} lost fits relocated without one)")
     if args.jobs > 0:
         chosen = episode_folders(args.demos)[: args.process_episodes]
         pairs = sum(open_episode(f).frames for f in chosen)

@@ -158,3 +158,31 @@ def test_the_search_turns_a_basin_two_of_its_fits_share_once():
     turned[:3, :3] = Rotation.from_rotvec(np.radians(3.0) * np.array([0.0, 0.0, 1.0])).as_matrix() @ X[:3, :3]
     kept = tracker._apart([(X, 0.9), (twin, 0.89), (turned, 0.8), (X.copy(), 0.7)])
     assert [iou for _, iou in kept] == [0.9, 0.8]
+
+
+def test_a_start_fitted_twice_within_fits_remembered_is_fitted_once(monkeypatch):
+    """Within ToolTracker.fits_remembered a second fit from the same start and anchor returns the first's pose
+    and IoU without running the contour fit again (a relocation's fit is the search's first candidate); a new
+    start runs it, and outside the block every fit runs."""
+    import tia_drake.perception.tool_tracking as tool_tracking
+
+    tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), TrackerConfig(rotations=10))
+    truth = _strike(3)
+    _, X_TaskCamera, hands = _filmed(tracker, truth)
+    masks = [render_silhouette(tracker.model, np.linalg.inv(X_TC) @ truth[0], K, (480, 640)).astype(bool)
+             for X_TC in CAMERAS]
+    runs = []
+    real = tool_tracking.fit_contours
+    monkeypatch.setattr(tool_tracking, "fit_contours", lambda *a, **k: runs.append(1) or real(*a, **k))
+    args = ([None, None], [h[0] for h in hands], masks, [K, K], list(X_TaskCamera[:, 0]))
+    start, other = truth[0].copy(), truth[0].copy()
+    other[0, 3] += 0.005
+    with tracker.fits_remembered():
+        first = tracker._fit(start, *args)
+        again = tracker._fit(start.copy(), *args)
+        assert len(runs) == 1 and np.array_equal(first[0], again[0]) and first[1] == again[1]
+        tracker._fit(other, *args)
+        assert len(runs) == 2
+    tracker._fit(start, *args)
+    assert len(runs) == 3
+    assert pose_error(first[0], truth[0], tracker.model.symmetries)[0] < 0.003

@@ -94,48 +94,59 @@ def normal_equations(points: np.ndarray, targets: np.ndarray, normals: np.ndarra
     [rotation vector about the task-frame point `centre`, translation] (task frame). Pair k pairs the
     tool-frame point `points[k]` with the outline pixel `targets[k]` of view `view[k]` (its out-of-mask
     normal `normals[k]`): its residual is the pixel offset across the outline and `slide` times the offset
-    along it. X_CameraTask [V, 4, 4] and K [V, 3, 3] per view."""
+    along it. X_CameraTask [V, 4, 4] and K [V, 3, 3] per view; the pairs of a view come in one run."""
+    n = points.shape[0]
     H = np.zeros((6, 6))
     g = np.zeros(6)
-    across_all = np.empty(points.shape[0])
+    across_all = np.empty(n)
     row = np.empty(6)
-    for k in range(points.shape[0]):
-        v = view[k]
-        px = X[0, 0] * points[k, 0] + X[0, 1] * points[k, 1] + X[0, 2] * points[k, 2] + X[0, 3]
-        py = X[1, 0] * points[k, 0] + X[1, 1] * points[k, 1] + X[1, 2] * points[k, 2] + X[1, 3]
-        pz = X[2, 0] * points[k, 0] + X[2, 1] * points[k, 1] + X[2, 2] * points[k, 2] + X[2, 3]
-        x = X_CameraTask[v, 0, 0] * px + X_CameraTask[v, 0, 1] * py + X_CameraTask[v, 0, 2] * pz + X_CameraTask[v, 0, 3]
-        y = X_CameraTask[v, 1, 0] * px + X_CameraTask[v, 1, 1] * py + X_CameraTask[v, 1, 2] * pz + X_CameraTask[v, 1, 3]
-        z = max(X_CameraTask[v, 2, 0] * px + X_CameraTask[v, 2, 1] * py + X_CameraTask[v, 2, 2] * pz
-                + X_CameraTask[v, 2, 3], 1e-6)
-        fx, fy = K[v, 0, 0], K[v, 1, 1]
-        du_ = fx * x / z + K[v, 0, 2] - targets[k, 0]
-        dv_ = fy * y / z + K[v, 1, 2] - targets[k, 1]
-        nx, ny = normals[k, 0], normals[k, 1]
-        across = nx * du_ + ny * dv_
-        along = slide * (nx * dv_ - ny * du_)
-        across_all[k] = across
-        w = 1.0 / np.sqrt(1.0 + (across * across + along * along) / (scale_px * scale_px))
-        d0, d1, d2 = px - centre[0], py - centre[1], pz - centre[2]
-        # d pixel / d p_Task: [fx / z, 0, -fx x / z^2] and [0, fy / z, -fy y / z^2], rotated to the task frame
-        du0 = fx / z * X_CameraTask[v, 0, 0] - fx * x / (z * z) * X_CameraTask[v, 2, 0]
-        du1 = fx / z * X_CameraTask[v, 0, 1] - fx * x / (z * z) * X_CameraTask[v, 2, 1]
-        du2 = fx / z * X_CameraTask[v, 0, 2] - fx * x / (z * z) * X_CameraTask[v, 2, 2]
-        dv0 = fy / z * X_CameraTask[v, 1, 0] - fy * y / (z * z) * X_CameraTask[v, 2, 0]
-        dv1 = fy / z * X_CameraTask[v, 1, 1] - fy * y / (z * z) * X_CameraTask[v, 2, 1]
-        dv2 = fy / z * X_CameraTask[v, 1, 2] - fy * y / (z * z) * X_CameraTask[v, 2, 2]
-        for part in range(2 if slide != 0.0 else 1):
-            if part == 0:  # the offset across the outline
-                a0, a1, a2, r = nx * du0 + ny * dv0, nx * du1 + ny * dv1, nx * du2 + ny * dv2, across
-            else:  # along it
-                a0, a1, a2 = slide * (nx * dv0 - ny * du0), slide * (nx * dv1 - ny * du1), slide * (nx * dv2 - ny * du2)
-                r = along
-            row[0], row[1], row[2] = d1 * a2 - d2 * a1, d2 * a0 - d0 * a2, d0 * a1 - d1 * a0
-            row[3], row[4], row[5] = a0, a1, a2
-            for i in range(6):
-                g[i] += w * row[i] * r
-                for j in range(i, 6):
-                    H[i, j] += w * row[i] * row[j]
+    inverse_scale2 = 1.0 / (scale_px * scale_px)
+    first = 0
+    while first < n:  # a view's run of pairs, with its camera's numbers held outside the loop over them
+        v = view[first]
+        last = first
+        while last < n and view[last] == v:
+            last += 1
+        X_CameraTool = np.ascontiguousarray(X_CameraTask[v]) @ X
+        C = X_CameraTask[v]
+        fx, fy, cx, cy = K[v, 0, 0], K[v, 1, 1], K[v, 0, 2], K[v, 1, 2]
+        for k in range(first, last):
+            p0, p1, p2 = points[k, 0], points[k, 1], points[k, 2]
+            x = X_CameraTool[0, 0] * p0 + X_CameraTool[0, 1] * p1 + X_CameraTool[0, 2] * p2 + X_CameraTool[0, 3]
+            y = X_CameraTool[1, 0] * p0 + X_CameraTool[1, 1] * p1 + X_CameraTool[1, 2] * p2 + X_CameraTool[1, 3]
+            z = max(X_CameraTool[2, 0] * p0 + X_CameraTool[2, 1] * p1 + X_CameraTool[2, 2] * p2
+                    + X_CameraTool[2, 3], 1e-6)
+            u, w_ = x / z, y / z  # the normalised image point
+            du_ = fx * u + cx - targets[k, 0]
+            dv_ = fy * w_ + cy - targets[k, 1]
+            nx, ny = normals[k, 0], normals[k, 1]
+            across = nx * du_ + ny * dv_
+            along = slide * (nx * dv_ - ny * du_)
+            across_all[k] = across
+            w = 1.0 / np.sqrt(1.0 + (across * across + along * along) * inverse_scale2)
+            # the point's offset from `centre` in the task frame, for the rotation's columns
+            d0 = X[0, 0] * p0 + X[0, 1] * p1 + X[0, 2] * p2 + X[0, 3] - centre[0]
+            d1 = X[1, 0] * p0 + X[1, 1] * p1 + X[1, 2] * p2 + X[1, 3] - centre[1]
+            d2 = X[2, 0] * p0 + X[2, 1] * p1 + X[2, 2] * p2 + X[2, 3] - centre[2]
+            # d pixel / d p_Task: [fx / z, 0, -fx x / z^2] and [0, fy / z, -fy y / z^2], rotated to the task frame
+            fz, gz = fx / z, fy / z
+            du0, du1, du2 = fz * (C[0, 0] - u * C[2, 0]), fz * (C[0, 1] - u * C[2, 1]), fz * (C[0, 2] - u * C[2, 2])
+            dv0, dv1, dv2 = gz * (C[1, 0] - w_ * C[2, 0]), gz * (C[1, 1] - w_ * C[2, 1]), gz * (C[1, 2] - w_ * C[2, 2])
+            for part in range(2 if slide != 0.0 else 1):
+                if part == 0:  # the offset across the outline
+                    a0, a1, a2, r = nx * du0 + ny * dv0, nx * du1 + ny * dv1, nx * du2 + ny * dv2, across
+                else:  # along it
+                    a0, a1, a2 = (slide * (nx * dv0 - ny * du0), slide * (nx * dv1 - ny * du1),
+                                  slide * (nx * dv2 - ny * du2))
+                    r = along
+                row[0], row[1], row[2] = d1 * a2 - d2 * a1, d2 * a0 - d0 * a2, d0 * a1 - d1 * a0
+                row[3], row[4], row[5] = a0, a1, a2
+                for i in range(6):
+                    weighted = w * row[i]
+                    g[i] += weighted * r
+                    for j in range(i, 6):
+                        H[i, j] += weighted * row[j]
+        first = last
     for i in range(6):
         for j in range(i):
             H[i, j] = H[j, i]

@@ -17,13 +17,15 @@ handle score alike (a spoon bowl up or down), the one with the hand on the side 
 holds it from. Later frames start from the last pose and a constant-velocity prediction (`prior_pairs` > 0 pulls
 each such fit back to its start, so what the outline cannot tell keeps the neighbour's value), look only near it,
 and search afresh where the fit is lost (global_search.py; with `relocate`, first those starts placed on the
-tool's evidence in both views); a backward and a second forward sweep refit fair frames from a neighbour that
+tool's evidence in both views, taken where one fits to `relocate_iou`); a backward and a second forward sweep
+refit fair frames from a neighbour that
 fitted better. A frame still without a good fit is flagged lost,
 never guessed. The camera poses come in per frame (X_TaskCamera), so X_TaskTool = X_TaskCamera · X_CameraTool
 holds even for a moving camera.
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import cv2
@@ -77,7 +79,8 @@ class TrackerConfig:
     coarse_m: float = 0.0  # ... and this
     coarse_stride: int = 1  # the point-to-point phase pairs every such outline pixel (contour points as sparse)
     rim_stale_px: float = 0.0  # a fit draws the silhouette's outline again once its vertices moved this far
-    relocate: bool = False  # a lost fit is first tried from its starts moved onto the tool's seen centre
+    relocate: bool = True  # a lost fit is first tried from its starts moved onto the tool's seen centre ...
+    relocate_iou: float = 0.8  # ... and taken without a global search where one fits this well
     first_sweeps: bool = True  # False: a first tracking that a second follows is not swept (the second is)
 
 
@@ -109,6 +112,7 @@ class ToolTracker(GlobalSearch):
         self.settle, self.coarse = (c.settle_rad, c.settle_m), (c.coarse_rad, c.coarse_m)
         self.rebackground_px = c.rebackground_px
         self._nearest = None  # (hand masks, their nearest-hand-pixel maps) of the frame last fitted
+        self._remembered = None  # while fits_remembered: {(start, anchor): (X, IoU)} of this frame's evidence
 
     # -- evidence and fits ----------------------------------------------------------------
     def _silhouettes(self, X_TaskTool, Ks, X_TaskCameras, shape, scale=1.0, supersample=4):
@@ -155,7 +159,25 @@ class ToolTracker(GlobalSearch):
             out.append((int(x0), int(y0), int(max(x1, x0)), int(max(y1, y0))))
         return out
 
+    @contextmanager
+    def fits_remembered(self):
+        """Within it, a fit from a start already fitted is not run again: the caller fits one frame's evidence
+        throughout (a relocation's fits are the search's first candidates again)."""
+        self._remembered = {}
+        try:
+            yield
+        finally:
+            self._remembered = None
+
     def _fit(self, X0, contrasts, hands, colours, Ks, X_TaskCameras, others=None, anchor=None):
+        if self._remembered is None:
+            return self._fit_now(X0, contrasts, hands, colours, Ks, X_TaskCameras, others, anchor)
+        key = (np.asarray(X0, float).tobytes(), None if anchor is None else np.asarray(anchor, float).tobytes())
+        if key not in self._remembered:
+            self._remembered[key] = self._fit_now(X0, contrasts, hands, colours, Ks, X_TaskCameras, others, anchor)
+        return self._remembered[key]
+
+    def _fit_now(self, X0, contrasts, hands, colours, Ks, X_TaskCameras, others=None, anchor=None):
         """Contour fit from X0 to the masks `colours`, looking only near X0's silhouette; `contrasts`, per
         view the image's difference from its background (or None), places the outline within its pixels;
         `others`, per view what else hides the tool (ToolEvidence.not_the_tool), an occluder as the hand is except for

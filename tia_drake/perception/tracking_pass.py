@@ -165,20 +165,21 @@ class TrackingPass:
 
     def found_again(self, t, seen: Observation, starts) -> tuple[Observation, tuple]:
         """A lost frame t: its starts placed on the whole image's evidence (a relocation) where that fits to
-        good_iou, else the global search's pose. Returns (the whole image's observation, (X, IoU, status))."""
+        relocate_iou, else the global search's pose. Returns (the whole image's observation, (X, IoU, status))."""
         tr, cams = self.tracker, self.cameras(t)
         if starts:  # the search looks at the whole image
             seen = self.observe(t, 1)
         colours = [tr.evidence.initial(im, hm, st) for im, hm, st in zip(seen.images, seen.hands, self.stills)]
-        if self.config.relocate and starts:
-            X, iou = tr.relocate(starts, seen.images, seen.hands, colours, self.Ks, cams, seen.near, seen.contrasts)
-            if iou >= tr.good_iou:
-                self.relocations += 1
-                return seen, (X, iou, TRACKED)
-        self.searches += 1
-        last = self.poses[t - 1] if self.fitted(t - 1) else None
-        X, iou = tr.initialise(seen.images, seen.hands, colours, self.Ks, cams, seen.near, previous=last,
-                               contrasts=seen.contrasts, keep=self.config.search_keep, hop_top=self.config.hop_top)
+        with tr.fits_remembered():  # the search refines the neighbour's turn placed on the evidence, as relocating did
+            if self.config.relocate and starts:
+                X, iou = tr.relocate(starts, seen.images, seen.hands, colours, self.Ks, cams, seen.near, seen.contrasts)
+                if iou >= self.config.relocate_iou:
+                    self.relocations += 1
+                    return seen, (X, iou, TRACKED)
+            self.searches += 1
+            last = self.poses[t - 1] if self.fitted(t - 1) else None
+            X, iou = tr.initialise(seen.images, seen.hands, colours, self.Ks, cams, seen.near, previous=last,
+                                   contrasts=seen.contrasts, keep=self.config.search_keep, hop_top=self.config.hop_top)
         return seen, (X, iou, INITIALISED)
 
     def half_turn(self, t, seen: Observation, best, best_iou):
