@@ -54,17 +54,21 @@ def test_the_silhouette_raster_covers_what_opencvs_polygon_fill_covers():
 
 
 def test_nearest_within_is_the_kd_trees_nearest_neighbour():
+    """Points spread over a square and points along an outline (a circle, most grid cells empty), for reaches
+    read as one 3 x 3 block of cells and as rings of smaller cells."""
     rng = np.random.default_rng(0)
-    points = rng.uniform(0, 200, (700, 2))
-    queries = rng.uniform(-20, 220, (900, 2))
-    tree = cKDTree(points)
-    for reach in (3.0, 7.5, 20.0):
-        index, distance = nearest_within(queries, points, reach)
-        d, k = tree.query(queries, distance_upper_bound=reach)
-        found = np.isfinite(d)
-        np.testing.assert_array_equal(index >= 0, found)
-        np.testing.assert_array_equal(index[found], k[found])
-        np.testing.assert_allclose(distance[found], d[found])
+    angle = rng.uniform(0, 2 * np.pi, 400)
+    outline = np.stack([100 + 80 * np.cos(angle), 100 + 60 * np.sin(angle)], axis=1)
+    for points in (rng.uniform(0, 200, (700, 2)), outline):
+        queries = rng.uniform(-20, 220, (900, 2))
+        tree = cKDTree(points)
+        for reach in (3.0, 7.5, 20.0, 45.0):
+            index, distance = nearest_within(queries, points, reach)
+            d, k = tree.query(queries, distance_upper_bound=reach)
+            found = np.isfinite(d)
+            np.testing.assert_array_equal(index >= 0, found)
+            np.testing.assert_array_equal(index[found], k[found])
+            np.testing.assert_allclose(distance[found], d[found])
     assert (nearest_within(queries, points[:0], 5.0)[0] == -1).all()
 
 

@@ -270,17 +270,21 @@ def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.nda
 @numba.njit(cache=True, nogil=True)
 def nearest_within(queries: np.ndarray, points: np.ndarray, reach: float):
     """For each query [Q, 2], the index of the nearest of `points` [P, 2] closer than `reach` (-1 where
-    none is) and its distance (inf where none): a uniform grid of cells `reach` wide, so each query reads
-    its own cell and the eight round it."""
+    none is) and its distance (inf where none): a uniform grid of cells about
+    one point's share of the points' box, read in rings round the query's cell until no cell further out can hold
+    a nearer point; where that share is over half of `reach`, cells `reach` wide, and the 3 x 3 round it."""
     count = queries.shape[0]
     index = np.full(count, -1, np.int64)
     distance = np.full(count, np.inf)
     if points.shape[0] == 0 or count == 0:
         return index, distance
     lo_x, lo_y = points[:, 0].min(), points[:, 1].min()
-    cell = max(reach, 1e-6)
-    nx = int((points[:, 0].max() - lo_x) / cell) + 1
-    ny = int((points[:, 1].max() - lo_y) / cell) + 1
+    hi_x, hi_y = points[:, 0].max(), points[:, 1].max()
+    cell = max(np.sqrt((hi_x - lo_x + 1.0) * (hi_y - lo_y + 1.0) / points.shape[0]), 1.0)
+    if 2.0 * cell >= reach:  # rings of cells that wide would read about as much as the 3 x 3 cells of `reach`
+        cell = max(reach, 1e-6)
+    nx = int((hi_x - lo_x) / cell) + 1
+    ny = int((hi_y - lo_y) / cell) + 1
     owner = np.empty(points.shape[0], np.int64)
     starts = np.zeros(nx * ny + 1, np.int64)
     for k in range(points.shape[0]):
@@ -294,21 +298,57 @@ def nearest_within(queries: np.ndarray, points: np.ndarray, reach: float):
         order[fill[owner[k]]] = k
         fill[owner[k]] += 1
     for q in range(count):
-        cx = int(np.floor((queries[q, 0] - lo_x) / cell))
-        cy = int(np.floor((queries[q, 1] - lo_y) / cell))
+        qx, qy = queries[q, 0], queries[q, 1]
+        ox, oy = max(lo_x - qx, 0.0, qx - hi_x), max(lo_y - qy, 0.0, qy - hi_y)
+        if ox * ox + oy * oy >= reach * reach:  # the points' whole box is out of reach
+            continue
+        cx = int(np.floor((qx - lo_x) / cell))
+        cy = int(np.floor((qy - lo_y) / cell))
         best, best_d = -1, reach * reach
-        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
-            for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                c = gy * nx + gx
-                for s in range(starts[c], starts[c + 1]):
-                    k = order[s]
-                    dx, dy = points[k, 0] - queries[q, 0], points[k, 1] - queries[q, 1]
-                    d = dx * dx + dy * dy
-                    if d < best_d:
-                        best, best_d = k, d
+        if cell >= reach:  # the 3 x 3 cells round the query hold every point within reach
+            for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                    c = gy * nx + gx
+                    for s in range(starts[c], starts[c + 1]):
+                        k = order[s]
+                        dx, dy = points[k, 0] - qx, points[k, 1] - qy
+                        d = dx * dx + dy * dy
+                        if d < best_d:
+                            best, best_d = k, d
+            if best >= 0:
+                index[q], distance[q] = best, np.sqrt(best_d)
+            continue
+        r = 0
+        while True:
+            best, best_d = _ring_nearest(points, starts, order, nx, ny, cx, cy, r, qx, qy, best, best_d)
+            # every point in a cell outside the rings read so far is at least `edge` from the query
+            edge = min(qx - (lo_x + (cx - r) * cell), lo_x + (cx + r + 1) * cell - qx,
+                       qy - (lo_y + (cy - r) * cell), lo_y + (cy + r + 1) * cell - qy)
+            if (edge > 0.0 and edge * edge >= best_d) or (cx - r <= 0 and cy - r <= 0 and cx + r >= nx - 1
+                                                          and cy + r >= ny - 1):
+                break
+            r += 1
         if best >= 0:
             index[q], distance[q] = best, np.sqrt(best_d)
     return index, distance
+
+
+@numba.njit(cache=True, nogil=True)
+def _ring_nearest(points, starts, order, nx, ny, cx, cy, r, qx, qy, best, best_d):
+    """nearest_within's best (index, squared distance) after also reading the grid cells r cells round (cx, cy)."""
+    for gy in range(max(cy - r, 0), min(cy + r + 1, ny)):
+        edge_row = gy == cy - r or gy == cy + r
+        gx = max(cx - r, 0)
+        while gx < min(cx + r + 1, nx):
+            c = gy * nx + gx
+            for s in range(starts[c], starts[c + 1]):
+                k = order[s]
+                dx, dy = points[k, 0] - qx, points[k, 1] - qy
+                d = dx * dx + dy * dy
+                if d < best_d or (d == best_d and 0 <= k < best):
+                    best, best_d = k, d
+            gx = gx + 1 if edge_row or gx >= cx + r else cx + r  # a middle row's ring cells: its two ends
+    return best, best_d
 
 
 @numba.njit(cache=True, nogil=True)
