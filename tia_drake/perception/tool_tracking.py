@@ -61,7 +61,7 @@ class TrackerConfig:
     seed: int = 0
     flip_tie: float = 0.03  # IoUs this close cannot tell a half turn about the handle
     grip_decisive_m: float = 0.04  # the hand says which half turn by this much or more ...
-    decisive_tie: float = 0.1  # ... unless the other fits better by this
+    decisive_tie: float = 0.07  # ... unless the other fits better by this
     hop_deg: float = 45.0  # the global search's winners turned up to this far ...
     hop_step_deg: float = 5.0  # ... in these steps about three axes
     hop_refits: int = 3  # of the turns, this many refit
