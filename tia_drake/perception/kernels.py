@@ -442,10 +442,14 @@ def draw_rim(uv_v: np.ndarray, faces: np.ndarray, front: np.ndarray, grow: float
         return
     inside = raster_box(uv_v, faces, front, x0, y0, x1 - x0, y1 - y0, 1, grow)
     bh, bw = inside.shape
+    # an outline pixel: inside, with a neighbour (3 x 3) outside, the box's border counted inside; first each
+    # pixel with its left and right neighbours, then those rows' results above and below it
+    across = np.empty((bh, bw), np.uint8)
     for i in range(bh):
         for j in range(bw):
-            if inside[i, j]:  # an outline pixel: inside, with a neighbour outside (the box's border is inside)
-                for a in range(max(i - 1, 0), min(i + 2, bh)):
-                    for b in range(max(j - 1, 0), min(j + 2, bw)):
-                        if not inside[a, b]:
-                            rim[y0 + i, x0 + j] = True
+            across[i, j] = inside[i, j] & inside[i, max(j - 1, 0)] & inside[i, min(j + 1, bw - 1)]
+    for i in range(bh):
+        up, down = max(i - 1, 0), min(i + 1, bh - 1)
+        for j in range(bw):
+            if inside[i, j] and not (across[i, j] & across[up, j] & across[down, j]):
+                rim[y0 + i, x0 + j] = True
