@@ -270,7 +270,7 @@ def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.nda
 @numba.njit(cache=True, nogil=True)
 def nearest_within(queries: np.ndarray, points: np.ndarray, reach: float):
     """For each query [Q, 2], the index of the nearest of `points` [P, 2] closer than `reach` (-1 where
-    none is) and its distance (inf where none): a uniform grid of cells about
+    none is) and its distance (inf where none; of equally near points, the first read): a uniform grid of cells about
     one point's share of the points' box, read in rings round the query's cell until no cell further out can hold
     a nearer point; where that share is over half of `reach`, cells `reach` wide, and the 3 x 3 round it."""
     count = queries.shape[0]
@@ -305,7 +305,8 @@ def nearest_within(queries: np.ndarray, points: np.ndarray, reach: float):
         cx = int(np.floor((qx - lo_x) / cell))
         cy = int(np.floor((qy - lo_y) / cell))
         best, best_d = -1, reach * reach
-        if cell >= reach:  # the 3 x 3 cells round the query hold every point within reach
+        # the 3 x 3 cells round the query hold every point within reach (read inline: through a helper, 1.7x slower)
+        if cell >= reach:
             for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
                 for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
                     c = gy * nx + gx
@@ -345,7 +346,7 @@ def _ring_nearest(points, starts, order, nx, ny, cx, cy, r, qx, qy, best, best_d
                 k = order[s]
                 dx, dy = points[k, 0] - qx, points[k, 1] - qy
                 d = dx * dx + dy * dy
-                if d < best_d or (d == best_d and 0 <= k < best):
+                if d < best_d:
                     best, best_d = k, d
             gx = gx + 1 if edge_row or gx >= cx + r else cx + r  # a middle row's ring cells: its two ends
     return best, best_d
