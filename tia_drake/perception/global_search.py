@@ -107,12 +107,13 @@ class GlobalSearch:
         return np.concatenate([np.reshape(found, (-1, 3, 3)), self.rotations])
 
     def initialise(self, images, hands, evidence, Ks, X_TaskCameras, near=None, keep: int = 5, previous=None,
-                   contrasts=(None, None), hop_top: int = 3):
+                   contrasts=(None, None), hop_top: int = 3, centre=None):
         """The best pose with no start to go by. `previous`, the last frame's pose where there is one: its
         rotation placed on the evidence is always refined too (a tool that moved far since, not turned), and
         its turns by 30, 90 and 180 degrees about the three axes join the candidates. `near` and
-        `contrasts`: the evidence the refinement fits and the images' differences from the background."""
-        centre = self._centre(images, evidence, Ks, X_TaskCameras)
+        `contrasts`: the evidence the refinement fits and the images' differences from the background. `centre`,
+        the tool's centre (_centre) where the caller has it already."""
+        centre = self._centre(images, evidence, Ks, X_TaskCameras) if centre is None else centre
         if centre is None:
             return None, 0.0
         scale = 0.5
@@ -150,12 +151,12 @@ class GlobalSearch:
             return self.half_turn_choice((best, best_iou), other, hands, Ks, X_TaskCameras)
         return self.unheld_half_turn((best, best_iou), other, previous)
 
-    def relocate(self, starts, images, hands, evidence, Ks, X_TaskCameras, near, contrasts):
+    def relocate(self, starts, images, hands, evidence, Ks, X_TaskCameras, near, contrasts, centre=None):
         """The best fit (pose, IoU) from each of `starts` (the poses the tracking tried), unturned, placed on the
         two views' `evidence` as the search places its candidates (_placed): a strike moves the tool further in
         a frame than a fit reaches, but turns it less than the search's hops try. (None, 0.0) where the tool's
-        centre is not seen."""
-        centre = self._centre(images, evidence, Ks, X_TaskCameras)
+        centre is not seen; `centre` as in initialise."""
+        centre = self._centre(images, evidence, Ks, X_TaskCameras) if centre is None else centre
         if centre is None or not len(starts):
             return None, 0.0
         scale = 0.5

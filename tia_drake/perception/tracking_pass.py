@@ -170,16 +170,20 @@ class TrackingPass:
         if starts:  # the search looks at the whole image
             seen = self.observe(t, 1)
         colours = [tr.evidence.initial(im, hm, st) for im, hm, st in zip(seen.images, seen.hands, self.stills)]
+        centre = None  # the tool's centre in both views, found once for the relocation and the search
         with tr.fits_remembered():  # the search refines the neighbour's turn placed on the evidence, as relocating did
             if self.config.relocate and starts:
-                X, iou = tr.relocate(starts, seen.images, seen.hands, colours, self.Ks, cams, seen.near, seen.contrasts)
+                centre = tr._centre(seen.images, colours, self.Ks, cams)
+                X, iou = tr.relocate(starts, seen.images, seen.hands, colours, self.Ks, cams, seen.near, seen.contrasts,
+                                     centre=centre)
                 if iou >= self.config.relocate_iou:
                     self.relocations += 1
                     return seen, (X, iou, TRACKED)
             self.searches += 1
             last = self.poses[t - 1] if self.fitted(t - 1) else None
             X, iou = tr.initialise(seen.images, seen.hands, colours, self.Ks, cams, seen.near, previous=last,
-                                   contrasts=seen.contrasts, keep=self.config.search_keep, hop_top=self.config.hop_top)
+                                   contrasts=seen.contrasts, keep=self.config.search_keep, hop_top=self.config.hop_top,
+                                   centre=centre)
         return seen, (X, iou, INITIALISED)
 
     def half_turn(self, t, seen: Observation, best, best_iou):
