@@ -2,7 +2,8 @@
 
 Runs the stages of tia_drake.perception.pipeline.perceive one by one on recorded episodes and
 prints, per stage, milliseconds per frame pair (median over episodes) and one process's frame pairs per
-second; then the whole `tia process` (perception and the dataset written, no cache) over the first
+second, on one thread of torch, onnxruntime and OpenCV each (as every worker of `tia process --jobs N`);
+then the whole `tia process` (perception and the dataset written, no cache) over the first
 `--process-episodes` episodes with `--jobs` worker processes, its frame pairs per second of wall time, against
 the goal of 10 (more episodes than workers, so that one slow episode does not leave a core idle).
 
@@ -15,7 +16,9 @@ import tempfile
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
+import torch
 
 from tia_drake.perception.episode import open_episode
 from tia_drake.perception.pipeline import (
@@ -43,6 +46,8 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2, help="worker processes of the whole `tia process` (0: skip)")
     parser.add_argument("--process-episodes", type=int, default=8, help="episodes of the whole `tia process`")
     args = parser.parse_args()
+    torch.set_num_threads(1)  # what each worker of the whole process below sets (pipeline._episode_job)
+    cv2.setNumThreads(1)
     stages: dict[str, list[float]] = {"decode": [], "task frame": [], "hand masks": [], "tool pose": []}
     searches, relocations, frames_tracked = 0, 0, 0
     folders = episode_folders(args.demos)[: args.episodes]

@@ -5,6 +5,7 @@ import numpy as np
 
 from tests.perception.test_tool_pose import CAMERAS, K, pose
 from tia_drake import MODELS_DIR
+from tia_drake.perception.segmentation import background
 from tia_drake.perception.silhouette import render_silhouette
 from tia_drake.perception.tool_model import load_tool_model
 from tia_drake.perception.tool_tracking import LOST, ToolTracker, TrackerConfig, pose_error
@@ -50,6 +51,9 @@ def test_the_tracker_follows_a_rendered_tool_through_a_fast_swing():
         mm, deg = pose_error(track.X_TaskTool[t], truth[t], tracker.model.symmetries)
         assert mm < 0.003 and deg < 2.0, (t, mm, deg)
     assert track.searches <= 2, track.searches
+    # the background it hands on (pipeline.filled_frames fills the hand from it) is the hand-free median's
+    for view, hand, still in zip(frames, hands, track.backgrounds):
+        np.testing.assert_array_equal(still, background(view, hand))
 
 
 def test_the_tracker_recovers_after_a_frame_where_the_hand_hides_the_tool():

@@ -198,6 +198,23 @@ def export_hand_net(model: HandNet) -> bytes:
     return f.getvalue()
 
 
+def weights_digest(folder: str | Path) -> str:
+    """The sha256 of a segmenter's weights: what its exported network and session are cached by."""
+    return hashlib.sha256((Path(folder) / "model.safetensors").read_bytes()).hexdigest()
+
+
+@functools.lru_cache(maxsize=4)
+def exported(folder: str, weights_sha: str) -> bytes:
+    """A segmenter's ONNX bytes, once per process; a process that forks workers exports before it (prepare):
+    the first export costs about 1.6 s, each worker's again."""
+    return export_hand_net(load_hand_net(folder))
+
+
+def prepare(folder: str | Path) -> None:
+    """Exports the segmenter at `folder` in this process, so that workers forked from it find it done."""
+    exported(str(Path(folder).resolve()), weights_digest(folder))
+
+
 @functools.lru_cache(maxsize=4)
 def _session(folder: str, weights_sha: str, threads: int) -> onnxruntime.InferenceSession:
     """One onnxruntime session per segmenter and process (every episode's segmenter shares it)."""
@@ -205,8 +222,7 @@ def _session(folder: str, weights_sha: str, threads: int) -> onnxruntime.Inferen
     options.intra_op_num_threads = threads
     options.inter_op_num_threads = 1
     options.log_severity_level = 3
-    return onnxruntime.InferenceSession(export_hand_net(load_hand_net(folder)), options,
-                                        providers=["CPUExecutionProvider"])
+    return onnxruntime.InferenceSession(exported(folder, weights_sha), options, providers=["CPUExecutionProvider"])
 
 
 class LearnedSegmenter:
@@ -221,8 +237,7 @@ class LearnedSegmenter:
         self.moving_fraction = moving_fraction
         self.session = None  # runtime "torch": the module itself (benchmarks/hand_mask_speed.py compares them)
         if runtime == "onnx":
-            sha = hashlib.sha256((Path(folder) / "model.safetensors").read_bytes()).hexdigest()
-            self.session = _session(str(Path(folder).resolve()), sha, torch.get_num_threads())
+            self.session = _session(str(Path(folder).resolve()), weights_digest(folder), torch.get_num_threads())
         elif runtime != "torch":
             raise PerceptionError(f"segmenter runtime {runtime!r}: expected onnx or torch")
 

@@ -32,7 +32,7 @@ from tia_drake.files import write_atomic
 from tia_drake.frames import pose_to_vector9
 from tia_drake.perception.episode import RecordedEpisode, frame_rates, open_episode
 from tia_drake.perception.footage import RATE, Footage, footage
-from tia_drake.perception.hand_net import LearnedSegmenter
+from tia_drake.perception.hand_net import LearnedSegmenter, prepare
 from tia_drake.perception.novel_views import NovelViewOptions, ToolPrior, reconstruct, render_view, sample_pose
 from tia_drake.perception.policy_view import PolicyView, policy_view_image
 from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background, without_still_regions
@@ -59,6 +59,7 @@ class EpisodePerception:
     times_s: np.ndarray | None = None  # [T] of the working frames on view0's clock (footage.py)
     source: np.ndarray | None = None  # [V, T] the video frame each working frame is
     starts_s: np.ndarray | None = None  # [V] each video's start on view0's clock
+    backgrounds: list | None = None  # per view [H, W, 3] the tracker's median without the hand (not cached)
 
 
 def episode_folders(demos: str | Path) -> list[Path]:
@@ -124,7 +125,8 @@ def perceive(folder: Path, tool: tuple[Path, Path | None], segmenter: str | Path
     tracker = ToolTracker(load_tool_model(tool[0], texture=tool[1]))
     tool = tracker.track(frames, seen.Ks, X_TaskCamera, hands, progress)
     return EpisodePerception(folder, X_TaskCamera, np.stack([t.reprojection_rms_px for t in tracks]), np.stack(hands),
-                             tool.X_TaskTool, tool.status, tool.iou, seen.times_s, seen.source, seen.starts_s)
+                             tool.X_TaskTool, tool.status, tool.iou, seen.times_s, seen.source, seen.starts_s,
+                             tool.backgrounds)
 
 
 TIMELINE = ("times_s", "source", "starts_s")  # EpisodePerception's fields that a test's own result may leave out
@@ -137,6 +139,15 @@ def save(result: EpisodePerception, path: Path, settings: str) -> None:
                         hand_bits=np.packbits(result.hand_masks), X_TaskTool=result.X_TaskTool, status=result.status,
                         iou=result.iou, **{k: getattr(result, k) for k in TIMELINE if getattr(result, k) is not None})
     write_atomic(path, buffer.getvalue())
+
+
+def cached(path: Path, settings: str) -> bool:
+    """Whether `path` holds a result of this version and these settings (load reads it)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return int(z["version"]) == CACHE_VERSION and str(z["settings"]) == settings
+    except (OSError, KeyError, ValueError):
+        return False
 
 
 def load(path: Path, folder: Path, settings: str) -> EpisodePerception | None:
@@ -177,11 +188,13 @@ def _runs(result: EpisodePerception) -> list[tuple[int, int]]:
 
 
 def filled_frames(result: EpisodePerception, frames: list[np.ndarray]) -> list[np.ndarray]:
-    """Per view [T, H, W, 3]: the frames with the hand's pixels filled by the static background behind them."""
+    """Per view [T, H, W, 3]: the frames with the hand's pixels filled by the static background behind them (the
+    tracker's, where the result was just perceived from these frames)."""
     out = []
     for v, view_frames in enumerate(frames):
         hand = result.hand_masks[v]
-        still = background(view_frames, hand, only=hand.any(axis=0))  # read under the hand only
+        still = result.backgrounds[v] if result.backgrounds is not None else \
+            background(view_frames, hand, only=hand.any(axis=0))  # read under the hand only
         out.append(np.where(hand[..., None], still, view_frames))
     return out
 
@@ -282,8 +295,9 @@ def _episode_job(plan: tuple[Path, tuple, Path, str], segmenter: str, sync: str 
     """One episode's work, in a worker where `threads` is given: its perception (from the cache where it holds,
     else perceived and cached; the cache is lossless, so both give the same buffer) and its part of the replay
     buffer (_buffer_episodes; `build` its settings, `index` the episode's place, which seeds its novel cameras)."""
-    if threads is not None:
-        torch.set_num_threads(threads)  # one episode a core
+    if threads is not None:  # one episode a core: OpenCV's own pool of two threads a worker cost 8-10 % of the wall
+        torch.set_num_threads(threads)
+        cv2.setNumThreads(threads)
     folder, model, path, settings = plan
     result, seen = load(path, folder, settings), None
     if result is None:  # its frames decoded once, for perception and the buffer both
@@ -357,6 +371,8 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     bar = tqdm(total=len(folders), desc=f"process {Path(demos).name}", disable=quiet, unit="episode")
     parts: list = [None] * len(plans)
     if jobs > 1 and len(plans) > 1:  # each worker perceives an episode and cuts its steps: both stages in parallel
+        if str(segmenter) != "colour" and not all(cached(p[2], p[3]) for p in plans):
+            prepare(segmenter)  # exported once here, not once in each worker
         with ProcessPoolExecutor(jobs) as pool:
             futures = {pool.submit(_episode_job, plan, str(segmenter), sync, rate, build, k, 1): k
                        for k, plan in enumerate(plans)}

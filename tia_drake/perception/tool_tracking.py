@@ -26,7 +26,7 @@ holds even for a moving camera.
 from __future__ import annotations
 
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -285,7 +285,7 @@ class ToolTracker(GlobalSearch):
         first.forward(progress)
         if not self.rebackground_px or self.config.first_sweeps:
             first.sweeps()
-        track = first.result()
+        track = replace(first.result(), backgrounds=plain)
         if not self.rebackground_px:
             return track
         covered = self.covered(track, Ks, X_TaskCamera, hand_masks[0].shape[1:])
@@ -296,7 +296,7 @@ class ToolTracker(GlobalSearch):
                for a, s in zip(again, stills)) < self.rebackground_px:
             if not self.config.first_sweeps:  # not tracked again after all: this tracking is the one
                 first.sweeps()
-                track = first.result()
+                track = replace(first.result(), backgrounds=plain)
             return track
         before = unknown
         unknown = [u | (cv2.dilate(seldom_free(m | k, 0.1).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0)
@@ -306,7 +306,7 @@ class ToolTracker(GlobalSearch):
                  for a, s, u, b in zip(again, stills, unknown, before)]
         again = self._track(frames, Ks, X_TaskCamera, hand_masks, again, unknown, hints=track, own=own, moved=moved)
         return ToolTrack(again.X_TaskTool, again.status, again.iou, track.searches + again.searches,
-                         relocations=track.relocations + again.relocations)
+                         relocations=track.relocations + again.relocations, backgrounds=plain)
 
     def covered(self, track: ToolTrack, Ks, X_TaskCamera, shape, grow_px: int = 4) -> list[np.ndarray]:
         """Per view [T, H, W] bool: the tracked tool's silhouettes, grown by `grow_px` (none where lost)."""

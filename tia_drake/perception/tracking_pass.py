@@ -27,6 +27,7 @@ class ToolTrack:
     searches: int = 0  # global searches made (a tracking again counts its own too)
     fitted: np.ndarray | None = None  # [T, 4, 4] the fits before smoothing
     relocations: int = 0  # lost fits found again from their starts placed on the tool (GlobalSearch.relocate)
+    backgrounds: list | None = None  # per view [H, W, 3] the median without the hand that the evidence began from
 
 
 @dataclass
