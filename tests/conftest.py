@@ -1,9 +1,12 @@
 import os
+import tempfile
 
 import pytest
 
 # Two cores: keep numeric libraries from oversubscribing them.
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+# Exported segmenters go to a scratch folder, not the user's cache (hand_net.export_cache).
+os.environ["TIA_DRAKE_CACHE"] = tempfile.mkdtemp(prefix="tia_drake_cache_")
 
 
 @pytest.fixture

@@ -13,8 +13,10 @@ from tia_drake.perception.hand_net import (
     HandNet,
     HandNetConfig,
     LearnedSegmenter,
+    exported,
     load_hand_net,
     save_hand_net,
+    weights_digest,
 )
 from tia_drake.perception.pipeline import SEGMENTER, hand_masks, read_frames
 from tia_drake.perception.segmentation import Appearance
@@ -145,6 +147,24 @@ def test_onnxruntime_gives_the_torch_networks_masks_on_a_recording(tmp_path):
         cues = np.round(x.numpy().transpose(0, 2, 3, 1) * 255).astype(np.uint8)  # as the cues arrive
         expected = segmenter.model(torch.from_numpy(cues).permute(0, 3, 1, 2).float() / 255.0, prompt).numpy()
         np.testing.assert_allclose(segmenter._logits(cues, prompt.numpy()).numpy(), expected, atol=1e-3)
+
+
+def test_the_exported_segmenter_is_kept_between_runs_and_a_torn_copy_made_again(tmp_path, monkeypatch):
+    """The ONNX export (about 1.3 s) is kept in the export cache by the weights' digest: read back as written, and
+    a torn copy (a run killed while writing) is exported again, not handed to onnxruntime."""
+    monkeypatch.setenv("TIA_DRAKE_CACHE", str(tmp_path))
+    folder, sha = str(SEGMENTER.resolve()), weights_digest(SEGMENTER)
+    exported.cache_clear()
+    try:
+        data = exported(folder, sha)
+        [kept] = list(tmp_path.iterdir())
+        assert kept.read_bytes() == data and sha[:20] in kept.name
+        kept.write_bytes(data[: len(data) // 2])
+        exported.cache_clear()
+        again = exported(folder, sha)
+        assert len(again) == len(data) and kept.read_bytes() == again
+    finally:
+        exported.cache_clear()
 
 
 def test_the_likeness_kernel_is_numpys_float32_formula_byte_for_byte():

@@ -29,7 +29,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
-from tia_drake.files import replace_folder, temporary_folder
+from tia_drake.files import replace_folder, temporary_folder, write_atomic
 from tia_drake.perception.image_kernels import channel_difference, chroma_likeness
 from tia_drake.perception.segmentation import (
     MOVING_LEVELS,
@@ -203,11 +203,30 @@ def weights_digest(folder: str | Path) -> str:
     return hashlib.sha256((Path(folder) / "model.safetensors").read_bytes()).hexdigest()
 
 
+def export_cache() -> Path:
+    """Where exported segmenters are kept between runs: $TIA_DRAKE_CACHE, else ~/.cache/tia_drake (XDG)."""
+    if os.environ.get("TIA_DRAKE_CACHE"):
+        return Path(os.environ["TIA_DRAKE_CACHE"])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "tia_drake"
+
+
 @functools.lru_cache(maxsize=4)
 def exported(folder: str, weights_sha: str) -> bytes:
-    """A segmenter's ONNX bytes, once per process; a process that forks workers exports before it (prepare):
-    the first export costs about 1.6 s, each worker's again."""
-    return export_hand_net(load_hand_net(folder))
+    """A segmenter's ONNX bytes: exported once (about 1.3 s the first time in a process, the parent's alone
+    before its workers start) and kept in export_cache() by the weights' digest and torch's version."""
+    path = export_cache() / f"hand_net-{weights_sha[:20]}-torch{torch.__version__}.onnx"
+    try:
+        data = path.read_bytes()
+        onnxruntime.InferenceSession(data, providers=["CPUExecutionProvider"])  # a torn or corrupt copy: export again
+        return data
+    except Exception:  # noqa: BLE001 - any unreadable copy is made again
+        pass
+    data = export_hand_net(load_hand_net(folder))
+    try:
+        write_atomic(path, data)
+    except OSError:
+        pass  # a read-only home: each run exports (slower, the same network)
+    return data
 
 
 def prepare(folder: str | Path) -> None:
