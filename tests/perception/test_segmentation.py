@@ -219,14 +219,16 @@ def test_the_region_tests_in_the_masks_box_are_the_whole_images():
 def test_the_background_is_numpys_masked_median_value_for_value():
     """segmentation.background (a compiled per-pixel median) against np.nanmedian over the frames each pixel's
     first mask with enough free frames leaves, then np.median over all: odd and even counts, a subsampled
-    video, and pixels that no mask leaves free."""
+    video, pixels that no mask leaves free, and values that span the whole range or a few levels."""
     import warnings
 
     from tia_drake.perception.segmentation import background
 
     rng = np.random.default_rng(0)
-    for count, least in ((1, 0.0), (2, 0.0), (5, 0.0), (24, 0.1), (50, 0.3)):
-        frames = rng.integers(0, 256, (count, 30, 40, 3), dtype=np.uint8)
+    for count, least, spread in ((1, 0.0, 256), (2, 0.0, 256), (5, 0.0, 256), (24, 0.1, 256), (50, 0.3, 256),
+                                 (24, 0.0, 4), (37, 0.1, 2)):  # a still pixel's few levels too
+        frames = (rng.integers(0, 257 - spread, (1, 30, 40, 3)) + rng.integers(0, spread, (count, 30, 40, 3))
+                  ).astype(np.uint8)
         masks = [rng.random((count, 30, 40)) < p for p in (0.8, 0.4)]
         step = max(1, count // 24)
         sub = frames[::step].astype(np.float64)

@@ -12,37 +12,39 @@ import numpy as np
 
 
 @numba.njit(cache=True, nogil=True)
-def _lower_median(values: np.ndarray, count: int) -> int:
-    """The mean (rounded down) of the two middle values of values[:count], which it reorders: a quickselect
-    of the lower middle, then the least value above it."""
-    k = (count - 1) // 2
-    lo, hi = 0, count - 1
+def _ranked(values: np.ndarray, count: int, rank: int, lo: int, hi: int) -> int:
+    """The rank-th smallest (from 0) of values[:count], which all lie in [lo, hi]: the least v with more than `rank`
+    values at or under it, by bisection (a background pixel's values span a few levels: two or three passes
+    without the unpredictable branches of a quickselect)."""
     while lo < hi:
-        pivot = values[(lo + hi) // 2]
-        i, j = lo, hi
-        while i <= j:
-            while values[i] < pivot:
-                i += 1
-            while values[j] > pivot:
-                j -= 1
-            if i <= j:
-                values[i], values[j] = values[j], values[i]
-                i += 1
-                j -= 1
-        if k <= j:
-            hi = j
-        elif k >= i:
-            lo = i
+        mid = (lo + hi) >> 1
+        under = 0
+        for s in range(count):
+            under += values[s] <= mid
+        if under > rank:
+            hi = mid
         else:
-            break
-    low = values[k]
+            lo = mid + 1
+    return lo
+
+
+@numba.njit(cache=True, nogil=True)
+def _lower_median(values: np.ndarray, count: int) -> int:
+    """The mean (rounded down) of the two middle values of values[:count]."""
+    lo = hi = np.int64(values[0])
+    for s in range(1, count):
+        v = np.int64(values[s])
+        lo, hi = min(lo, v), max(hi, v)
+    k = (count - 1) // 2
+    low = _ranked(values, count, k, lo, hi)
     if count % 2:
         return low
-    high = values[k + 1]
-    for s in range(k + 2, count):
-        if values[s] < high:
-            high = values[s]
-    return (low + high) // 2
+    under = 0
+    for s in range(count):
+        under += values[s] <= low
+    if under > k + 1:  # the upper middle value is the lower's again
+        return low
+    return (low + _ranked(values, count, k + 1, low + 1, hi)) // 2
 
 
 @numba.njit(cache=True, nogil=True)
@@ -50,31 +52,37 @@ def masked_median(frames: np.ndarray, masks: np.ndarray, need: float, known: np.
                   todo: np.ndarray) -> np.ndarray:
     """uint8 [H, W, C]: per pixel and channel the median (the two middle values' mean, rounded down) over the
     frames [N, H, W, C] that the first of `masks` [M, N, H, W] leaving at least `need` of them free leaves
-    free; over all frames where none does. Only where `todo` [H, W]: elsewhere the value is `known`'s."""
+    free; over all frames where none does. Only where `todo` [H, W]: elsewhere the value is `known`'s.
+    A row at a time, each frame's row read in order (per pixel, the frames lie an image apart)."""
     n, h, w, channels = frames.shape
     out = known.copy()
-    values = np.empty((channels, n), np.int64)
+    values = np.empty((w, channels, n), np.uint8)  # a row's pixels' free values, gathered frame by frame
+    counts = np.empty(w, np.int64)
+    free = np.empty(w, np.int64)
+    chosen = np.empty(w, np.int64)
     for i in range(h):
-        for j in range(w):
-            if not todo[i, j]:
-                continue
-            chosen = -1
-            for m in range(masks.shape[0]):
-                free = 0
-                for k in range(n):
-                    if not masks[m, k, i, j]:
-                        free += 1
-                if free >= need:
-                    chosen = m
-                    break
-            count = 0
-            for k in range(n):  # one pass over the frames gathers every channel
-                if chosen < 0 or not masks[chosen, k, i, j]:
+        chosen[:] = -1
+        for m in range(masks.shape[0] - 1, -1, -1):  # the first mask that leaves enough frames free wins
+            free[:] = 0
+            for k in range(n):
+                for j in range(w):
+                    free[j] += not masks[m, k, i, j]
+            for j in range(w):
+                if free[j] >= need:
+                    chosen[j] = m
+        counts[:] = 0
+        for k in range(n):
+            for j in range(w):
+                m = chosen[j]
+                if todo[i, j] and (m < 0 or not masks[m, k, i, j]):
+                    q = counts[j]
                     for c in range(channels):
-                        values[c, count] = frames[k, i, j, c]
-                    count += 1
-            for c in range(channels):
-                out[i, j, c] = _lower_median(values[c], count)
+                        values[j, c, q] = frames[k, i, j, c]
+                    counts[j] = q + 1
+        for j in range(w):
+            if todo[i, j]:
+                for c in range(channels):
+                    out[i, j, c] = _lower_median(values[j, c], counts[j])
     return out
 
 
