@@ -156,6 +156,12 @@ def test_dataset_steps_pair_each_pose_with_the_next_and_skip_lost_frames():
     for v in range(2):
         np.testing.assert_array_equal(blacked[v][hands[v]], 0)
         np.testing.assert_array_equal(blacked[v][~hands[v]], 50)
+    # the fill is np.where's, pixel for pixel, whatever lies under the hand
+    from tia_drake.perception.pipeline import under_hand
+    rng = np.random.default_rng(0)
+    video, fill, mask = rng.integers(0, 256, (T, h, w, 3), np.uint8), rng.integers(0, 256, (h, w, 3), np.uint8), \
+        rng.random((T, h, w)) < 0.3
+    np.testing.assert_array_equal(under_hand(video, mask, fill), np.where(mask[..., None], fill, video))
 
 
 def test_hand_regions_away_from_the_arm_that_leaves_the_image_are_dropped():

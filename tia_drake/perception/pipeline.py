@@ -195,7 +195,17 @@ def filled_frames(result: EpisodePerception, frames: list[np.ndarray]) -> list[n
         hand = result.hand_masks[v]
         still = result.backgrounds[v] if result.backgrounds is not None else \
             background(view_frames, hand, only=hand.any(axis=0))  # read under the hand only
-        out.append(np.where(hand[..., None], still, view_frames))
+        out.append(under_hand(view_frames, hand, still))
+    return out
+
+
+def under_hand(frames: np.ndarray, hands: np.ndarray, fill: np.ndarray) -> np.ndarray:
+    """[T, H, W, 3]: a copy of `frames` with each frame's `hands` [T, H, W] pixels set to `fill` [H, W, 3] (a frame
+    at a time by cv2.copyTo: np.where over a whole video took 20x as long)."""
+    out = np.array(frames, np.uint8, copy=True, order="C")
+    fill = np.ascontiguousarray(np.broadcast_to(np.asarray(fill, np.uint8), frames.shape[1:]))
+    for frame, hand in zip(out, np.ascontiguousarray(hands, bool).view(np.uint8)):
+        cv2.copyTo(fill, hand, frame)
     return out
 
 
@@ -205,7 +215,7 @@ HAND_FILLS = ("background", "black", "none")  # none: the hand stays in the imag
 def blacked_frames(result: EpisodePerception, frames: list[np.ndarray]) -> list[np.ndarray]:
     """Per view [T, H, W, 3]: the frames with the hand's pixels black, as the robot's masker blacks the arm
     out at deployment (EmbodimentMasker's mask_fill) and the paper masks every embodiment."""
-    return [np.where(result.hand_masks[v][..., None], np.uint8(0), view_frames) for v, view_frames in enumerate(frames)]
+    return [under_hand(view_frames, result.hand_masks[v], np.uint8(0)) for v, view_frames in enumerate(frames)]
 
 
 def _pose9(result: EpisodePerception) -> np.ndarray:
