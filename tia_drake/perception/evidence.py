@@ -77,9 +77,13 @@ class ToolEvidence:
         keep a fit near the hook under the lost IoU while the bottle swings."""
         out = []
         for image, evidence, sil in zip(images, near, silhouettes):
+            area = max(np.count_nonzero(sil), 1)
+            if np.count_nonzero(evidence) <= area:  # no region of it can be larger than the silhouette
+                out.append(np.zeros_like(evidence))
+                continue
             coloured = cv2.dilate(lookup(self.table, image).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
             count, labels, stats, _ = cv2.connectedComponentsWithStats((evidence & ~coloured).astype(np.uint8))
-            big = stats[:, cv2.CC_STAT_AREA] > max(sil.sum(), 1)
+            big = stats[:, cv2.CC_STAT_AREA] > area
             big[0] = False
             out.append(big[labels])
         return out
@@ -97,6 +101,8 @@ class ToolEvidence:
         if self.darkest is not None:
             odd |= near & (level < self.darkest)
         odd = cv2.morphologyEx(odd.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        if cv2.countNonZero(odd) < FOREIGN_MIN_PX:  # no blob of it is large enough
+            return np.zeros_like(near)
         count, labels, stats, _ = cv2.connectedComponentsWithStats(odd)
         big = stats[:, cv2.CC_STAT_AREA] >= FOREIGN_MIN_PX
         big[0] = False

@@ -93,7 +93,10 @@ def background(frames: np.ndarray, *exclude: np.ndarray, least: float = 0.0,
     bool): the pixels where the caller knows the result is that image's, which are not worked out again; `only`
     [H, W] bool: the pixels the caller reads (the others are 0)."""
     sub = np.ascontiguousarray(subsampled(frames))
-    masks = np.stack([subsampled(m) for m in exclude]) if exclude else np.zeros((0, *sub.shape[:3]), bool)
+    if len(exclude) == 1:  # one mask: no stacked copy of it
+        masks = np.ascontiguousarray(subsampled(exclude[0]), bool)[None]
+    else:
+        masks = np.stack([subsampled(m) for m in exclude]) if exclude else np.zeros((0, *sub.shape[:3]), bool)
     image, where = known if known is not None else (np.zeros(sub.shape[1:], np.uint8), np.zeros(sub.shape[1:3], bool))
     todo = ~where if only is None else only & ~where
     return masked_median(sub, masks, max(1.0, least * len(sub)), np.ascontiguousarray(image, np.uint8), todo)
