@@ -7,7 +7,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from tia_drake import MODELS_DIR
-from tia_drake.perception.kernels import nearest_within, normal_equations, place_candidates
+from tia_drake.perception.kernels import nearest_within, normal_equations, place_candidates, raster_box
 from tia_drake.perception.silhouette import DRAWN_GROW, MeshModel, project, render_silhouette, transform
 from tia_drake.perception.stereo import projection_matrix
 from tia_drake.perception.tool_model import load_tool_mesh
@@ -51,6 +51,25 @@ def test_the_silhouette_raster_covers_what_opencvs_polygon_fill_covers():
             assert drawn.sum() > 200
             assert (ours & drawn).sum() / (ours | drawn).sum() > (0.95 if n == 1 else 0.98)
             assert abs(ours.sum() / drawn.sum() - 1.0) < 0.04
+
+
+def test_the_supersampled_raster_counts_its_fine_grid_exactly():
+    """raster_box at n x n samples a pixel (its 32- and 16-bit word counts at 4 and 2) is the raster drawn n times
+    finer at one sample a pixel, each n x n block counted by numpy: covered where half its samples are."""
+    model = MeshModel.from_trimesh(load_tool_mesh(MODELS_DIR / "tools" / "hammer"))
+    for seed in range(6):
+        X_CameraTool = np.linalg.inv(_camera(40.0 * seed)) @ _pose(seed)
+        uv = project(K, transform(X_CameraTool, model.vertices))
+        front = np.einsum("ij,ij->i", model.face_normals,
+                          np.linalg.inv(X_CameraTool)[:3, 3] - model.face_centres) > 0
+        x0, y0 = (int(v) for v in np.floor(uv.min(axis=0)) - 1)
+        w, h = (int(v) for v in np.ceil(uv.max(axis=0)) + 2 - [x0, y0])
+        for n in (2, 3, 4):
+            fine = raster_box((uv - [x0, y0] + 0.5) * n - 0.5, model.faces, front, 0, 0, w * n, h * n, 1, DRAWN_GROW)
+            expected = 2 * fine.reshape(h, n, w, n).astype(int).sum(axis=(1, 3)) >= n * n
+            ours = raster_box(uv, model.faces, front, x0, y0, w, h, n, DRAWN_GROW)
+            assert expected.sum() > 200
+            np.testing.assert_array_equal(ours.astype(bool), expected)
 
 
 def test_nearest_within_is_the_kd_trees_nearest_neighbour():

@@ -75,6 +75,22 @@ def raster_box(uv: np.ndarray, faces: np.ndarray, front: np.ndarray, x0: int, y0
         return fine
     out = np.zeros((height, width), np.uint8)
     need = n * n
+    if n == 4:  # a pixel's four samples of a row are one 32-bit word: rows added word-wise, then the bytes summed
+        words = fine.reshape(-1).view(np.uint32).reshape(fh, width)
+        for i in range(height):
+            for j in range(width):
+                s = np.uint64(words[4 * i, j]) + words[4 * i + 1, j] + words[4 * i + 2, j] + words[4 * i + 3, j]
+                if 2 * (((s * np.uint64(0x01010101)) >> np.uint64(24)) & np.uint64(0xFF)) >= need:
+                    out[i, j] = 1
+        return out
+    if n == 2:
+        halves = fine.reshape(-1).view(np.uint16).reshape(fh, width)
+        for i in range(height):
+            for j in range(width):
+                s = np.uint64(halves[2 * i, j]) + halves[2 * i + 1, j]
+                if 2 * ((s & np.uint64(0xFF)) + (s >> np.uint64(8))) >= need:
+                    out[i, j] = 1
+        return out
     for i in range(height):
         for j in range(width):
             count = 0
