@@ -93,6 +93,36 @@ def test_a_tool_that_jumps_out_of_the_fits_reach_is_found_again_without_a_global
     assert counts[True][0] < counts[False][0], counts
 
 
+def test_a_frame_lost_after_a_searched_one_is_searched_again_not_relocated():
+    """The jump of the test above, with frame 7 taken as the global search's (status INITIALISED): relocated from
+    a search's pose, a fit keeps whatever turn the search took (flip_bun seed 1: a pan turned over, then 31 frames
+    so), so frame 8 is searched instead, and found within 3 mm and 2 degrees."""
+    from tia_drake.perception.tracking_pass import INITIALISED, TrackingPass
+
+    truth = _strike(10)
+    truth[8:, 0, 3] += 0.12
+    accept = TrackingPass.accept
+
+    def searched_at_7(self, t, X, iou, how, step):
+        accept(self, t, X, iou, INITIALISED if t == 7 else how, step)
+
+    counts = {}
+    for searched in (False, True):
+        tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), TrackerConfig(rotations=200))
+        frames, X_TaskCamera, hands = _filmed(tracker, truth)
+        try:
+            if searched:
+                TrackingPass.accept = searched_at_7
+            track = tracker.track(frames, [K, K], X_TaskCamera, hands)
+        finally:
+            TrackingPass.accept = accept
+        mm, deg = pose_error(track.X_TaskTool[8], truth[8], tracker.model.symmetries)
+        assert mm < 0.003 and deg < 2.0, (searched, mm, deg)
+        counts[searched] = (track.searches, track.relocations)
+    assert counts[False][1] >= 1 and counts[True][1] == counts[False][1] - 1, counts
+    assert counts[True][0] == counts[False][0] + 1, counts
+
+
 def test_a_frames_starts_are_its_neighbours_pose_and_the_constant_velocity_prediction():
     """TrackingPass.starts: from frame 2 forward, frame 1's pose and frame 1 moved on by the step from frame 0 to 1
     (the same step again); backward from frame 0, frame 1's pose alone; where the neighbour is lost, nothing; and only a

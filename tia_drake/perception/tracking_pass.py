@@ -173,7 +173,7 @@ class TrackingPass:
         colours = [tr.evidence.initial(im, hm, st) for im, hm, st in zip(seen.images, seen.hands, self.stills)]
         centre = None  # the tool's centre in both views, found once for the relocation and the search
         with tr.fits_remembered():  # the search refines the neighbour's turn placed on the evidence, as relocating did
-            if self.config.relocate and starts:
+            if self.config.relocate and starts and self.status[t - 1] == TRACKED:  # not from a search's pose: below
                 centre = tr._centre(seen.images, colours, self.Ks, cams)
                 X, iou = tr.relocate(starts, seen.images, seen.hands, colours, self.Ks, cams, seen.near, seen.contrasts,
                                      centre=centre)
