@@ -13,7 +13,8 @@ from tia_drake.perception.hand_net import (
     HandNet,
     HandNetConfig,
     LearnedSegmenter,
-    exported,
+    _session,
+    exported_path,
     load_hand_net,
     save_hand_net,
     weights_digest,
@@ -150,21 +151,27 @@ def test_onnxruntime_gives_the_torch_networks_masks_on_a_recording(tmp_path):
 
 
 def test_the_exported_segmenter_is_kept_between_runs_and_a_torn_copy_made_again(tmp_path, monkeypatch):
-    """The ONNX export (about 1.3 s) is kept in the export cache by the weights' digest: read back as written, and
-    a torn copy (a run killed while writing) is exported again, not handed to onnxruntime."""
+    """The ONNX export (about 1.5 s) is kept in the export cache by the weights' digest and a later session reads
+    it; a torn copy (a run killed while writing) is exported again, not handed to onnxruntime."""
     monkeypatch.setenv("TIA_DRAKE_CACHE", str(tmp_path))
     folder, sha = str(SEGMENTER.resolve()), weights_digest(SEGMENTER)
-    exported.cache_clear()
+    x = {"full": np.random.default_rng(0).random((1, CHANNELS, 64, 80), np.float32),
+         "prompt": np.full((1, 6), 0.5, np.float32)}
+    _session.cache_clear()
     try:
-        data = exported(folder, sha)
-        [kept] = list(tmp_path.iterdir())
-        assert kept.read_bytes() == data and sha[:20] in kept.name
+        first = _session(folder, sha, 1).run(None, x)[0]
+        kept = exported_path(sha)
+        assert list(tmp_path.iterdir()) == [kept] and sha[:20] in kept.name
+        data = kept.read_bytes()
         kept.write_bytes(data[: len(data) // 2])
-        exported.cache_clear()
-        again = exported(folder, sha)
-        assert len(again) == len(data) and kept.read_bytes() == again
+        _session.cache_clear()
+        again = _session(folder, sha, 1).run(None, x)[0]
+        assert len(kept.read_bytes()) == len(data)
+        np.testing.assert_array_equal(again, first)
+        _session.cache_clear()
+        np.testing.assert_array_equal(_session(folder, sha, 1).run(None, x)[0], first)  # read back as written
     finally:
-        exported.cache_clear()
+        _session.cache_clear()
 
 
 def test_the_likeness_kernel_is_numpys_float32_formula_byte_for_byte():

@@ -210,38 +210,30 @@ def export_cache() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "tia_drake"
 
 
+def exported_path(weights_sha: str) -> Path:
+    """Where the ONNX export of the segmenter with these weights is kept (by their digest and torch's version)."""
+    return export_cache() / f"hand_net-{weights_sha[:20]}-torch{torch.__version__}.onnx"
+
+
 @functools.lru_cache(maxsize=4)
-def exported(folder: str, weights_sha: str) -> bytes:
-    """A segmenter's ONNX bytes: exported once (about 1.3 s the first time in a process, the parent's alone
-    before its workers start) and kept in export_cache() by the weights' digest and torch's version."""
-    path = export_cache() / f"hand_net-{weights_sha[:20]}-torch{torch.__version__}.onnx"
+def _session(folder: str, weights_sha: str, threads: int) -> onnxruntime.InferenceSession:
+    """One onnxruntime session per segmenter and process (every episode's segmenter shares it), from the export
+    kept between runs (exporting takes about 1.5 s); a missing, torn or corrupt copy is exported again."""
+    options = onnxruntime.SessionOptions()
+    options.intra_op_num_threads = threads
+    options.inter_op_num_threads = 1
+    options.log_severity_level = 3
+    path = exported_path(weights_sha)
     try:
-        data = path.read_bytes()
-        onnxruntime.InferenceSession(data, providers=["CPUExecutionProvider"])  # a torn or corrupt copy: export again
-        return data
-    except Exception:  # noqa: BLE001 - any unreadable copy is made again
+        return onnxruntime.InferenceSession(path.read_bytes(), options, providers=["CPUExecutionProvider"])
+    except Exception:  # noqa: BLE001 - onnxruntime's errors derive from Exception alone; any unreadable copy is redone
         pass
     data = export_hand_net(load_hand_net(folder))
     try:
         write_atomic(path, data)
     except OSError:
         pass  # a read-only home: each run exports (slower, the same network)
-    return data
-
-
-def prepare(folder: str | Path) -> None:
-    """Exports the segmenter at `folder` in this process, so that workers forked from it find it done."""
-    exported(str(Path(folder).resolve()), weights_digest(folder))
-
-
-@functools.lru_cache(maxsize=4)
-def _session(folder: str, weights_sha: str, threads: int) -> onnxruntime.InferenceSession:
-    """One onnxruntime session per segmenter and process (every episode's segmenter shares it)."""
-    options = onnxruntime.SessionOptions()
-    options.intra_op_num_threads = threads
-    options.inter_op_num_threads = 1
-    options.log_severity_level = 3
-    return onnxruntime.InferenceSession(exported(folder, weights_sha), options, providers=["CPUExecutionProvider"])
+    return onnxruntime.InferenceSession(data, options, providers=["CPUExecutionProvider"])
 
 
 class LearnedSegmenter:

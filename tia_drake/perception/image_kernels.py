@@ -61,15 +61,23 @@ def masked_median(frames: np.ndarray, masks: np.ndarray, need: float, known: np.
     free = np.empty(w, np.int64)
     chosen = np.empty(w, np.int64)
     for i in range(h):
+        if not todo[i].any():
+            continue
         chosen[:] = -1
-        for m in range(masks.shape[0] - 1, -1, -1):  # the first mask that leaves enough frames free wins
+        for m in range(masks.shape[0]):  # the first mask that leaves enough frames free wins
             free[:] = 0
             for k in range(n):
                 for j in range(w):
                     free[j] += not masks[m, k, i, j]
+            undecided = False
             for j in range(w):
-                if free[j] >= need:
-                    chosen[j] = m
+                if chosen[j] < 0:
+                    if free[j] >= need:
+                        chosen[j] = m
+                    elif todo[i, j]:
+                        undecided = True
+            if not undecided:  # the later masks would choose for no pixel of the row that is wanted
+                break
         counts[:] = 0
         for k in range(n):
             for j in range(w):

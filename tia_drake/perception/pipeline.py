@@ -32,7 +32,7 @@ from tia_drake.files import write_atomic
 from tia_drake.frames import pose_to_vector9
 from tia_drake.perception.episode import RecordedEpisode, frame_rates, open_episode
 from tia_drake.perception.footage import RATE, Footage, footage
-from tia_drake.perception.hand_net import LearnedSegmenter, prepare
+from tia_drake.perception.hand_net import LearnedSegmenter
 from tia_drake.perception.novel_views import NovelViewOptions, ToolPrior, reconstruct, render_view, sample_pose
 from tia_drake.perception.policy_view import PolicyView, policy_view_image
 from tia_drake.perception.segmentation import Appearance, ColourSegmenter, background, without_still_regions
@@ -139,15 +139,6 @@ def save(result: EpisodePerception, path: Path, settings: str) -> None:
                         hand_bits=np.packbits(result.hand_masks), X_TaskTool=result.X_TaskTool, status=result.status,
                         iou=result.iou, **{k: getattr(result, k) for k in TIMELINE if getattr(result, k) is not None})
     write_atomic(path, buffer.getvalue())
-
-
-def cached(path: Path, settings: str) -> bool:
-    """Whether `path` holds a result of this version and these settings (load reads it)."""
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return int(z["version"]) == CACHE_VERSION and str(z["settings"]) == settings
-    except (OSError, KeyError, ValueError):
-        return False
 
 
 def load(path: Path, folder: Path, settings: str) -> EpisodePerception | None:
@@ -381,8 +372,6 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     bar = tqdm(total=len(folders), desc=f"process {Path(demos).name}", disable=quiet, unit="episode")
     parts: list = [None] * len(plans)
     if jobs > 1 and len(plans) > 1:  # each worker perceives an episode and cuts its steps: both stages in parallel
-        if str(segmenter) != "colour" and not all(cached(p[2], p[3]) for p in plans):
-            prepare(segmenter)  # exported once here, not once in each worker
         with ProcessPoolExecutor(jobs) as pool:
             futures = {pool.submit(_episode_job, plan, str(segmenter), sync, rate, build, k, 1): k
                        for k, plan in enumerate(plans)}
