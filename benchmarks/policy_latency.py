@@ -104,8 +104,8 @@ def main() -> None:
     if args.checkpoint:
         after = load_policy(args.checkpoint)
     else:
-        with open("diagrams/policy_hammer.json") as f:
-            after = DiffusionPolicy(PolicyConfig.from_json(f.read(), "diagrams/policy_hammer.json"))
+        with open("diagrams/policy.json") as f:
+            after = DiffusionPolicy(PolicyConfig.from_json(f.read(), "diagrams/policy.json"))
     c = after.config
     before_config = dataclasses.replace(c, **json.loads(args.before))
     configure_torch(c.torch_threads)

@@ -6,7 +6,7 @@ with the training's own spread (docs/decisions.md, 2026-12-24: the hammer recipe
 prints, per seed, the final losses and the success with its Wilson interval, then the range.
 
     python benchmarks/recipe_spread.py runs/pipeline_hammer/dataset.zarr runs/pipeline_hammer/scenario.yaml \
-        --recipe diagrams/policy_hammer.json --train-seeds 0,1,2 [--steps 3000] [--seeds 0-39] --out runs/spread
+        --recipe diagrams/policy.json --train-seeds 0,1,2 [--steps 3000] [--seeds 0-39] --out runs/spread
 """
 
 import argparse
@@ -23,7 +23,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("dataset")
     parser.add_argument("scenario", help="the deployment scenario the policy is evaluated in (a pipeline run's)")
-    parser.add_argument("--recipe", default="diagrams/policy_hammer.json")
+    parser.add_argument("--recipe", default="diagrams/policy.json")
     parser.add_argument("--train-seeds", default="0,1,2")
     parser.add_argument("--steps", type=int, default=None, help="override the recipe's train_steps")
     parser.add_argument("--seeds", default="0-39", help="evaluation seeds, A-B")

@@ -146,8 +146,7 @@ def test_the_ablation_variants_change_what_they_name_and_nothing_else(tmp_path, 
     plain, unmasked = (deployment_scenario(PipelineRequest("wine", "unused", masking=m)) for m in (True, False))
     assert plain.cameras[0].label and not unmasked.cameras[0].label
     assert plain.cameras[0].eye == unmasked.cameras[0].eye
-    assert e2e._policy_config(PipelineRequest("scoop", "unused")).crop_fraction == 0.9  # the default recipe
-    assert e2e._policy_config(PipelineRequest("scoop", "unused", crop_fraction=1.0)).crop_fraction == 1.0
+    assert e2e._policy_config(PipelineRequest("scoop", "unused", crop_fraction=0.8)).crop_fraction == 0.8
     robot = deployment_scenario(PipelineRequest("hammer", "unused", source="robot"))
     assert robot.cameras[0].eye == scenario_for("hammer", "ur5e").cameras[0].eye
     with pytest.raises(EvaluationError, match="--source 'sim'"):
@@ -165,3 +164,22 @@ def test_the_ablation_variants_change_what_they_name_and_nothing_else(tmp_path, 
         text = e2e.run_pipeline(request, log=lambda line: None).read_text()
     assert asked == [("hammer", "ur5e", 10 * request.episodes, 1000, 25.0)]  # a cap: the budget ends it
     assert "3 kept to fill a budget of 25 s" in text and "27.0 s of demonstration" in text
+
+
+def test_a_task_trains_the_shared_recipe_unless_it_brings_its_own(tmp_path, monkeypatch):
+    """Every task trains diagrams/policy.json (one method for every row); a diagrams/policy_<task>.json replaces it
+    for that task alone, and the pipeline's --train-steps and --crop-fraction override either."""
+    import tia_drake.evaluation.end_to_end as e2e
+    from tia_drake.policy.configuration import PolicyConfig
+
+    shared = PolicyConfig.load(e2e.SHARED_RECIPE)
+    assert e2e.SHARED_RECIPE.is_file() and e2e.SHARED_RECIPE.parent == e2e.DIAGRAMS_DIR
+    for task in ("hammer", "scoop", "wine"):
+        assert e2e._policy_config(PipelineRequest(task, "unused")) == shared
+    assert shared != PolicyConfig()  # not the configuration class's defaults
+    own = dataclasses.replace(shared, step_dt=1 / 30, horizon=32)
+    (tmp_path / "policy_soccer.json").write_text(own.to_json())
+    monkeypatch.setattr(e2e, "DIAGRAMS_DIR", tmp_path)
+    assert e2e._policy_config(PipelineRequest("soccer", "unused")) == own
+    assert e2e._policy_config(PipelineRequest("scoop", "unused")) == shared
+    assert e2e._policy_config(PipelineRequest("soccer", "unused", train_steps=7)).train_steps == 7

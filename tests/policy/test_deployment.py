@@ -49,7 +49,7 @@ def test_onnx_sampler_computes_what_torch_computes(fields):
 def test_the_shipped_hammer_recipe_deploys_what_torch_computes():
     """The recipe `tia pipeline --task hammer` trains (full size, its own DDIM plan) samples in onnxruntime what
     torch samples, at the recipe's image size."""
-    config = PolicyConfig.load(Path(__file__).resolve().parents[2] / "diagrams" / "policy_hammer.json")
+    config = PolicyConfig.load(Path(__file__).resolve().parents[2] / "diagrams" / "policy.json")
     model = DiffusionPolicy(config).eval()
     model.set_normalizer([-0.3, -0.2, 0.0], [0.4, 0.3, 0.5])
     image, pose = _observation(size=config.image_size)

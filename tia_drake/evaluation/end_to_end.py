@@ -56,6 +56,7 @@ CROP_FOV_Y_DEG = 51.0  # the dataset's centre square of a 640x480 tripod view (f
 # sliver of the 51-degree crop (nails within 6 cm of the board centre span ~29x19 of its 128 px); 27 degrees
 # about the board's centre, 10 cm up, doubles that and still holds the hammer's start pose and swings.
 TASK_POLICY_VIEWS = {"hammer": ((0.0, 0.0, 0.10), 27.0)}
+SHARED_RECIPE = DIAGRAMS_DIR / "policy.json"
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,7 @@ class PipelineRequest:
     demo_seed: int = 1000
     camera: tuple = DEFAULT_CAMERA
     novel_views: int = 0
-    train_steps: int | None = None  # None: the task's recipe (diagrams/policy_<task>.json) or the defaults
+    train_steps: int | None = None  # None: the task's recipe's (recipe_path)
     jobs: int = 2
     views: tuple[int, ...] = (0,)  # the real views trained on (view0 stands at the robot's camera)
     stages: tuple[str, ...] = field(default=("collect", "process", "train", "evaluate"))
@@ -144,9 +145,15 @@ def demo_supersample(fov_deg: float, side: int) -> int:
     return max(1, int(round(source_px / side)))
 
 
+def recipe_path(task: str) -> Path:
+    """The training recipe of a task: its own diagrams/policy_<task>.json where it brings one (a frame rate of
+    its own), else the one every task trains with, diagrams/policy.json (the paper's one method)."""
+    own = DIAGRAMS_DIR / f"policy_{task}.json"
+    return own if own.is_file() else SHARED_RECIPE
+
+
 def _policy_config(request: PipelineRequest):
-    recipe = DIAGRAMS_DIR / f"policy_{request.task}.json"
-    config = PolicyConfig.load(recipe) if recipe.is_file() else PolicyConfig()
+    config = PolicyConfig.load(recipe_path(request.task))
     if request.train_steps is not None:
         config = dataclasses.replace(config, train_steps=request.train_steps)
     if request.crop_fraction is not None:
