@@ -185,6 +185,32 @@ def test_process_fails_in_one_line_and_leaves_the_earlier_dataset_alone(tmp_path
     assert (out / "earlier").read_text() == "an earlier run's dataset"
 
 
+def test_process_workers_start_after_the_parent_ran_opencvs_thread_pool(tmp_path):
+    """`tia pipeline` runs OpenCV in its own process (collect) before `process` starts its workers; forked
+    workers inherited the pool without its threads and hung in cv2.setNumThreads for ever. Two workers must
+    reach the recordings (here: a board-less one, whose error comes back) within the timeout."""
+    demos = tmp_path / "demos"
+    for name in ("episode_0000", "episode_0001"):
+        _blank_episode(demos, name=name)
+    script = (
+        "import cv2, numpy as np, sys\n"
+        "from tia_drake.perception.pipeline import process\n"
+        "from tia_drake.perception.task_frame import PerceptionError\n"
+        "if __name__ == '__main__':\n"
+        "    cv2.setNumThreads(2)\n"
+        "    for _ in range(10):\n"
+        "        cv2.GaussianBlur(np.zeros((1500, 1500), np.float32), (31, 31), 5)\n"
+        "    try:\n"
+        "        process(sys.argv[1], sys.argv[2], quiet=True, jobs=2, segmenter='colour')\n"
+        "    except PerceptionError as e:\n"
+        "        print('perception error:', e)\n")
+    (tmp_path / "run.py").write_text(script)
+    proc = subprocess.run([sys.executable, str(tmp_path / "run.py"), str(demos), str(tmp_path / "out.zarr")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "is not seen in any of its 3 frames" in proc.stdout, proc.stdout
+
+
 def _one_line(proc, needle):
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()

@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import multiprocessing
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -372,7 +373,9 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     bar = tqdm(total=len(folders), desc=f"process {Path(demos).name}", disable=quiet, unit="episode")
     parts: list = [None] * len(plans)
     if jobs > 1 and len(plans) > 1:  # each worker perceives an episode and cuts its steps: both stages in parallel
-        with ProcessPoolExecutor(jobs) as pool:
+        # spawned, not forked: a fork copies OpenCV's (and torch's) thread pools without their threads, and the
+        # worker's setNumThreads then waits on them for ever (tia pipeline's collect stage had run OpenCV's pool)
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
             futures = {pool.submit(_episode_job, plan, str(segmenter), sync, rate, build, k, 1): k
                        for k, plan in enumerate(plans)}
             for future in as_completed(futures):
