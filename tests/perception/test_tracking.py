@@ -220,3 +220,58 @@ def test_a_start_fitted_twice_within_fits_remembered_is_fitted_once(monkeypatch)
     tracker._fit(start, *args)
     assert len(runs) == 3
     assert pose_error(first[0], truth[0], tracker.model.symmetries)[0] < 0.003
+
+
+def _half_turn_pass(decisive_after: bool, lost_between: bool = False):
+    """A TrackingPass over 12 frames whose first 6 are tracked turned half round about x and the last 6 the right
+    way up; a stand-in fit scores the right way up 0.85 in the last 6 (turned over 0.6: `decisive_after`, else
+    0.85 too) and either way 0.8 in the first 6, where the two silhouettes agree."""
+    from types import SimpleNamespace
+
+    from tia_drake.perception.tracking_pass import LOST as PASS_LOST
+    from tia_drake.perception.tracking_pass import TRACKED, TrackingPass
+
+    flip = np.diag([1.0, -1.0, -1.0, 1.0])  # a half turn about the tool's x axis (its handle)
+    right = np.eye(4)
+
+    class Tracker:
+        flip_symmetric, flip_tie = False, 0.03
+
+        def __init__(self):
+            self.flip = flip
+
+        def _fit(self, X0, *args):
+            upright = np.allclose(X0[:3, :3], right[:3, :3])
+            if frame[0] < 6:
+                return X0, 0.8
+            return X0, 0.85 if upright or not decisive_after else 0.6
+
+    frame = [0]
+    tracking = TrackingPass.__new__(TrackingPass)
+    tracking.tracker = Tracker()
+    tracking.poses = np.stack([flip] * 6 + [right] * 6)
+    tracking.status = np.full(12, TRACKED)
+    tracking.ious = np.array([0.8] * 6 + [0.85] * 6)
+    if lost_between:
+        tracking.status[6] = PASS_LOST
+    tracking.Ks, tracking.X_TaskCamera = [K, K], np.zeros((2, 12, 4, 4))
+
+    def observe(t, step, around=()):
+        frame[0] = t
+        return SimpleNamespace(contrasts=None, hands=None, near=None, others=None)
+
+    tracking.observe = observe
+    return tracking, right, flip
+
+
+def test_a_run_that_cannot_tell_a_half_turn_takes_the_turn_of_the_run_that_can():
+    """A spoon at rest in the hand fits bowl up and bowl down alike; the push that follows tells them apart. A
+    half turn between two frames cannot be the tool's motion, so the tied run is turned to agree."""
+    tracking, right, flip = _half_turn_pass(decisive_after=True)
+    assert tracking.runs() == [(0, 6), (6, 12)]
+    tracking.half_turn_runs()
+    assert all(np.allclose(X, right) for X in tracking.poses)
+    for decisive_after, lost_between in ((False, False), (True, True)):  # nothing tells them apart; no jump seen
+        tracking, right, flip = _half_turn_pass(decisive_after, lost_between)
+        tracking.half_turn_runs()
+        assert all(np.allclose(X, flip) for X in tracking.poses[:6])

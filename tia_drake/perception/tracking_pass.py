@@ -209,6 +209,53 @@ class TrackingPass:
                                                                                              t, step) \
                         and not (step > 0 and self.as_forward_left(t)):
                     self.sweep_frame(t, step)
+        self.half_turn_runs()
+
+    def half_turn_runs(self) -> None:
+        """A tool does not turn half round about its handle between two frames: where neighbouring frames are a
+        half turn apart, the run of frames on one side of that jump whose fits cannot tell the turns apart
+        (every one of them turned over fits within flip_tie) is turned over to agree with the run on the other
+        side, one of whose fits could (a spoon at rest in the hand, bowl up or down alike, before a push that
+        tips it)."""
+        tr = self.tracker
+        if tr.flip_symmetric:
+            return
+        runs = self.runs()
+        for (a, b), (c, d) in zip(runs, runs[1:]):
+            if c != b or not _half_turn_apart(self.poses[b - 1], self.poses[c], tr.flip):
+                continue  # a lost frame between them, or no jump
+            for run, other in (((a, b), (c, d)), ((c, d), (a, b))):
+                turned = self.turned_fits(*run, stop_at_decisive=False)
+                if turned is not None and self.turned_fits(*other, stop_at_decisive=True) is None:
+                    for t, (X, iou) in zip(range(*run), turned):
+                        self.poses[t], self.ious[t] = X, iou
+                    break
+
+    def runs(self) -> list[tuple[int, int]]:
+        """[a, b) runs of consecutive fitted frames, split where neighbours are a half turn apart."""
+        out, start = [], None
+        for t in range(len(self.status) + 1):
+            end = t == len(self.status) or not self.fitted(t) or (
+                start is not None and _half_turn_apart(self.poses[t - 1], self.poses[t], self.tracker.flip))
+            if end and start is not None:
+                out.append((start, t))
+                start = None
+            if t < len(self.status) and self.fitted(t) and start is None:
+                start = t
+        return out
+
+    def turned_fits(self, a, b, stop_at_decisive: bool):
+        """Frames a..b-1 each fitted from its pose turned half round: [(X, IoU)] where every one fits within
+        flip_tie of the frame's own fit, else None (at the first that does not, where `stop_at_decisive`)."""
+        tr, out = self.tracker, []
+        for t in range(a, b):
+            X0 = self.poses[t] @ tr.flip
+            seen = self.observe(t, 0, [self.poses[t], X0])
+            X, iou = tr._fit(X0, seen.contrasts, seen.hands, seen.near, self.Ks, self.cameras(t), seen.others)
+            out.append((X, iou))
+            if iou < self.ious[t] - tr.flip_tie and stop_at_decisive:
+                return None
+        return out if all(iou >= self.ious[t] - tr.flip_tie for t, (_, iou) in zip(range(a, b), out)) else None
 
     def as_forward_left(self, t) -> bool:
         """Whether frame t was fitted from its neighbour's starts in the forward pass and the two frames before it
@@ -247,3 +294,13 @@ def pasted(parts: list[np.ndarray], cuts, shape) -> list[np.ndarray]:
         full[cut] = part
         out.append(full)
     return out
+
+
+def _half_turn_apart(X_a: np.ndarray, X_b: np.ndarray, flip: np.ndarray) -> bool:
+    """Whether pose b is pose a turned half round by `flip` (within 60 degrees) rather than near a itself."""
+    return _turn_deg(X_a @ flip, X_b) < 60.0 and _turn_deg(X_a, X_b) > 120.0
+
+
+def _turn_deg(X_a: np.ndarray, X_b: np.ndarray) -> float:
+    cos = (np.trace(X_a[:3, :3].T @ X_b[:3, :3]) - 1.0) / 2.0
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
