@@ -17,7 +17,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import multiprocessing
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -299,7 +298,8 @@ def _episode_job(plan: tuple[Path, tuple, Path, str], segmenter: str, sync: str 
     buffer (_buffer_episodes; `build` its settings, `index` the episode's place, which seeds its novel cameras)."""
     if threads is not None:  # one episode a core: OpenCV's own pool of two threads a worker cost 8-10 % of the wall
         torch.set_num_threads(threads)
-        cv2.setNumThreads(threads)
+        if cv2.getNumThreads() != threads:  # a forked worker has the parent's 1 already (process)
+            cv2.setNumThreads(threads)
     folder, model, path, settings = plan
     result, seen = load(path, folder, settings), None
     if result is None:  # its frames decoded once, for perception and the buffer both
@@ -373,14 +373,19 @@ def process(demos: str | Path, out: str | Path, tool_model: str | Path | None = 
     bar = tqdm(total=len(folders), desc=f"process {Path(demos).name}", disable=quiet, unit="episode")
     parts: list = [None] * len(plans)
     if jobs > 1 and len(plans) > 1:  # each worker perceives an episode and cuts its steps: both stages in parallel
-        # spawned, not forked: a fork copies OpenCV's (and torch's) thread pools without their threads, and the
-        # worker's setNumThreads then waits on them for ever (tia pipeline's collect stage had run OpenCV's pool)
-        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = {pool.submit(_episode_job, plan, str(segmenter), sync, rate, build, k, 1): k
-                       for k, plan in enumerate(plans)}
-            for future in as_completed(futures):
-                parts[futures[future]] = future.result()
-                bar.update()
+        # OpenCV's pool stopped before the fork: a worker forked beside its live threads waited on them for ever
+        # in setNumThreads (tia pipeline's collect stage had run it); spawned ones took 40.7 s, not 33.7 (docs)
+        threads = cv2.getNumThreads()
+        cv2.setNumThreads(1)
+        try:
+            with ProcessPoolExecutor(jobs) as pool:
+                futures = {pool.submit(_episode_job, plan, str(segmenter), sync, rate, build, k, 1): k
+                           for k, plan in enumerate(plans)}
+                for future in as_completed(futures):
+                    parts[futures[future]] = future.result()
+                    bar.update()
+        finally:
+            cv2.setNumThreads(threads)
     else:
         for k, plan in enumerate(plans):
             parts[k] = _episode_job(plan, str(segmenter), sync, rate, build, k)
