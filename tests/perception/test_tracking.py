@@ -228,7 +228,6 @@ def _half_turn_pass(decisive_after: bool, lost_between: bool = False):
     0.85 too) and either way 0.8 in the first 6, where the two silhouettes agree."""
     from types import SimpleNamespace
 
-    from tia_drake.perception.tracking_pass import LOST as PASS_LOST
     from tia_drake.perception.tracking_pass import TRACKED, TrackingPass
 
     flip = np.diag([1.0, -1.0, -1.0, 1.0])  # a half turn about the tool's x axis (its handle)
@@ -236,9 +235,6 @@ def _half_turn_pass(decisive_after: bool, lost_between: bool = False):
 
     class Tracker:
         flip_symmetric, flip_tie = False, 0.03
-
-        def __init__(self):
-            self.flip = flip
 
         def _fit(self, X0, *args):
             upright = np.allclose(X0[:3, :3], right[:3, :3])
@@ -249,11 +245,12 @@ def _half_turn_pass(decisive_after: bool, lost_between: bool = False):
     frame = [0]
     tracking = TrackingPass.__new__(TrackingPass)
     tracking.tracker = Tracker()
+    tracking.tracker.flip = flip
     tracking.poses = np.stack([flip] * 6 + [right] * 6)
     tracking.status = np.full(12, TRACKED)
     tracking.ious = np.array([0.8] * 6 + [0.85] * 6)
     if lost_between:
-        tracking.status[6] = PASS_LOST
+        tracking.status[6] = LOST
     tracking.Ks, tracking.X_TaskCamera = [K, K], np.zeros((2, 12, 4, 4))
 
     def observe(t, step, around=()):

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from tia_drake.perception.image_kernels import channel_difference
-from tia_drake.perception.poses import smooth
+from tia_drake.perception.poses import pose_error, smooth
 
 TRACKED, INITIALISED, LOST = 0, 1, 2
 
@@ -222,14 +222,13 @@ class TrackingPass:
             return
         runs = self.runs()
         for (a, b), (c, d) in zip(runs, runs[1:]):
-            if c != b or not _half_turn_apart(self.poses[b - 1], self.poses[c], tr.flip):
-                continue  # a lost frame between them, or no jump
-            for run, other in (((a, b), (c, d)), ((c, d), (a, b))):
-                turned = self.turned_fits(*run, stop_at_decisive=False)
-                if turned is not None and self.turned_fits(*other, stop_at_decisive=True) is None:
-                    for t, (X, iou) in zip(range(*run), turned):
+            if c != b:
+                continue  # a lost frame between them: not a jump (runs split at nothing else where both are fitted)
+            before, after = self.turned_fits(a, b), self.turned_fits(c, d)
+            for (start, end), turned, other in (((a, b), before, after), ((c, d), after, before)):
+                if turned is not None and other is None:
+                    for t, (X, iou) in zip(range(start, end), turned):
                         self.poses[t], self.ious[t] = X, iou
-                    break
 
     def runs(self) -> list[tuple[int, int]]:
         """[a, b) runs of consecutive fitted frames, split where neighbours are a half turn apart."""
@@ -244,18 +243,18 @@ class TrackingPass:
                 start = t
         return out
 
-    def turned_fits(self, a, b, stop_at_decisive: bool):
+    def turned_fits(self, a, b):
         """Frames a..b-1 each fitted from its pose turned half round: [(X, IoU)] where every one fits within
-        flip_tie of the frame's own fit, else None (at the first that does not, where `stop_at_decisive`)."""
+        flip_tie of the frame's own fit, else None (fitting stops at the first that does not)."""
         tr, out = self.tracker, []
         for t in range(a, b):
             X0 = self.poses[t] @ tr.flip
             seen = self.observe(t, 0, [self.poses[t], X0])
             X, iou = tr._fit(X0, seen.contrasts, seen.hands, seen.near, self.Ks, self.cameras(t), seen.others)
-            out.append((X, iou))
-            if iou < self.ious[t] - tr.flip_tie and stop_at_decisive:
+            if iou < self.ious[t] - tr.flip_tie:
                 return None
-        return out if all(iou >= self.ious[t] - tr.flip_tie for t, (_, iou) in zip(range(a, b), out)) else None
+            out.append((X, iou))
+        return out
 
     def as_forward_left(self, t) -> bool:
         """Whether frame t was fitted from its neighbour's starts in the forward pass and the two frames before it
@@ -296,11 +295,7 @@ def pasted(parts: list[np.ndarray], cuts, shape) -> list[np.ndarray]:
     return out
 
 
+
 def _half_turn_apart(X_a: np.ndarray, X_b: np.ndarray, flip: np.ndarray) -> bool:
     """Whether pose b is pose a turned half round by `flip` (within 60 degrees) rather than near a itself."""
-    return _turn_deg(X_a @ flip, X_b) < 60.0 and _turn_deg(X_a, X_b) > 120.0
-
-
-def _turn_deg(X_a: np.ndarray, X_b: np.ndarray) -> float:
-    cos = (np.trace(X_a[:3, :3].T @ X_b[:3, :3]) - 1.0) / 2.0
-    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    return pose_error(X_a @ flip, X_b)[1] < 60.0 and pose_error(X_a, X_b)[1] > 120.0
