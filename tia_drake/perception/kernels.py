@@ -182,6 +182,24 @@ def _dlt(P: np.ndarray, uv: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True, nogil=True)
+def _times(M: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """M [3, 3] @ p [3], written out (numba's `@` calls BLAS, slow at this size)."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = M[i, 0] * p[0] + M[i, 1] * p[1] + M[i, 2] * p[2]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _times_transposed(M: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """M.T @ p for M [3, 3], p [3], written out."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = M[0, i] * p[0] + M[1, i] * p[1] + M[2, i] * p[2]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
 def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.ndarray, vertices: np.ndarray,
                      faces: np.ndarray, face_normals: np.ndarray, face_centres: np.ndarray, X_CameraTask: np.ndarray,
                      K_small: np.ndarray, P: np.ndarray, targets: np.ndarray, evidence: np.ndarray,
@@ -206,8 +224,8 @@ def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.nda
     scores = np.zeros(count)
     translations = np.empty((count, 3))
     for c in range(count):
-        R = np.ascontiguousarray(rotations[c])
-        t = centre - R @ centroid
+        R = rotations[c]
+        t = centre - _times(R, centroid)
         translations[c] = t
         boxes = []
         corrected = np.empty((2, 2))
@@ -215,16 +233,22 @@ def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.nda
         empty = False
         for v in range(2):
             C = X_CameraTask[v]
-            Rv, tv = np.ascontiguousarray(C[:3, :3]), np.ascontiguousarray(C[:3, 3])
-            Rc = Rv @ R
-            tc = Rv @ t + tv
+            Rv, tv = C[:3, :3], C[:3, 3]
+            # written out: a numba `@` per vertex was a BLAS call each, most of a candidate's cost
+            Rc = np.empty((3, 3))
+            for i in range(3):
+                for j in range(3):
+                    Rc[i, j] = Rv[i, 0] * R[0, j] + Rv[i, 1] * R[1, j] + Rv[i, 2] * R[2, j]
+            tc = _times(Rv, t) + tv
             uv = np.empty((vertices.shape[0], 2))
             for k in range(vertices.shape[0]):
-                q = Rc @ vertices[k] + tc
-                z = max(q[2], 1e-6)
-                uv[k, 0] = K_small[v, 0, 0] * q[0] / z + K_small[v, 0, 2]
-                uv[k, 1] = K_small[v, 1, 1] * q[1] / z + K_small[v, 1, 2]
-            eye = np.ascontiguousarray(R.T) @ (-(np.ascontiguousarray(Rv.T) @ tv) - t)  # the camera, tool frame
+                p0, p1, p2 = vertices[k, 0], vertices[k, 1], vertices[k, 2]
+                z = max(Rc[2, 0] * p0 + Rc[2, 1] * p1 + Rc[2, 2] * p2 + tc[2], 1e-6)
+                uv[k, 0] = K_small[v, 0, 0] * (Rc[0, 0] * p0 + Rc[0, 1] * p1 + Rc[0, 2] * p2 + tc[0]) / z \
+                    + K_small[v, 0, 2]
+                uv[k, 1] = K_small[v, 1, 1] * (Rc[1, 0] * p0 + Rc[1, 1] * p1 + Rc[1, 2] * p2 + tc[1]) / z \
+                    + K_small[v, 1, 2]
+            eye = _times_transposed(R, -_times_transposed(Rv, tv) - t)  # the camera, tool frame
             front = np.empty(faces.shape[0], np.bool_)
             for f in range(faces.shape[0]):
                 front[f] = (face_normals[f, 0] * (eye[0] - face_centres[f, 0]) + face_normals[f, 1]
@@ -246,7 +270,7 @@ def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.nda
                         m00 += 1.0
                         m10 += x0 + j
                         m01 += y0 + i
-            q = Rv @ centre + tv
+            q = _times(Rv, centre) + tv
             centre_px[v, 0] = K_small[v, 0, 0] * q[0] / q[2] + K_small[v, 0, 2]
             centre_px[v, 1] = K_small[v, 1, 1] * q[1] / q[2] + K_small[v, 1, 2]
             if m00 == 0.0:
@@ -257,9 +281,9 @@ def place_candidates(rotations: np.ndarray, centre: np.ndarray, centroid: np.nda
         shifts = np.zeros((2, 2), np.int64)
         if place and not empty:
             p = _dlt(P, corrected)
-            translations[c] = p - R @ centroid
+            translations[c] = p - _times(R, centroid)
             for v in range(2):
-                q = np.ascontiguousarray(X_CameraTask[v, :3, :3]) @ p + X_CameraTask[v, :3, 3]
+                q = _times(X_CameraTask[v, :3, :3], p) + X_CameraTask[v, :3, 3]
                 shifts[v, 0] = int(np.round(K_small[v, 0, 0] * q[0] / q[2] + K_small[v, 0, 2] - centre_px[v, 0]))
                 shifts[v, 1] = int(np.round(K_small[v, 1, 1] * q[1] / q[2] + K_small[v, 1, 2] - centre_px[v, 1]))
         total = 0.0
