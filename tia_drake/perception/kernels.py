@@ -69,8 +69,9 @@ def raster_box(uv: np.ndarray, faces: np.ndarray, front: np.ndarray, x0: int, y0
                     right = min(right, b)
                 elif b < 0.0:
                     right = left - 1.0
-            for x in range(int(np.ceil(left)), int(np.floor(right)) + 1):
-                fine[y, x] = 1
+            first, last = int(np.ceil(left)), int(np.floor(right))
+            if last >= first:  # a slice, not a loop of byte stores: 1.5x the whole raster
+                fine[y, first:last + 1] = 1
     if n == 1:
         return fine
     out = np.zeros((height, width), np.uint8)
