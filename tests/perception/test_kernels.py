@@ -212,8 +212,9 @@ def test_the_fit_kernels_rotation_vector_inverts_rodrigues_up_to_a_half_turn():
 
 def test_the_silhouette_iou_and_the_fits_reach_counted_in_the_box_are_the_whole_images():
     """silhouette_iou counts in the drawn silhouette's box and ToolTracker._reach dilates there only: both
-    equal the whole-image computation (the silhouette drawn into the image, every pixel counted, dilated)."""
-    from tia_drake.perception.contour_fit import SilhouetteView, silhouette_iou
+    equal the whole-image computation (the silhouette drawn into the image, every pixel counted, dilated); a
+    SilhouetteView whose mask is cut to its `box` gives the same IoU and outline as one without the box."""
+    from tia_drake.perception.contour_fit import SilhouetteView, _outline, silhouette_iou
     from tia_drake.perception.tool_model import load_tool_model
     from tia_drake.perception.tool_tracking import ToolTracker
 
@@ -233,6 +234,14 @@ def test_the_silhouette_iou_and_the_fits_reach_counted_in_the_box_are_the_whole_
         assert silhouette_iou(model, X_TaskTool, SilhouetteView(K, X_TaskCamera, mask, occluder)) == whole
         reach = cv2.dilate(drawn.astype(np.uint8), tracker.roi) > 0
         np.testing.assert_array_equal(tracker._reach(X_TaskTool, K, X_TaskCamera, (480, 640)), reach)
+        # a mask cut to a box that says so is counted and outlined there alone, to the same numbers
+        cut = np.zeros_like(mask)
+        cut[100:300, 150:500] = mask[100:300, 150:500]
+        whole_view = SilhouetteView(K, X_TaskCamera, cut, occluder, contrast=rng.random((480, 640)))
+        boxed = SilhouetteView(K, X_TaskCamera, cut, occluder, whole_view.contrast, box=(150, 100, 500, 300))
+        assert silhouette_iou(model, X_TaskTool, boxed) == silhouette_iou(model, X_TaskTool, whole_view)
+        for a, b in zip(_outline(boxed), _outline(whole_view)):
+            np.testing.assert_array_equal(a, b)
 
 
 def test_the_contour_fits_rim_is_drawn_again_only_once_the_silhouette_moved_past_its_staleness():

@@ -34,6 +34,16 @@ class SilhouetteView:
     # (H, W) float or None: how far each pixel's colour is from the background's; a pixel the tool only
     # partly covers differs in proportion to its cover, which places the edge within the outline's pixels
     contrast: np.ndarray | None = None
+    # (x0, y0, x1, y1) or None: tool_mask holds no pixel outside this box, so its outline and counts are
+    # worked out in it (a fit's mask is cut to its reach: a whole-image pass per fit cost a fifth of the fit)
+    box: tuple[int, int, int, int] | None = None
+
+    def cut(self) -> tuple[slice, slice]:
+        """The rows and columns of `box` (the whole image where there is none)."""
+        if self.box is None:
+            return slice(None), slice(None)
+        x0, y0, x1, y1 = self.box
+        return slice(y0, y1), slice(x0, x1)
 
 
 @dataclass(frozen=True)
@@ -49,7 +59,9 @@ def _outline(view: SilhouetteView, margin: int = 2, pad: int = 8) -> tuple[np.nd
     (M, 2) unit normals pointing out of the mask. Worked out in the mask's bounding box grown by `pad`
     pixels, more than the filters below reach."""
     h, w = view.tool_mask.shape
-    bx, by, bw, bh = cv2.boundingRect(view.tool_mask.astype(np.uint8))
+    rows, columns = view.cut()
+    bx, by, bw, bh = cv2.boundingRect(view.tool_mask[rows, columns].astype(np.uint8))
+    bx, by = bx + (columns.start or 0), by + (rows.start or 0)
     if bw == 0:
         return np.zeros((0, 2)), np.zeros((0, 2))
     x0, y0, x1, y1 = max(bx - pad, 0), max(by - pad, 0), min(bx + bw + pad, w), min(by + bh + pad, h)
@@ -90,11 +102,11 @@ def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteVie
     drawn = drawn_box(model, X_CameraTool, view.K, view.tool_mask.shape)
     if drawn is None:  # nothing drawn: no pixel in common
         return 0.0
-    seen = ~view.occluder_mask
-    mask = np.count_nonzero(view.tool_mask & seen)
+    rows, columns = view.cut()
+    mask = np.count_nonzero(view.tool_mask[rows, columns] & ~view.occluder_mask[rows, columns])
     box, x0, y0 = drawn
     cut = (slice(y0, y0 + box.shape[0]), slice(x0, x0 + box.shape[1]))
-    inside = box.astype(bool) & seen[cut]
+    inside = box.astype(bool) & ~view.occluder_mask[cut]
     both = np.count_nonzero(inside & view.tool_mask[cut])
     union = np.count_nonzero(inside) + mask - both
     return float(both / union) if union else 0.0
@@ -126,7 +138,8 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
                  grip: np.ndarray | None = None, grip_weight: int = 20, nearest=None,
                  prior_pairs: float = 0.0, anchor: np.ndarray | None = None,
                  settle: tuple[float, float] = (1e-5, 5e-6), coarse: tuple[float, float] = (0.0, 0.0),
-                 coarse_stride: int = 1, steps: int = 3, rim_stale_px: float = 0.0) -> ContourFit:
+                 coarse_stride: int = 1, steps: int = 3, rim_stale_px: float = 0.0,
+                 occluders: np.ndarray | None = None) -> ContourFit:
     """The fitted pose from X_TaskTool. `grip`, a tool-frame point the hand holds (the occluder): where it
     projects outside the hand mask it is pulled to the nearest hand pixel, as `grip_weight` outline pairs.
     `nearest`: per view nearest_occluder_pixel of it (or nearest_maps of those), where the caller has it already
@@ -139,7 +152,8 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
     jittering). `coarse_stride`: that phase pairs every such outline pixel, and contour points that much
     further apart (fit_kernel.icp); `steps`, the Gauss-Newton steps per pairing; `rim_stale_px`, how far (pixels)
     the drawn silhouette may move before the outline that tells contour points on it from those behind it is drawn
-    again (0: every pairing)."""
+    again (0: every pairing). `occluders`: the views' occluder masks stacked [V, H, W] bool, where the caller has
+    them already (every fit of a frame shares them)."""
     outlines = [_outline(v) for v in views]
     if grip is None:
         nearest = np.full((len(views), 1, 1, 2), -1, np.int32)
@@ -156,7 +170,8 @@ def fit_contours(model: MeshModel, views: list[SilhouetteView], X_TaskTool: np.n
     starts = np.cumsum([0] + [len(points) for points, _ in outlines])
     outline = np.ascontiguousarray(np.concatenate([points for points, _ in outlines]).reshape(-1, 2), float)
     across = np.ascontiguousarray(np.concatenate([normals for _, normals in outlines]).reshape(-1, 2), float)
-    occluders = np.stack([v.occluder_mask.astype(bool) for v in views])
+    if occluders is None:
+        occluders = np.stack([v.occluder_mask.astype(bool) for v in views])
     maps = nearest if isinstance(nearest, np.ndarray) else nearest_maps(nearest, occluders.shape[1:])
     X, rms, inliers = icp(X, X0, np.zeros(6) if weights is None else weights, model.vertices, model.faces,
                           model.edges, model.edge_faces, model.face_normals, model.face_centres, model.centroid,

@@ -112,6 +112,7 @@ class ToolTracker(GlobalSearch):
         self.settle, self.coarse = (c.settle_rad, c.settle_m), (c.coarse_rad, c.coarse_m)
         self.rebackground_px = c.rebackground_px
         self._nearest = None  # (hand masks, their nearest-hand-pixel maps) of the frame last fitted
+        self._hidden = None  # (hand and other masks, what hides the tool per view, stacked) of the frame last fitted
         self._remembered = None  # while fits_remembered: {(start, anchor): (X, IoU)} of this frame's evidence
 
     # -- evidence and fits ----------------------------------------------------------------
@@ -127,17 +128,24 @@ class ToolTracker(GlobalSearch):
         """bool [H, W]: the pixels within roi_px (a square) of the tool's silhouette at X_TaskTool, dilated in
         the silhouette's box grown by that much only (nothing outside it is reached)."""
         out = np.zeros(shape, bool)
+        reached = self._reach_box(X_TaskTool, K, X_TaskCamera, shape)
+        if reached is not None:
+            grown, (x0, y0, x1, y1) = reached
+            out[y0:y1, x0:x1] = grown
+        return out
+
+    def _reach_box(self, X_TaskTool, K, X_TaskCamera, shape) -> tuple[np.ndarray, tuple] | None:
+        """_reach within its box: (bool [y1 - y0, x1 - x0], (x0, y0, x1, y1)); None where nothing is reached."""
         drawn = drawn_box(self.model, np.linalg.inv(X_TaskCamera) @ X_TaskTool, K, shape)
         if drawn is None:
-            return out
+            return None
         box, x0, y0 = drawn
         r, (h, w) = self.config.roi_px, shape
         top, left = max(y0 - r, 0), max(x0 - r, 0)
         bottom, right = min(y0 + box.shape[0] + r, h), min(x0 + box.shape[1] + r, w)
         grown = np.zeros((bottom - top, right - left), np.uint8)
         grown[y0 - top:y0 - top + box.shape[0], x0 - left:x0 - left + box.shape[1]] = box
-        out[top:bottom, left:right] = cv2.dilate(grown, self.roi) > 0
-        return out
+        return cv2.dilate(grown, self.roi) > 0, (left, top, right, bottom)
 
     def _better_neighbour(self, ious, status, t, step) -> bool:
         """Whether frame t's neighbour before it in a sweep (t - step) fitted better than t by `sweep_gain`."""
@@ -186,14 +194,20 @@ class ToolTracker(GlobalSearch):
         the bottle) the pose keeps the neighbour's. Not to a constant-velocity start: its extrapolation of
         what the outline cannot see is noise doubled. Returns (X, mean IoU)."""
         views = []
-        hidden = hands if others is None else [h | o for h, o in zip(hands, others)]
+        hidden, occluders = self._occluders(hands, others)
+        shape = hands[0].shape
         for K, X_TC, colour, occluder, contrast in zip(Ks, X_TaskCameras, colours, hidden, contrasts):
-            roi = self._reach(X0, K, X_TC, hands[0].shape)
-            views.append(SilhouetteView(K, X_TC, colour & roi, occluder, contrast))
+            mask, box = np.zeros(shape, bool), (0, 0, 0, 0)
+            reached = self._reach_box(X0, K, X_TC, shape)
+            if reached is not None:  # the colours cut to the reach in its box only
+                roi, box = reached
+                cut = (slice(box[1], box[3]), slice(box[0], box[2]))
+                mask[cut] = colour[cut] & roi
+            views.append(SilhouetteView(K, X_TC, mask, occluder, contrast, box))
         c = self.config
         options = dict(settle=self.settle, coarse=self.coarse, coarse_stride=c.coarse_stride,
                        steps=c.gauss_newton_steps, spacing=c.contour_spacing_m, anchor=anchor,
-                       rim_stale_px=c.rim_stale_px,
+                       rim_stale_px=c.rim_stale_px, occluders=occluders,
                        prior_pairs=0.0 if anchor is None else self.prior_pairs)
         if self.held is not None:
             # the hand's nearest-pixel map, once per hand mask (a frame's fits all share it)
@@ -203,6 +217,16 @@ class ToolTracker(GlobalSearch):
                                                            hands[0].shape))
             options.update(grip=self.held[0], nearest=self._nearest[1])
         return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, **options))
+
+    def _occluders(self, hands, others) -> tuple[list, np.ndarray]:
+        """Per view what hides the tool (the hand, and `others` where given) and those masks stacked [V, H, W], kept
+        while the same masks come in (a frame's fits all share them)."""
+        key = [*hands, *(others or ())]
+        if self._hidden is None or len(self._hidden[0]) != len(key) or any(a is not b for a, b in
+                                                                          zip(self._hidden[0], key)):
+            hidden = list(hands) if others is None else [h | o for h, o in zip(hands, others)]
+            self._hidden = (key, hidden, np.stack([m.astype(bool) for m in hidden]))
+        return self._hidden[1], self._hidden[2]
 
     # -- global initialisation ----------------------------------------------------------------
     def half_turn_choice(self, fit, other, hands, Ks, X_TaskCameras):
