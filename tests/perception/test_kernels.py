@@ -1,6 +1,8 @@
 """The tracker's compiled kernels against independent computations: OpenCV's polygon fill, scipy's KD-tree,
 a finite-difference Jacobian, and the silhouette IoU the tracker scores with."""
 
+from pathlib import Path
+
 import cv2
 import numpy as np
 from scipy.spatial import cKDTree
@@ -275,3 +277,25 @@ def test_the_contour_fits_rim_is_drawn_again_only_once_the_silhouette_moved_past
     assert not np.array_equal(kept[1], drawn_at)
     fresh, _ = contour(moved, rims_for(1, 480, 640, len(model.vertices), 1.0))
     np.testing.assert_array_equal(again, fresh)
+
+
+def test_the_kernel_caches_are_dropped_together_when_any_kernel_file_changes(tmp_path):
+    """perception.drop_stale_kernel_caches: a cached kernel whose callee's file changed is deleted (numba itself
+    checks only the kernel's own file), kept while nothing changed; and every module of the package that caches
+    numba kernels is one it watches."""
+    from tia_drake import perception
+    from tia_drake.perception import KERNEL_FILES, drop_stale_kernel_caches
+
+    package = Path(perception.__file__).parent
+    cached = sorted(p.name for p in package.glob("*.py") if "cache=True" in p.read_text())
+    assert cached == sorted(KERNEL_FILES)
+    for name in KERNEL_FILES:
+        (tmp_path / name).write_text(f"# {name}\n")
+    (tmp_path / "__pycache__").mkdir()
+    kernel = tmp_path / "__pycache__" / "fit_kernel.icp-155.py311.1.nbc"
+    kernel.write_bytes(b"compiled")
+    assert drop_stale_kernel_caches(tmp_path) and not kernel.exists()  # no digest yet: dropped
+    kernel.write_bytes(b"compiled")
+    assert not drop_stale_kernel_caches(tmp_path) and kernel.exists()  # nothing changed: kept
+    (tmp_path / "kernels.py").write_text("# kernels.py, edited\n")
+    assert drop_stale_kernel_caches(tmp_path) and not kernel.exists()  # a callee's file changed: dropped

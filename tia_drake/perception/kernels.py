@@ -103,7 +103,12 @@ def raster_box(uv: np.ndarray, faces: np.ndarray, front: np.ndarray, x0: int, y0
     return out
 
 
-@numba.njit(cache=True, nogil=True)
+# reassociation lets LLVM vectorise the sums over pairs (1.5-1.9x on the normal equations); no nan or inf
+# assumptions, so a degenerate pair still gives what it gave
+SUMS_FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
+
+
+@numba.njit(cache=True, nogil=True, fastmath=SUMS_FASTMATH)
 def normal_equations(points: np.ndarray, targets: np.ndarray, normals: np.ndarray, view: np.ndarray,
                      X: np.ndarray, X_CameraTask: np.ndarray, K: np.ndarray, centre: np.ndarray, scale_px: float,
                      slide: float):
@@ -111,14 +116,16 @@ def normal_equations(points: np.ndarray, targets: np.ndarray, normals: np.ndarra
     [rotation vector about the task-frame point `centre`, translation] (task frame). Pair k pairs the
     tool-frame point `points[k]` with the outline pixel `targets[k]` of view `view[k]` (its out-of-mask
     normal `normals[k]`): its residual is the pixel offset across the outline and `slide` times the offset
-    along it. X_CameraTask [V, 4, 4] and K [V, 3, 3] per view; the pairs of a view come in one run."""
+    along it. X_CameraTask [V, 4, 4] and K [V, 3, 3] per view; the pairs of a view come in one run. Each
+    residual's Jacobian row goes into a column of J first and the sums are taken over those (_weighted_sums)."""
     n = points.shape[0]
-    H = np.zeros((6, 6))
-    g = np.zeros(6)
+    parts = 2 if slide != 0.0 else 1
+    J = np.empty((6, n * parts))  # a residual a column: the sums then run along contiguous rows
+    residual = np.empty(n * parts)
+    weight = np.empty(n * parts)
     across_all = np.empty(n)
-    row = np.empty(6)
     inverse_scale2 = 1.0 / (scale_px * scale_px)
-    first = 0
+    first, m = 0, 0
     while first < n:  # a view's run of pairs, with its camera's numbers held outside the loop over them
         v = view[first]
         last = first
@@ -149,25 +156,44 @@ def normal_equations(points: np.ndarray, targets: np.ndarray, normals: np.ndarra
             fz, gz = fx / z, fy / z
             du0, du1, du2 = fz * (C[0, 0] - u * C[2, 0]), fz * (C[0, 1] - u * C[2, 1]), fz * (C[0, 2] - u * C[2, 2])
             dv0, dv1, dv2 = gz * (C[1, 0] - w_ * C[2, 0]), gz * (C[1, 1] - w_ * C[2, 1]), gz * (C[1, 2] - w_ * C[2, 2])
-            for part in range(2 if slide != 0.0 else 1):
-                if part == 0:  # the offset across the outline
-                    a0, a1, a2, r = nx * du0 + ny * dv0, nx * du1 + ny * dv1, nx * du2 + ny * dv2, across
-                else:  # along it
-                    a0, a1, a2 = (slide * (nx * dv0 - ny * du0), slide * (nx * dv1 - ny * du1),
-                                  slide * (nx * dv2 - ny * du2))
-                    r = along
-                row[0], row[1], row[2] = d1 * a2 - d2 * a1, d2 * a0 - d0 * a2, d0 * a1 - d1 * a0
-                row[3], row[4], row[5] = a0, a1, a2
-                for i in range(6):
-                    weighted = w * row[i]
-                    g[i] += weighted * r
-                    for j in range(i, 6):
-                        H[i, j] += weighted * row[j]
+            # the offset across the outline, then (point to point) along it
+            _row(J, m, d0, d1, d2, nx * du0 + ny * dv0, nx * du1 + ny * dv1, nx * du2 + ny * dv2)
+            residual[m], weight[m] = across, w
+            m += 1
+            if parts == 2:
+                _row(J, m, d0, d1, d2, slide * (nx * dv0 - ny * du0), slide * (nx * dv1 - ny * du1),
+                     slide * (nx * dv2 - ny * du2))
+                residual[m], weight[m] = along, w
+                m += 1
         first = last
-    for i in range(6):
-        for j in range(i):
-            H[i, j] = H[j, i]
+    H, g = _weighted_sums(J, residual, weight)
     return H, g, across_all
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _row(J: np.ndarray, m: int, d0: float, d1: float, d2: float, a0: float, a1: float, a2: float) -> None:
+    """Column m of J: a residual's derivative by the rotation about the centre (the offset d crossed with its
+    derivative by a point's move, a) and by the translation (a)."""
+    J[0, m], J[1, m], J[2, m] = d1 * a2 - d2 * a1, d2 * a0 - d0 * a2, d0 * a1 - d1 * a0
+    J[3, m], J[4, m], J[5, m] = a0, a1, a2
+
+
+@numba.njit(cache=True, nogil=True, fastmath=SUMS_FASTMATH)
+def _weighted_sums(J: np.ndarray, residual: np.ndarray, weight: np.ndarray):
+    """(H = J W J^T [6, 6], g = J W r [6]) for J [6, m], W = diag(weight)."""
+    H = np.zeros((6, 6))
+    g = np.zeros(6)
+    for i in range(6):
+        gi = 0.0
+        for k in range(J.shape[1]):
+            gi += weight[k] * J[i, k] * residual[k]
+        g[i] = gi
+        for j in range(i, 6):
+            s = 0.0
+            for k in range(J.shape[1]):
+                s += weight[k] * J[i, k] * J[j, k]
+            H[i, j] = H[j, i] = s
+    return H, g
 
 
 @numba.njit(cache=True, nogil=True)
