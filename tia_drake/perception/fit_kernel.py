@@ -81,6 +81,16 @@ def _offset(X: np.ndarray, X0: np.ndarray, centre_T: np.ndarray) -> np.ndarray:
     return out
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pair(view, points, targets, directions, n, v, P, i, line, across, j) -> None:
+    """Row n of a round's pairs: contour point P[i] of view v with outline pixel line[j] and its normal across[j],
+    element by element (row slices made about half of a round's cost)."""
+    view[n] = v
+    points[n, 0], points[n, 1], points[n, 2] = P[i, 0], P[i, 1], P[i, 2]
+    targets[n, 0], targets[n, 1] = line[j, 0], line[j, 1]
+    directions[n, 0], directions[n, 1] = across[j, 0], across[j, 1]
+
+
 @numba.njit(cache=True, nogil=True)
 def _round_pairs(X, vertices, faces, edges, edge_faces, face_normals, face_centres, X_CameraTask, K, occluders,
                  outline, normals, starts, reach, spacing, grow, grip, grip_weight, nearest, stride, rims):
@@ -118,13 +128,13 @@ def _round_pairs(X, vertices, faces, edges, edge_faces, face_normals, face_centr
         k, _ = nearest_within(uv, line, reach)
         for i in range(P.shape[0]):
             if k[i] >= 0:
-                view[n], points[n], targets[n], directions[n] = v, P[i], line[k[i]], across[k[i]]
+                _pair(view, points, targets, directions, n, v, P, i, line, across, k[i])
                 n += 1
                 matched += 1
         k2, _ = nearest_within(line, uv, reach)  # the other side: every outline pixel pulls its nearest point
         for i in range(line.shape[0]):
             if k2[i] >= 0:
-                view[n], points[n], targets[n], directions[n] = v, P[k2[i]], line[i], across[i]
+                _pair(view, points, targets, directions, n, v, P, k2[i], line, across, i)
                 n += 1
         if grip_weight > 0 and nearest[v, 0, 0, 0] >= 0:  # the grip, where it projects outside the hand
             q = _moved(X_CameraTask[v], _moved(X, grip))
@@ -137,7 +147,8 @@ def _round_pairs(X, vertices, faces, edges, edge_faces, face_normals, face_centr
                 d = np.sqrt(dx * dx + dy * dy)
                 if d > 2.0:
                     for _ in range(grip_weight):
-                        view[n], points[n] = v, grip
+                        view[n] = v
+                        points[n, 0], points[n, 1], points[n, 2] = grip[0], grip[1], grip[2]
                         targets[n, 0], targets[n, 1] = tx, ty
                         directions[n, 0], directions[n, 1] = dx / d, dy / d
                         n += 1
