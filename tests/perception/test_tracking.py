@@ -71,6 +71,24 @@ def test_the_tracker_recovers_after_a_frame_where_the_hand_hides_the_tool():
         assert mm < 0.003 and deg < 2.0, (t, mm, deg)
 
 
+def test_the_tracking_on_fit_threads_is_the_tracking_one_fit_after_another():
+    """A frame's fits and the search's candidate scores run on `fit_threads` threads: a swing with a hidden frame
+    (searched for after it) comes out the same, pose for pose and IoU for IoU, on one, two and three threads."""
+    model = load_tool_model(MODELS_DIR / "tools" / "hammer")
+    truth = _strike(7)
+    tracks = []
+    for threads in (1, 2, 3):
+        tracker = ToolTracker(model, TrackerConfig(rotations=300, fit_threads=threads))
+        if threads == 1:
+            frames, X_TaskCamera, hands = _filmed(tracker, truth, hidden_frames=(3,))
+        tracks.append(tracker.track(frames, [K, K], X_TaskCamera, hands))
+    assert tracks[0].searches >= 1  # the search ran, its scores in parts on several threads
+    for track in tracks[1:]:
+        np.testing.assert_array_equal(track.X_TaskTool, tracks[0].X_TaskTool)
+        np.testing.assert_array_equal(track.iou, tracks[0].iou)
+        np.testing.assert_array_equal(track.status, tracks[0].status)
+
+
 def test_a_tool_that_jumps_out_of_the_fits_reach_is_found_again_without_a_global_search():
     """A swing whose last two frames are 12 cm further along (the tool turned 9 degrees from frame 7 to 8): the
     fit from the neighbour's pose is lost, and its start placed on the tool's evidence in both views fits it

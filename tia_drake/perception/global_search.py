@@ -46,12 +46,16 @@ class GlobalSearch:
         poses with the tool's centroid at `centre`, as they are."""
         m = self.model
         K_small = np.stack([np.diag([scale, scale, 1.0]) @ K for K in Ks])
-        scores, translations = place_candidates(
-            np.ascontiguousarray(rotations, float), np.asarray(centre, float), m.centroid, m.vertices, m.faces,
-            m.face_normals, m.face_centres, np.stack([np.linalg.inv(X) for X in X_TaskCameras]), K_small,
-            np.stack([projection_matrix(K, X) for K, X in zip(Ks, X_TaskCameras)]),
-            np.zeros((2, 2)) if targets is None else np.asarray(targets, float), np.stack(evidence), np.stack(hidden),
-            scale, 2, DRAWN_GROW, place)  # a coarse score is enough
+        rest = (np.asarray(centre, float), m.centroid, m.vertices, m.faces, m.face_normals, m.face_centres,
+                np.stack([np.linalg.inv(X) for X in X_TaskCameras]), K_small,
+                np.stack([projection_matrix(K, X) for K, X in zip(Ks, X_TaskCameras)]),
+                np.zeros((2, 2)) if targets is None else np.asarray(targets, float), np.stack(evidence),
+                np.stack(hidden), scale, 2, DRAWN_GROW, place)  # a coarse score is enough
+        # each candidate's score is its own: the set is scored in parts on the fit threads (the kernel releases
+        # the GIL), the parts' results the whole set's
+        parts = np.array_split(np.ascontiguousarray(rotations, float), self.threads_for(len(rotations) // 100))
+        scored = self.on_threads(lambda part: place_candidates(part, *rest), parts)
+        scores, translations = np.concatenate([a for a, _ in scored]), np.concatenate([b for _, b in scored])
         poses = np.tile(np.eye(4), (len(rotations), 1, 1))
         poses[:, :3, :3], poses[:, :3, 3] = rotations, translations
         return scores, poses
@@ -131,7 +135,7 @@ class GlobalSearch:
                 continue
             scores, placed = self._placed(group, centre, Ks, X_TaskCameras, targets, shrink, hidden, scale)
             chosen = list(np.argsort(-scores)[:keep]) + ([0] if g == 0 and len(priors) else [])
-            fits += [self._fit(placed[i], contrasts, hands, seen, Ks, X_TaskCameras) for i in dict.fromkeys(chosen)]
+            fits += self.fit_all([placed[i] for i in dict.fromkeys(chosen)], contrasts, hands, seen, Ks, X_TaskCameras)
             if max(f[1] for f in fits) >= self.good_iou:  # the axis-guided search did it; no need for the random set
                 break
         if not fits:
@@ -164,7 +168,7 @@ class GlobalSearch:
         _, placed = self._placed(np.stack([X0[:3, :3] for X0 in starts]), centre, Ks, X_TaskCameras,
                                  _centroids(shrink), shrink, hidden, scale)
         seen = evidence if near is None else near
-        return max((self._fit(X, contrasts, hands, seen, Ks, X_TaskCameras) for X in placed), key=lambda f: f[1])
+        return max(self.fit_all(list(placed), contrasts, hands, seen, Ks, X_TaskCameras), key=lambda f: f[1])
 
     def _apart(self, fits: list) -> list:
         """Of fits (pose, IoU), best first, those not within SAME_M and SAME_DEG of a better one (up to the tool's
@@ -186,8 +190,8 @@ class GlobalSearch:
         centre = transform(fit[0], self.model.centroid[None])[0]
         overlap, _ = self._placed(np.stack([X[:3, :3] for X in turned]), centre, Ks, X_TaskCameras, None, shrink,
                                   hidden, scale, place=False)
-        for i in np.argsort(overlap)[::-1][: self.hop_refits]:
-            X, iou = self._fit(turned[i], contrasts, hands, seen, Ks, X_TaskCameras)
+        chosen = np.argsort(overlap)[::-1][: self.hop_refits]
+        for X, iou in self.fit_all([turned[i] for i in chosen], contrasts, hands, seen, Ks, X_TaskCameras):
             if iou > fit[1]:
                 fit = (X, iou)
         return fit

@@ -25,6 +25,8 @@ holds even for a moving camera.
 """
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 
@@ -82,6 +84,7 @@ class TrackerConfig:
     relocate: bool = True  # a lost fit is first tried from its starts moved onto the tool's seen centre ...
     relocate_iou: float = 0.8  # ... and taken without a global search where one fits this well
     first_sweeps: bool = True  # False: a first tracking that a second follows is not swept (the second is)
+    fit_threads: int = 2  # a frame's independent fits run on this many threads (the fit kernel releases the GIL)
 
 
 class ToolTracker(GlobalSearch):
@@ -114,6 +117,7 @@ class ToolTracker(GlobalSearch):
         self._nearest = None  # (hand masks, their nearest-hand-pixel maps) of the frame last fitted
         self._hidden = None  # (hand and other masks, what hides the tool per view, stacked) of the frame last fitted
         self._remembered = None  # while fits_remembered: {(start, anchor): (X, IoU)} of this frame's evidence
+        self._pool = None  # (process id, the fit threads), made where first needed in that process
 
     # -- evidence and fits ----------------------------------------------------------------
     def _silhouettes(self, X_TaskTool, Ks, X_TaskCameras, shape, scale=1.0, supersample=4):
@@ -184,6 +188,27 @@ class ToolTracker(GlobalSearch):
         if key not in self._remembered:
             self._remembered[key] = self._fit_now(X0, contrasts, hands, colours, Ks, X_TaskCameras, others, anchor)
         return self._remembered[key]
+
+    def fit_all(self, starts, contrasts, hands, colours, Ks, X_TaskCameras, others=None, anchors=None) -> list:
+        """[(X, IoU)]: _fit from each of `starts` (with its anchor of `anchors`), as fitting them one after another
+        gives, on `fit_threads` threads: an episode that a worker has to itself (the last of a `tia process`) then
+        uses the idle core too."""
+        anchors = [None] * len(starts) if anchors is None else anchors
+        jobs = [(X0, contrasts, hands, colours, Ks, X_TaskCameras, others, anchor)
+                for X0, anchor in zip(starts, anchors)]
+        return self.on_threads(lambda job: self._fit(*job), jobs)
+
+    def threads_for(self, parts: int) -> int:
+        """How many of the fit threads `parts` pieces of work can keep busy (at least 1)."""
+        return max(1, min(parts, self.config.fit_threads))
+
+    def on_threads(self, work, items: list) -> list:
+        """[work(item) for item in items], on the fit threads where there are several items and threads."""
+        if len(items) < 2 or self.config.fit_threads < 2:
+            return [work(item) for item in items]
+        if self._pool is None or self._pool[0] != os.getpid():  # a forked copy of a tracker makes its own threads
+            self._pool = (os.getpid(), ThreadPoolExecutor(self.config.fit_threads, thread_name_prefix="tool-fit"))
+        return list(self._pool[1].map(work, items))
 
     def _fit_now(self, X0, contrasts, hands, colours, Ks, X_TaskCameras, others=None, anchor=None):
         """Contour fit from X0 to the masks `colours`, looking only near X0's silhouette; `contrasts`, per

@@ -147,8 +147,11 @@ class TrackingPass:
             tries.append((self.hints.X_TaskTool[t], self.hints.X_TaskTool[t]))
         seen = self.observe(t, 1, [X0 for X0, _ in tries])
         best, best_iou, how = None, -1.0, TRACKED
-        for X0, anchor in tries:
-            X, iou = tr._fit(X0, seen.contrasts, seen.hands, seen.near, self.Ks, cams, seen.others, anchor=anchor)
+        fits = tr.fit_all([X0 for X0, _ in tries], seen.contrasts, seen.hands, seen.near, self.Ks, cams, seen.others,
+                          [anchor for _, anchor in tries]) if self.config.enough_iou >= 1.0 else None
+        for k, (X0, anchor) in enumerate(tries):  # fitted together where no start is taken before the others
+            X, iou = fits[k] if fits is not None else tr._fit(X0, seen.contrasts, seen.hands, seen.near, self.Ks, cams,
+                                                               seen.others, anchor=anchor)
             if iou > best_iou:
                 best, best_iou = X, iou
             if best_iou >= self.config.enough_iou:
@@ -271,9 +274,9 @@ class TrackingPass:
         around = self.starts(t, step)
         candidates = around + ([self.poses[t]] if self.status[t] != LOST else [])
         seen = self.observe(t, step, candidates)
-        for X0 in around:
-            X, iou = tr._fit(X0, seen.contrasts, seen.hands, seen.near, self.Ks, cams, seen.others,
-                             anchor=self.trusted(t - step))
+        fits = tr.fit_all(around, seen.contrasts, seen.hands, seen.near, self.Ks, cams, seen.others,
+                          [self.trusted(t - step)] * len(around))
+        for X, iou in fits:
             if tr.against_hand(X, seen.hands, self.Ks, cams) and not tr.against_hand(self.poses[t], seen.hands,
                                                                                       self.Ks, cams):
                 continue  # a neighbour's half-turned pose does not spread to a frame the hand holds right
