@@ -2,7 +2,8 @@
 
 Runs the stages of tia_drake.perception.pipeline.perceive one by one on recorded episodes and
 prints, per stage, milliseconds per frame pair (median over episodes) and one process's frame pairs per
-second, on one thread of torch, onnxruntime and OpenCV each (as every worker of `tia process --jobs N`);
+second, on one thread of torch, onnxruntime and OpenCV each (as every worker of `tia process --jobs N`) and the
+tool tracker's fits on its `TrackerConfig.fit_threads` threads (as in the workers too);
 then the whole `tia process` (perception and the dataset written, no cache) over the first
 `--process-episodes` episodes with `--jobs` worker processes, its frame pairs per second of wall time, against
 the goal of 10 (more episodes than workers, so that one slow episode does not leave a core idle).
@@ -33,7 +34,7 @@ from tia_drake.perception.pipeline import (
 from tia_drake.perception.segmentation import Appearance
 from tia_drake.perception.task_frame import track_frames
 from tia_drake.perception.tool_model import load_tool_model
-from tia_drake.perception.tool_tracking import ToolTracker
+from tia_drake.perception.tool_tracking import ToolTracker, TrackerConfig
 
 GOAL = 10.0
 
@@ -71,7 +72,7 @@ def main() -> None:
         for name, a, b in zip(stages, [start] + marks[:-1], marks):
             stages[name].append(1000.0 * (b - a) / pairs)
     total = 0.0
-    print(f"{'stage':12} {'ms / frame pair':>16}")
+    print(f"{'stage':12} {'ms / frame pair':>16}   (the tracker's fits on {TrackerConfig().fit_threads} threads)")
     for name, values in stages.items():
         total += statistics.median(values)
         print(f"{name:12} {statistics.median(values):16.1f}")
