@@ -142,8 +142,8 @@ class GlobalSearch:
             return None, 0.0
         # the best few turned: the winner may sit in a wrong basin as deep as the right one's rim
         fits.sort(key=lambda f: -f[1])
-        best, best_iou = max((self._hop(f, contrasts, hands, seen, Ks, X_TaskCameras)
-                              for f in self._apart(fits[:hop_top])), key=lambda f: f[1])
+        best, best_iou = max(self._hops(self._apart(fits[:hop_top]), contrasts, hands, seen, Ks, X_TaskCameras),
+                             key=lambda f: f[1])
         if self.flip_symmetric:
             return best, best_iou
         # a half turn about the handle (a spoon's bowl up or down) changes a silhouette little: where the two
@@ -184,17 +184,26 @@ class GlobalSearch:
         to hop_deg either way), of which the `hop_refits` whose silhouettes best overlap the evidence (at
         half resolution) are refit: a thin part (a pan's handle) moves the outline little, and a pan spun
         10-40 degrees off about its rim's axis has its handle's outline out of the fit's reach."""
+        return self._hops([fit], contrasts, hands, seen, Ks, X_TaskCameras)[0]
+
+    def _hops(self, fits, contrasts, hands, seen, Ks, X_TaskCameras) -> list:
+        """[_hop of each of `fits`], the chosen turns of all of them refit together (on the fit threads)."""
         scale = 0.5
         shrink, hidden = _shrunk(seen, hands, scale)
-        turned = [fit[0] @ hop for hop in self.hops]  # each turned about the tool's centroid, which stays
-        centre = transform(fit[0], self.model.centroid[None])[0]
-        overlap, _ = self._placed(np.stack([X[:3, :3] for X in turned]), centre, Ks, X_TaskCameras, None, shrink,
-                                  hidden, scale, place=False)
-        chosen = np.argsort(overlap)[::-1][: self.hop_refits]
-        for X, iou in self.fit_all([turned[i] for i in chosen], contrasts, hands, seen, Ks, X_TaskCameras):
-            if iou > fit[1]:
-                fit = (X, iou)
-        return fit
+        starts, owners = [], []
+        for k, fit in enumerate(fits):
+            turned = [fit[0] @ hop for hop in self.hops]  # each turned about the tool's centroid, which stays
+            centre = transform(fit[0], self.model.centroid[None])[0]
+            overlap, _ = self._placed(np.stack([X[:3, :3] for X in turned]), centre, Ks, X_TaskCameras, None, shrink,
+                                      hidden, scale, place=False)
+            for i in np.argsort(overlap)[::-1][: self.hop_refits]:
+                starts.append(turned[i])
+                owners.append(k)
+        best = list(fits)
+        for k, (X, iou) in zip(owners, self.fit_all(starts, contrasts, hands, seen, Ks, X_TaskCameras)):
+            if iou > best[k][1]:
+                best[k] = (X, iou)
+        return best
 
 
 def _same(error: tuple[float, float]) -> bool:

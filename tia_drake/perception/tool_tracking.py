@@ -323,11 +323,11 @@ class ToolTracker(GlobalSearch):
         # colours that the scene lacks covers it: a tool held still for most of the video (a pan before and
         # after the flip, a scanned hammer's blue handle) is not taken for background; where that leaves
         # under a tenth of the frames, over those without the hand; then over all
-        plain = [background(f, m) for f, m in zip(frames, hand_masks)]
+        # (the views' medians side by side on the fit threads: the median kernel releases the GIL)
+        plain = self.on_threads(lambda fm: background(*fm), list(zip(frames, hand_masks)))
         table = self.evidence.distinct_table(plain)
         coloured = [None if table is None else np.stack([lookup(table, im) for im in f]) for f in frames]
-        stills = [p if c is None else background(f, m | c, m, least=0.1, known=(p, unchanged_by(c, m, True)))
-                  for f, m, c, p in zip(frames, hand_masks, coloured, plain)]
+        stills = self.on_threads(lambda view: _still(*view), list(zip(frames, hand_masks, coloured, plain)))
         unknown = self.evidence.unknown_background(frames, hand_masks, plain)
         own = self.evidence.own_table(plain)
         first = TrackingPass(self, frames, Ks, X_TaskCamera, hand_masks, stills, unknown, own)
@@ -338,9 +338,8 @@ class ToolTracker(GlobalSearch):
         if not self.rebackground_px:
             return track
         covered = self.covered(track, Ks, X_TaskCamera, hand_masks[0].shape[1:])
-        again = [background(f, m | k, m, least=0.1, known=(s, unchanged_by(k, m, True))) if c is None
-                 else background(f, m | k | c, m | k, m, least=0.1, known=(s, unchanged_by(k, m, False)))
-                 for f, m, k, c, s in zip(frames, hand_masks, covered, coloured, stills)]
+        again = self.on_threads(lambda view: _still_again(*view),
+                                list(zip(frames, hand_masks, covered, coloured, stills)))
         if max(np.count_nonzero(channel_difference(a, s) > CHANGED_LEVELS)
                for a, s in zip(again, stills)) < self.rebackground_px:
             if not self.config.first_sweeps:  # not tracked again after all: this tracking is the one
@@ -377,6 +376,23 @@ class ToolTracker(GlobalSearch):
         tracking.forward(progress)
         tracking.sweeps()
         return tracking.result()
+
+
+def _still(frames, hands, coloured, plain) -> np.ndarray:
+    """A view's background without the hand nor the tool's distinct colours (`coloured`, None: it has none, and
+    the hand-free `plain` is it), where a tenth of the frames leave a pixel free (ToolTracker.track)."""
+    if coloured is None:
+        return plain
+    return background(frames, hands | coloured, hands, least=0.1, known=(plain, unchanged_by(coloured, hands, True)))
+
+
+def _still_again(frames, hands, covered, coloured, still) -> np.ndarray:
+    """_still without the tracked tool's silhouettes (`covered`) too: the background the episode is tracked
+    again against where it differs from `still` (ToolTracker.track)."""
+    if coloured is None:
+        return background(frames, hands | covered, hands, least=0.1, known=(still, unchanged_by(covered, hands, True)))
+    return background(frames, hands | covered | coloured, hands | covered, hands, least=0.1,
+                      known=(still, unchanged_by(covered, hands, False)))
 
 
 def _as_pair(fit) -> tuple[np.ndarray, float]:
