@@ -9,7 +9,8 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from tia_drake import MODELS_DIR
-from tia_drake.perception.kernels import nearest_within, normal_equations, place_candidates, raster_box
+from tia_drake.perception.kernels import nearest_within, normal_equations, raster_box
+from tia_drake.perception.search_kernel import place_candidates
 from tia_drake.perception.silhouette import DRAWN_GROW, MeshModel, project, render_silhouette, transform
 from tia_drake.perception.stereo import projection_matrix
 from tia_drake.perception.tool_model import load_tool_mesh
@@ -213,7 +214,7 @@ def test_the_fit_kernels_rotation_vector_inverts_rodrigues_up_to_a_half_turn():
 
 
 def test_the_silhouette_iou_and_the_fits_reach_counted_in_the_box_are_the_whole_images():
-    """silhouette_iou counts in the drawn silhouette's box and ToolTracker._reach dilates there only: both
+    """silhouette_iou counts in the drawn silhouette's box and ToolTracker._reach_box dilates there only: both
     equal the whole-image computation (the silhouette drawn into the image, every pixel counted, dilated); a
     SilhouetteView whose mask is cut to its `box` gives the same IoU and outline as one without the box."""
     from tia_drake.perception.contour_fit import SilhouetteView, _outline, silhouette_iou
@@ -235,7 +236,11 @@ def test_the_silhouette_iou_and_the_fits_reach_counted_in_the_box_are_the_whole_
         whole = np.count_nonzero(drawn & mask & seen) / union if union else 0.0
         assert silhouette_iou(model, X_TaskTool, SilhouetteView(K, X_TaskCamera, mask, occluder)) == whole
         reach = cv2.dilate(drawn.astype(np.uint8), tracker.roi) > 0
-        np.testing.assert_array_equal(tracker._reach(X_TaskTool, K, X_TaskCamera, (480, 640)), reach)
+        found, reached = np.zeros_like(reach), tracker._reach_box(X_TaskTool, K, X_TaskCamera, (480, 640))
+        if reached is not None:  # None: the silhouette is outside the image, and nothing is reached
+            grown, (x0, y0, x1, y1) = reached
+            found[y0:y1, x0:x1] = grown
+        np.testing.assert_array_equal(found, reach)
         # a mask cut to a box that says so is counted and outlined there alone, to the same numbers
         cut = np.zeros_like(mask)
         cut[100:300, 150:500] = mask[100:300, 150:500]

@@ -10,7 +10,8 @@ import hashlib
 import os
 from pathlib import Path
 
-KERNEL_FILES = ("kernels.py", "fit_kernel.py", "image_kernels.py")  # every module here with cached numba kernels
+# every module here with cached numba kernels
+KERNEL_FILES = ("kernels.py", "fit_kernel.py", "image_kernels.py", "search_kernel.py")
 
 
 def drop_stale_kernel_caches(folder: Path = Path(__file__).parent) -> bool:

@@ -12,8 +12,8 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from tia_drake.perception.kernels import place_candidates
 from tia_drake.perception.poses import pose_error
+from tia_drake.perception.search_kernel import place_candidates
 from tia_drake.perception.silhouette import DRAWN_GROW, transform
 from tia_drake.perception.stereo import projection_matrix, triangulate
 

@@ -128,18 +128,10 @@ class ToolTracker(GlobalSearch):
                                          supersample).astype(bool))
         return out
 
-    def _reach(self, X_TaskTool, K, X_TaskCamera, shape) -> np.ndarray:
-        """bool [H, W]: the pixels within roi_px (a square) of the tool's silhouette at X_TaskTool, dilated in
-        the silhouette's box grown by that much only (nothing outside it is reached)."""
-        out = np.zeros(shape, bool)
-        reached = self._reach_box(X_TaskTool, K, X_TaskCamera, shape)
-        if reached is not None:
-            grown, (x0, y0, x1, y1) = reached
-            out[y0:y1, x0:x1] = grown
-        return out
-
     def _reach_box(self, X_TaskTool, K, X_TaskCamera, shape) -> tuple[np.ndarray, tuple] | None:
-        """_reach within its box: (bool [y1 - y0, x1 - x0], (x0, y0, x1, y1)); None where nothing is reached."""
+        """(bool [y1 - y0, x1 - x0], (x0, y0, x1, y1)): the pixels within roi_px (a square) of the tool's silhouette
+        at X_TaskTool, in the silhouette's box grown by that much (nothing outside it is reached); None where the
+        silhouette is outside the image."""
         drawn = drawn_box(self.model, np.linalg.inv(X_TaskCamera) @ X_TaskTool, K, shape)
         if drawn is None:
             return None

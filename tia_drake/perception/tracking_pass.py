@@ -147,11 +147,12 @@ class TrackingPass:
             tries.append((self.hints.X_TaskTool[t], self.hints.X_TaskTool[t]))
         seen = self.observe(t, 1, [X0 for X0, _ in tries])
         best, best_iou, how = None, -1.0, TRACKED
+        # fitted together where no start is taken before the others, else one at a time until one is
         fits = tr.fit_all([X0 for X0, _ in tries], seen.contrasts, seen.hands, seen.near, self.Ks, cams, seen.others,
-                          [anchor for _, anchor in tries]) if self.config.enough_iou >= 1.0 else None
-        for k, (X0, anchor) in enumerate(tries):  # fitted together where no start is taken before the others
-            X, iou = fits[k] if fits is not None else tr._fit(X0, seen.contrasts, seen.hands, seen.near, self.Ks, cams,
-                                                               seen.others, anchor=anchor)
+                          [anchor for _, anchor in tries]) if self.config.enough_iou >= 1.0 else (
+            tr._fit(X0, seen.contrasts, seen.hands, seen.near, self.Ks, cams, seen.others, anchor=anchor)
+            for X0, anchor in tries)
+        for X, iou in fits:
             if iou > best_iou:
                 best, best_iou = X, iou
             if best_iou >= self.config.enough_iou:
