@@ -52,8 +52,9 @@ def test_a_broken_checkpoint_is_named(tmp_path):
         load_hand_net(tmp_path / "net")
 
 
-def _blob_recordings(root, episodes: int = 3, frames: int = 6, size=(96, 128)):
-    """Recordings of a skin-and-sleeve bar moving across a grey table: videos, meta.json, ground-truth masks."""
+def _blob_recordings(root, episodes: int = 3, frames: int = 6, size=(96, 128), tool: bool = False):
+    """Recordings of a skin-and-sleeve bar moving across a grey table: videos, meta.json, ground-truth masks;
+    `tool`: a steel bar held out of the skin's right side, in the masks too."""
     import cv2
 
     h, w = size
@@ -61,6 +62,7 @@ def _blob_recordings(root, episodes: int = 3, frames: int = 6, size=(96, 128)):
         folder = root / f"episode_{e:04d}"
         folder.mkdir(parents=True)
         masks = np.zeros((2, frames, h, w), bool)
+        tools = np.zeros((2, frames, h, w), bool)
         for v in range(2):
             out = cv2.VideoWriter(str(folder / f"view{v}.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 10, (w, h))
             for t in range(frames):
@@ -69,12 +71,34 @@ def _blob_recordings(root, episodes: int = 3, frames: int = 6, size=(96, 128)):
                 image[30:60, x:x + 20] = (200, 160, 130)  # skin, RGB
                 image[38:52, :x] = (40, 90, 60)  # the sleeve runs out of the image
                 masks[v, t] = np.any(image != 120, axis=-1)
+                if tool:
+                    image[42:48, x + 20:x + 50] = (170, 170, 175)
+                    tools[v, t] = np.any(image != 120, axis=-1) & ~masks[v, t]
                 out.write(image[..., ::-1].copy())
             out.release()
         (folder / "meta.json").write_text(json.dumps({"seed": 5000 + e, "hand": {"skin_rgb": [0.78, 0.63, 0.51],
                                                                              "sleeve_rgb": [0.16, 0.35, 0.24]}}))
-        np.savez(folder / "ground_truth.npz", hand_mask=masks)
+        np.savez(folder / "ground_truth.npz", hand_mask=masks, **({"tool_mask": tools} if tool else {}))
     return root
+
+
+def test_the_hands_pixels_beside_the_tool_are_marked_for_the_loss(tmp_path):
+    from scipy.ndimage import distance_transform_edt
+
+    from tia_drake.perception.train_hand_net import BESIDE_TOOL_PX, load_examples, train
+
+    demos = _blob_recordings(tmp_path / "demos", tool=True)
+    truth = np.load(demos / "episode_0000" / "ground_truth.npz")
+    for v, (_, hand, _, beside) in enumerate(load_examples(demos / "episode_0000", every=1)):
+        assert np.array_equal(hand, truth["hand_mask"][v])
+        for t in range(len(hand)):
+            to_tool = distance_transform_edt(~truth["tool_mask"][v, t])  # px from each pixel to the tool
+            assert beside[t].any() and not (beside[t] & ~hand[t]).any()
+            assert (beside[t] >= (hand[t] & (to_tool <= BESIDE_TOOL_PX - 1))).all()
+            assert not (beside[t] & (to_tool > BESIDE_TOOL_PX + 0.5)).any()
+    summary = train([demos], tmp_path / "weighted", steps=2, batch=2, crop=64, quiet=True, beside_tool=4.0)
+    saved = json.loads((tmp_path / "weighted" / "config.json").read_text())
+    assert saved["beside_tool"] == summary["beside_tool"] == 4.0
 
 
 def test_a_fine_tune_starts_from_the_given_weights_and_says_so(tmp_path):

@@ -71,6 +71,49 @@ def test_the_tracker_recovers_after_a_frame_where_the_hand_hides_the_tool():
         assert mm < 0.003 and deg < 2.0, (t, mm, deg)
 
 
+def test_the_share_of_a_silhouette_on_its_evidence_is_counted_where_nothing_hides_the_tool():
+    """ToolTracker.on_evidence against masks drawn independently (render_silhouette): view 0's evidence is the
+    whole silhouette and more, view 1's only the silhouette's left half, and a box hides part of view 1 (its
+    pixels count neither way)."""
+    tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), TrackerConfig(rotations=10))
+    X = _strike(3)[1]
+    sils = [render_silhouette(tracker.model, np.linalg.inv(X_TC) @ X, K, (480, 640)).astype(bool) for X_TC in CAMERAS]
+    near = [cv2.dilate(sils[0].astype(np.uint8), np.ones((9, 9), np.uint8)) > 0, sils[1].copy()]
+    x_mid = int(np.median(np.nonzero(sils[1])[1]))
+    near[1][:, x_mid:] = False
+    hands = [np.zeros((480, 640), bool), np.zeros((480, 640), bool)]
+    ys, xs = np.nonzero(sils[1])
+    hands[1][: int(np.median(ys)), :] = True  # the upper half of the image hides the tool in view 1
+    seen = sils[1] & ~hands[1]
+    expected = (1.0 + np.count_nonzero(seen & near[1]) / np.count_nonzero(seen)) / 2
+    share = tracker.on_evidence(X, hands, near, [K, K], CAMERAS)
+    assert 0.55 < expected < 0.97 and abs(share - expected) < 0.03, (share, expected)
+    assert tracker.on_evidence(X, hands, [np.zeros((480, 640), bool)] * 2, [K, K], CAMERAS) == 0.0
+
+
+def test_a_fit_under_the_lost_iou_that_lies_on_its_evidence_is_not_searched_for():
+    """A swing tracked with a lost IoU over what its first tracking's fits reach: where every fit is said to lie
+    on its evidence (TrackingPass.on_evidence), those under the lost IoU are not searched for (only frames with no
+    start to fit from are); where none is, they are. Both track every frame within 3 mm and 2 degrees."""
+    from tia_drake.perception.tracking_pass import TrackingPass
+
+    truth = _strike(8)
+    runs, on_evidence = {}, TrackingPass.on_evidence
+    for lies_on in (True, False):
+        tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), TrackerConfig(rotations=200))
+        tracker.lost_iou = 0.7
+        frames, X_TaskCamera, hands = _filmed(tracker, truth)
+        try:
+            TrackingPass.on_evidence = lambda self, X, seen, cams: X is not None and lies_on
+            runs[lies_on] = track = tracker.track(frames, [K, K], X_TaskCamera, hands)
+        finally:
+            TrackingPass.on_evidence = on_evidence
+        for t in range(len(truth)):
+            mm, deg = pose_error(track.X_TaskTool[t], truth[t], tracker.model.symmetries)
+            assert mm < 0.003 and deg < 2.0, (lies_on, t, mm, deg)
+    assert runs[True].searches <= runs[False].searches - 3, (runs[True].searches, runs[False].searches)
+
+
 def test_the_tracking_on_fit_threads_is_the_tracking_one_fit_after_another():
     """A frame's fits and the search's candidate scores run on `fit_threads` threads: a swing with a hidden frame
     (searched for after it) comes out the same, pose for pose and IoU for IoU, on one, two and three threads."""

@@ -85,6 +85,9 @@ class TrackerConfig:
     relocate_iou: float = 0.8  # ... and taken without a global search where one fits this well
     first_sweeps: bool = True  # False: a first tracking that a second follows is not swept (the second is)
     fit_threads: int = 2  # a frame's independent fits run on this many threads (the fit kernel releases the GIL)
+    # a fit under lost_iou whose silhouettes lie on evidence by this share (the views' mean) is not lost: what
+    # evidence it leaves uncovered is something else (a strike's blur), which a global search cannot fit better
+    covered_share: float = 0.9
 
 
 class ToolTracker(GlobalSearch):
@@ -234,6 +237,22 @@ class ToolTracker(GlobalSearch):
                                                            hands[0].shape))
             options.update(grip=self.held[0], nearest=self._nearest[1])
         return _as_pair(fit_contours(self.model, views, X0, self.fit_iterations, **options))
+
+    def on_evidence(self, X_TaskTool, hands, near, Ks, X_TaskCameras, others=None) -> float:
+        """The share of pose X's silhouettes, where nothing hides the tool, that lies on the evidence `near`
+        (the mean of the views; 0 for a view where nothing of it is drawn or seen)."""
+        hidden, _ = self._occluders(hands, others)
+        shares = []
+        for K, X_TC, evidence, occluder in zip(Ks, X_TaskCameras, near, hidden):
+            drawn = drawn_box(self.model, np.linalg.inv(X_TC) @ X_TaskTool, K, evidence.shape)
+            if drawn is None:
+                shares.append(0.0)
+                continue
+            box, x0, y0 = drawn
+            cut = (slice(y0, y0 + box.shape[0]), slice(x0, x0 + box.shape[1]))
+            seen = box.astype(bool) & ~occluder[cut]
+            shares.append(np.count_nonzero(seen & evidence[cut]) / max(np.count_nonzero(seen), 1))
+        return float(np.mean(shares))
 
     def _occluders(self, hands, others) -> tuple[list, np.ndarray]:
         """Per view what hides the tool (the hand, and `others` where given) and those masks stacked [V, H, W], kept

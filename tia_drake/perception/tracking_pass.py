@@ -157,7 +157,7 @@ class TrackingPass:
                 best, best_iou = X, iou
             if best_iou >= self.config.enough_iou:
                 break  # the other starts would not be taken
-        if best_iou < tr.lost_iou:  # lost (or nothing to start from)
+        if best_iou < tr.lost_iou and not self.on_evidence(best, seen, cams):  # lost (or nothing to start from)
             seen, found = self.found_again(t, seen, [X0 for X0, _ in tries])
             if found[1] > best_iou:
                 best, best_iou = found[:2]
@@ -167,6 +167,13 @@ class TrackingPass:
         best, best_iou = self.half_turn(t, seen, best, best_iou)
         if best_iou >= tr.lost_iou * 0.75:
             self.accept(t, best, best_iou, how, 1)
+
+    def on_evidence(self, X, seen: Observation, cams) -> bool:
+        """Whether fit X, under the lost IoU, still lies on the evidence (TrackerConfig.covered_share)."""
+        if X is None:
+            return False
+        share = self.tracker.on_evidence(X, seen.hands, seen.near, self.Ks, cams, seen.others)
+        return share >= self.config.covered_share
 
     def found_again(self, t, seen: Observation, starts) -> tuple[Observation, tuple]:
         """A lost frame t: its starts placed on the whole image's evidence (a relocation) where that fits to

@@ -2,7 +2,9 @@
 
 Every `every`-th frame of both views of each episode: the network input (hand_net.cues, from the
 video, cameras and meta.json's colour prompt) and the ground-truth hand mask. Random crops, half of
-them centred on the hand, horizontal flips; binary cross-entropy plus Dice; AdamW. A seed fixes
+them centred on the hand, horizontal flips; binary cross-entropy plus Dice; AdamW. The hand's pixels within
+`BESIDE_TOOL_PX` of the tool weigh `beside_tool` in the cross-entropy: the tracker takes a hand pixel missed
+there for the tool's evidence, which pulls its fit, while a pixel taken for the hand only hides the tool. A seed fixes
 the crops, the split and the initial weights. The last episodes (`val_fraction`) are held out and
 the full-frame IoU on them printed at the end and saved in config.json. `init`, a trained segmenter's
 folder, starts from its weights (a fine-tune on more looks) instead of a seeded initialisation.
@@ -16,6 +18,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 from tqdm import tqdm
@@ -34,28 +37,36 @@ from tia_drake.perception.pipeline import episode_folders
 from tia_drake.perception.segmentation import Appearance
 from tia_drake.perception.task_frame import PerceptionError, read_video
 
+BESIDE_TOOL_PX = 8  # full-resolution pixels: a hand pixel this near the tool is where the grip meets it
 
-def load_examples(folder: Path, every: int, scale: int = 1) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """(cues [T, H, W, CHANNELS], hand masks [T, H, W], prompt [6]) per view of one recording, at 1 / `scale`
-    of its resolution (a mask pixel is the hand where most of it is)."""
+
+def load_examples(folder: Path, every: int, scale: int = 1) -> list[tuple[np.ndarray, ...]]:
+    """(cues [T, H, W, CHANNELS], hand masks [T, H, W], prompt [6], beside the tool [T, H, W] bool: hand pixels
+    within BESIDE_TOOL_PX of the tool) per view of one recording, at 1 / `scale` of its resolution (a mask pixel
+    is the hand where most of it is)."""
     path = folder / "ground_truth.npz"
     if not path.is_file():
         raise PerceptionError(f"{path}: not found (training needs recordings with ground-truth masks)")
     with np.load(path, allow_pickle=False) as truth:
         masks = truth["hand_mask"]
+        tools = truth["tool_mask"] if "tool_mask" in truth else np.zeros_like(masks)
     appearance = Appearance.from_meta(folder / "meta.json")
+    reach = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * BESIDE_TOOL_PX + 1,) * 2)
     out = []
     for v in range(masks.shape[0]):
         frames = np.stack(list(read_video(folder / f"view{v}.mp4")))
         small = shrunk(masks[v, ::every].astype(np.float32), scale) > 0.5
-        out.append((cues(shrunk(frames, scale), appearance, every), small, prompt_vector(appearance)))
+        near = np.stack([cv2.dilate(t.astype(np.uint8), reach) for t in tools[v, ::every]]).astype(np.float32)
+        beside = small & (shrunk(near, scale) > 0.0)
+        out.append((cues(shrunk(frames, scale), appearance, every), small, prompt_vector(appearance), beside))
     return out
 
 
 def _batch(examples, rng, size: int, crop: int):
-    xs, ys, ps = [], [], []
+    """Network inputs, hand masks, prompts and the beside-the-tool masks of `size` random crops."""
+    xs, ys, ps, bs = [], [], [], []
     for _ in range(size):
-        x, y, prompt = examples[rng.integers(len(examples))]
+        x, y, prompt, beside = examples[rng.integers(len(examples))]
         ps.append(prompt)
         t = rng.integers(len(x))
         h, w = y.shape[1:]
@@ -67,19 +78,24 @@ def _batch(examples, rng, size: int, crop: int):
             cy, cx = rng.integers(h), rng.integers(w)
         y0 = int(np.clip(cy - crop // 2, 0, h - crop))
         x0 = int(np.clip(cx - crop // 2, 0, w - crop))
-        xi, yi = x[t, y0:y0 + crop, x0:x0 + crop], y[t, y0:y0 + crop, x0:x0 + crop]
+        box = (slice(y0, y0 + crop), slice(x0, x0 + crop))
+        xi, yi, bi = x[t][box], y[t][box], beside[t][box]
         if rng.random() < 0.5:
-            xi, yi = xi[:, ::-1], yi[:, ::-1]
+            xi, yi, bi = xi[:, ::-1], yi[:, ::-1], bi[:, ::-1]
         xs.append(xi)
         ys.append(yi)
-    return to_tensor(np.stack(xs)), torch.from_numpy(np.stack(ys).astype(np.float32))[:, None], torch.from_numpy(
-        np.stack(ps))
+        bs.append(bi)
+    return to_tensor(np.stack(xs)), _as_float(ys), torch.from_numpy(np.stack(ps)), _as_float(bs)
+
+
+def _as_float(masks: list[np.ndarray]) -> torch.Tensor:
+    return torch.from_numpy(np.stack(masks).astype(np.float32))[:, None]
 
 
 @torch.no_grad()
 def iou(model: HandNet, examples) -> float:
     inter = union = 0
-    for x, y, prompt in examples:
+    for x, y, prompt, _ in examples:
         for i in range(0, len(x), 4):
             chunk = x[i:i + 4]
             h, w = chunk.shape[1:3]
@@ -93,7 +109,7 @@ def iou(model: HandNet, examples) -> float:
 
 def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: int = 8, crop: int = 192,
           every: int = 2, val_fraction: float = 0.15, seed: int = 0, lr: float = 2e-3, quiet: bool = False,
-          init: str | Path | None = None, scale: int = 1) -> dict:
+          init: str | Path | None = None, scale: int = 1, beside_tool: float = 1.0) -> dict:
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     folders = [f for d in demos for f in episode_folders(d)]
@@ -111,11 +127,12 @@ def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: in
     start = time.time()
     bar = tqdm(range(steps), desc="train segmenter", disable=quiet)
     for _ in bar:
-        x, y, prompt = _batch(examples, rng, batch, crop)
+        x, y, prompt, beside = _batch(examples, rng, batch, crop)
         logits = model(x, prompt)
         p = torch.sigmoid(logits)
         dice = 1 - (2 * (p * y).sum() + 1) / (p.sum() + y.sum() + 1)
-        loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, y) + dice
+        weight = 1.0 + (beside_tool - 1.0) * beside
+        loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, y, weight=weight) + dice
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
@@ -125,6 +142,7 @@ def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: in
     summary = {"train_episodes": [str(f) for f in train_folders], "val_episodes": [str(f) for f in val_folders],
                "train_seeds": sorted(_seed(f) for f in folders),
                "steps": steps, "every": every, "seed": seed, "init": None if init is None else _describe(init),
+               "beside_tool": beside_tool, "beside_tool_px": BESIDE_TOOL_PX,
                "train_seconds": round(time.time() - start, 1),
                "val_iou": iou(model, held_out) if held_out else None}
     save_hand_net(out, model, summary)
