@@ -137,8 +137,9 @@ def _add_train_segmenter(sub) -> None:
                      help="train on every N-th frame (default: %(default)s; a frame of cues is 2 MB at 640x480)")
     seg.add_argument("--scale", type=int, default=1,
                      help="the network sees the frame shrunk by this factor (default: %(default)s; 4: 160x120)")
-    seg.add_argument("--beside-tool", type=float, default=1.0,
-                     help="cross-entropy weight of the hand's pixels beside the tool (default: %(default)s)")
+    seg.add_argument("--beside-tool", type=float, default=None, metavar="WEIGHT",
+                     help="the hand's pixels beside the tool: the hand where any of each is, at this cross-entropy "
+                          "weight (default: as the rest)")
     seg.add_argument("--quiet", action="store_true", help="no progress bar")
     seg.set_defaults(module="train_segmenter")
 

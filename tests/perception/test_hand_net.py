@@ -96,6 +96,13 @@ def test_the_hands_pixels_beside_the_tool_are_marked_for_the_loss(tmp_path):
             assert beside[t].any() and not (beside[t] & ~hand[t]).any()
             assert (beside[t] >= (hand[t] & (to_tool <= BESIDE_TOOL_PX - 1))).all()
             assert not (beside[t] & (to_tool > BESIDE_TOOL_PX + 0.5)).any()
+    # at half size a pixel partly the hand beside the tool is the hand with grip_any; elsewhere where most of it is
+    gained = 0
+    for (_, most, _, _), (_, grip, _, beside) in zip(load_examples(demos / "episode_0000", 1, 2),
+                                                     load_examples(demos / "episode_0000", 1, 2, grip_any=True)):
+        assert (grip >= most).all() and not ((grip > most) & ~beside).any()
+        gained += np.count_nonzero(grip > most)
+    assert gained > 0  # view 1's skin ends half way through a pixel, at the tool
     summary = train([demos], tmp_path / "weighted", steps=2, batch=2, crop=64, quiet=True, beside_tool=4.0)
     saved = json.loads((tmp_path / "weighted" / "config.json").read_text())
     assert saved["beside_tool"] == summary["beside_tool"] == 4.0

@@ -100,8 +100,8 @@ def test_a_fit_under_the_lost_iou_that_lies_on_its_evidence_is_not_searched_for(
     truth = _strike(8)
     runs, on_evidence = {}, TrackingPass.on_evidence
     for lies_on in (True, False):
-        tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"), TrackerConfig(rotations=200))
-        tracker.lost_iou = 0.7
+        tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"),
+                              TrackerConfig(rotations=200, lost_iou=0.7))
         frames, X_TaskCamera, hands = _filmed(tracker, truth)
         try:
             TrackingPass.on_evidence = lambda self, X, seen, cams: X is not None and lies_on

@@ -2,9 +2,10 @@
 
 Every `every`-th frame of both views of each episode: the network input (hand_net.cues, from the
 video, cameras and meta.json's colour prompt) and the ground-truth hand mask. Random crops, half of
-them centred on the hand, horizontal flips; binary cross-entropy plus Dice; AdamW. The hand's pixels within
-`BESIDE_TOOL_PX` of the tool weigh `beside_tool` in the cross-entropy: the tracker takes a hand pixel missed
-there for the tool's evidence, which pulls its fit, while a pixel taken for the hand only hides the tool. A seed fixes
+them centred on the hand, horizontal flips; binary cross-entropy plus Dice; AdamW. With `beside_tool`, the
+hand's pixels within `BESIDE_TOOL_PX` of the tool are the hand where any of them is and weigh `beside_tool` in
+the cross-entropy: the tracker takes a hand pixel missed there for the tool's evidence, which pulls its fit,
+while a pixel taken for the hand only hides the tool. A seed fixes
 the crops, the split and the initial weights. The last episodes (`val_fraction`) are held out and
 the full-frame IoU on them printed at the end and saved in config.json. `init`, a trained segmenter's
 folder, starts from its weights (a fine-tune on more looks) instead of a seeded initialisation.
@@ -40,10 +41,10 @@ from tia_drake.perception.task_frame import PerceptionError, read_video
 BESIDE_TOOL_PX = 8  # full-resolution pixels: a hand pixel this near the tool is where the grip meets it
 
 
-def load_examples(folder: Path, every: int, scale: int = 1) -> list[tuple[np.ndarray, ...]]:
+def load_examples(folder: Path, every: int, scale: int = 1, grip_any: bool = False) -> list[tuple[np.ndarray, ...]]:
     """(cues [T, H, W, CHANNELS], hand masks [T, H, W], prompt [6], beside the tool [T, H, W] bool: hand pixels
     within BESIDE_TOOL_PX of the tool) per view of one recording, at 1 / `scale` of its resolution (a mask pixel
-    is the hand where most of it is)."""
+    is the hand where most of it is, or, beside the tool with `grip_any`, any of it)."""
     path = folder / "ground_truth.npz"
     if not path.is_file():
         raise PerceptionError(f"{path}: not found (training needs recordings with ground-truth masks)")
@@ -55,10 +56,12 @@ def load_examples(folder: Path, every: int, scale: int = 1) -> list[tuple[np.nda
     out = []
     for v in range(masks.shape[0]):
         frames = np.stack(list(read_video(folder / f"view{v}.mp4")))
-        small = shrunk(masks[v, ::every].astype(np.float32), scale) > 0.5
+        share = shrunk(masks[v, ::every].astype(np.float32), scale)
         near = np.stack([cv2.dilate(t.astype(np.uint8), reach) for t in tools[v, ::every]]).astype(np.float32)
-        beside = small & (shrunk(near, scale) > 0.0)
-        out.append((cues(shrunk(frames, scale), appearance, every), small, prompt_vector(appearance), beside))
+        beside = (share > 0.0) & (shrunk(near, scale) > 0.0)
+        # a finger over the handle is thinner than a pixel of the shrunk frame
+        hand = (share > 0.5) | (beside if grip_any else False)
+        out.append((cues(shrunk(frames, scale), appearance, every), hand, prompt_vector(appearance), beside & hand))
     return out
 
 
@@ -109,7 +112,7 @@ def iou(model: HandNet, examples) -> float:
 
 def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: int = 8, crop: int = 192,
           every: int = 2, val_fraction: float = 0.15, seed: int = 0, lr: float = 2e-3, quiet: bool = False,
-          init: str | Path | None = None, scale: int = 1, beside_tool: float = 1.0) -> dict:
+          init: str | Path | None = None, scale: int = 1, beside_tool: float | None = None) -> dict:
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     folders = [f for d in demos for f in episode_folders(d)]
@@ -117,7 +120,9 @@ def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: in
     n_val = max(1, int(round(val_fraction * len(folders)))) if len(folders) > 1 else 0
     val_folders = [folders[i] for i in order[:n_val]]
     train_folders = [folders[i] for i in order[n_val:]]
-    examples = [e for f in tqdm(train_folders, desc="load", disable=quiet) for e in load_examples(f, every, scale)]
+    grip_any = beside_tool is not None
+    examples = [e for f in tqdm(train_folders, desc="load", disable=quiet) for e in load_examples(f, every, scale,
+                                                                                                   grip_any)]
     held_out = [e for f in val_folders for e in load_examples(f, every, scale)]
     model = HandNet(HandNetConfig(scale=scale)) if init is None else load_hand_net(init).train()
     model.config = replace(model.config, scale=scale)  # a fine-tune may change the scale it runs at
@@ -131,7 +136,7 @@ def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: in
         logits = model(x, prompt)
         p = torch.sigmoid(logits)
         dice = 1 - (2 * (p * y).sum() + 1) / (p.sum() + y.sum() + 1)
-        weight = 1.0 + (beside_tool - 1.0) * beside
+        weight = 1.0 + ((beside_tool or 1.0) - 1.0) * beside
         loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, y, weight=weight) + dice
         optimiser.zero_grad()
         loss.backward()
