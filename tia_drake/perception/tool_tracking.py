@@ -85,8 +85,8 @@ class TrackerConfig:
     relocate_iou: float = 0.8  # ... and taken without a global search where one fits this well
     first_sweeps: bool = True  # False: a first tracking that a second follows is not swept (the second is)
     fit_threads: int = 2  # a frame's independent fits run on this many threads (the fit kernel releases the GIL)
-    # a fit under lost_iou whose silhouettes lie on evidence by this share (the views' mean) is not lost: what
-    # evidence it leaves uncovered is something else (a strike's blur), which a global search cannot fit better
+    # a fit under lost_iou whose silhouettes lie on evidence by this share (the views' mean) is not searched for:
+    # what evidence it leaves is mostly something else (a shadow beside a strike), where a search finds it again
     covered_share: float = 0.9
 
 
