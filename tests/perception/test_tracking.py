@@ -92,26 +92,27 @@ def test_the_share_of_a_silhouette_on_its_evidence_is_counted_where_nothing_hide
 
 
 def test_a_fit_under_the_lost_iou_that_lies_on_its_evidence_is_not_searched_for():
-    """A swing tracked with a lost IoU over what its first tracking's fits reach: where every fit is said to lie
-    on its evidence (TrackingPass.on_evidence), those under the lost IoU are not searched for (only frames with no
-    start to fit from are); where none is, they are. Both track every frame within 3 mm and 2 degrees."""
-    from tia_drake.perception.tracking_pass import TrackingPass
-
+    """A swing tracked with a lost IoU over what its first tracking's fits reach, `covered_share` 0.9: where every
+    fit is said to lie on its evidence (ToolTracker.on_evidence), those under the lost IoU are not searched for
+    (only frames with no start to fit from are); where none is, they are. With covered_share None (the default)
+    they are searched for wherever they lie. Every run tracks every frame within 3 mm and 2 degrees."""
     truth = _strike(8)
-    runs, on_evidence = {}, TrackingPass.on_evidence
-    for lies_on in (True, False):
+    runs, on_evidence = {}, ToolTracker.on_evidence
+    for share, lies_on in ((0.9, True), (0.9, False), (None, True)):
         tracker = ToolTracker(load_tool_model(MODELS_DIR / "tools" / "hammer"),
-                              TrackerConfig(rotations=200, lost_iou=0.7))
+                              TrackerConfig(rotations=200, lost_iou=0.7, covered_share=share))
         frames, X_TaskCamera, hands = _filmed(tracker, truth)
         try:
-            TrackingPass.on_evidence = lambda self, X, seen, cams: X is not None and lies_on
-            runs[lies_on] = track = tracker.track(frames, [K, K], X_TaskCamera, hands)
+            ToolTracker.on_evidence = lambda self, *args, **kwargs: 1.0 if lies_on else 0.0
+            runs[share, lies_on] = track = tracker.track(frames, [K, K], X_TaskCamera, hands)
         finally:
-            TrackingPass.on_evidence = on_evidence
+            ToolTracker.on_evidence = on_evidence
         for t in range(len(truth)):
             mm, deg = pose_error(track.X_TaskTool[t], truth[t], tracker.model.symmetries)
-            assert mm < 0.003 and deg < 2.0, (lies_on, t, mm, deg)
-    assert runs[True].searches <= runs[False].searches - 3, (runs[True].searches, runs[False].searches)
+            assert mm < 0.003 and deg < 2.0, (share, lies_on, t, mm, deg)
+    searches = {k: r.searches for k, r in runs.items()}
+    assert searches[0.9, True] <= searches[0.9, False] - 3, searches
+    assert searches[None, True] == searches[0.9, False], searches
 
 
 def test_the_tracking_on_fit_threads_is_the_tracking_one_fit_after_another():

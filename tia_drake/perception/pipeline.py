@@ -41,7 +41,7 @@ from tia_drake.perception.tool_model import load_tool_mesh, load_tool_model
 from tia_drake.perception.tool_tracking import LOST, ToolTracker
 from tia_drake.policy.dataset import Episode, write_dataset
 
-CACHE_VERSION = 30  # bump whenever what perception returns for a recording changes (docs/decisions.md)
+CACHE_VERSION = 31  # bump whenever what perception returns for a recording changes (docs/decisions.md)
 IMAGE_SIDE = 128
 TOOLS = MODELS_DIR / "tools"
 SEGMENTER = MODELS_DIR / "perception" / "hand_net"  # trained by `tia train-segmenter`; "colour" for the colour model

@@ -85,9 +85,9 @@ class TrackerConfig:
     relocate_iou: float = 0.8  # ... and taken without a global search where one fits this well
     first_sweeps: bool = True  # False: a first tracking that a second follows is not swept (the second is)
     fit_threads: int = 2  # a frame's independent fits run on this many threads (the fit kernel releases the GIL)
-    # a fit under lost_iou whose silhouettes lie on evidence by this share (the views' mean) is not searched for:
-    # what evidence it leaves is mostly something else (a shadow beside a strike), where a search finds it again
-    covered_share: float = 0.9
+    # a fit under lost_iou whose silhouettes lie on evidence by this share (the views' mean) is not searched for
+    # (a shadow beside a strike lowers a right fit's IoU); None: off, as a wrong fit can lie on evidence as much
+    covered_share: float | None = None
 
 
 class ToolTracker(GlobalSearch):

@@ -170,7 +170,7 @@ class TrackingPass:
 
     def on_evidence(self, X, seen: Observation, cams) -> bool:
         """Whether fit X, under the lost IoU, still lies on the evidence (TrackerConfig.covered_share)."""
-        if X is None:
+        if X is None or self.config.covered_share is None:
             return False
         share = self.tracker.on_evidence(X, seen.hands, seen.near, self.Ks, cams, seen.others)
         return share >= self.config.covered_share
