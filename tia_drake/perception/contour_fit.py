@@ -94,22 +94,36 @@ class _Cameras:
         self.K = np.stack([np.asarray(v.K, float) for v in views])
 
 
-def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteView) -> float:
-    """The IoU of the drawn silhouette and the tool mask over the pixels the occluder leaves seen, counted in the
-    silhouette's box: |drawn & mask| there, |drawn| + |mask| - that the union (count_nonzero: a bool sum is 20x
-    slower)."""
-    X_CameraTool = np.linalg.inv(view.X_TaskCamera) @ X_TaskTool
-    drawn = drawn_box(model, X_CameraTool, view.K, view.tool_mask.shape)
-    if drawn is None:  # nothing drawn: no pixel in common
-        return 0.0
-    rows, columns = view.cut()
-    mask = np.count_nonzero(view.tool_mask[rows, columns] & ~view.occluder_mask[rows, columns])
+def _drawn_counts(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteView) -> tuple[int, int] | None:
+    """(|drawn|, |drawn & mask|) over the pixels the occluder leaves seen, counted in the drawn silhouette's box
+    (count_nonzero: a bool sum is 20x slower); None where nothing is drawn."""
+    drawn = drawn_box(model, np.linalg.inv(view.X_TaskCamera) @ X_TaskTool, view.K, view.tool_mask.shape)
+    if drawn is None:
+        return None
     box, x0, y0 = drawn
     cut = (slice(y0, y0 + box.shape[0]), slice(x0, x0 + box.shape[1]))
     inside = box.astype(bool) & ~view.occluder_mask[cut]
-    both = np.count_nonzero(inside & view.tool_mask[cut])
-    union = np.count_nonzero(inside) + mask - both
+    return np.count_nonzero(inside), np.count_nonzero(inside & view.tool_mask[cut])
+
+
+def silhouette_iou(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteView) -> float:
+    """The IoU of the drawn silhouette and the tool mask over the pixels the occluder leaves seen: |drawn & mask|,
+    |drawn| + |mask| - that the union (the mask counted in the view's box)."""
+    counts = _drawn_counts(model, X_TaskTool, view)
+    if counts is None:  # nothing drawn: no pixel in common
+        return 0.0
+    rows, columns = view.cut()
+    mask = np.count_nonzero(view.tool_mask[rows, columns] & ~view.occluder_mask[rows, columns])
+    drawn, both = counts
+    union = drawn + mask - both
     return float(both / union) if union else 0.0
+
+
+def silhouette_share(model: MeshModel, X_TaskTool: np.ndarray, view: SilhouetteView) -> float:
+    """The share of the drawn silhouette, where the occluder leaves it seen, that lies on the tool mask (0 where
+    nothing of it is drawn or seen)."""
+    counts = _drawn_counts(model, X_TaskTool, view)
+    return 0.0 if counts is None else counts[1] / max(counts[0], 1)
 
 
 def nearest_occluder_pixel(view: SilhouetteView) -> np.ndarray | None:

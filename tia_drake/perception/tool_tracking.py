@@ -34,7 +34,13 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from tia_drake.perception.contour_fit import SilhouetteView, fit_contours, nearest_maps, nearest_occluder_pixel
+from tia_drake.perception.contour_fit import (
+    SilhouetteView,
+    fit_contours,
+    nearest_maps,
+    nearest_occluder_pixel,
+    silhouette_share,
+)
 from tia_drake.perception.evidence import CHANGED_LEVELS, ToolEvidence
 from tia_drake.perception.global_search import GlobalSearch
 from tia_drake.perception.image_kernels import channel_difference
@@ -240,19 +246,10 @@ class ToolTracker(GlobalSearch):
 
     def on_evidence(self, X_TaskTool, hands, near, Ks, X_TaskCameras, others=None) -> float:
         """The share of pose X's silhouettes, where nothing hides the tool, that lies on the evidence `near`
-        (the mean of the views; 0 for a view where nothing of it is drawn or seen)."""
+        (the mean of the views; contour_fit.silhouette_share)."""
         hidden, _ = self._occluders(hands, others)
-        shares = []
-        for K, X_TC, evidence, occluder in zip(Ks, X_TaskCameras, near, hidden):
-            drawn = drawn_box(self.model, np.linalg.inv(X_TC) @ X_TaskTool, K, evidence.shape)
-            if drawn is None:
-                shares.append(0.0)
-                continue
-            box, x0, y0 = drawn
-            cut = (slice(y0, y0 + box.shape[0]), slice(x0, x0 + box.shape[1]))
-            seen = box.astype(bool) & ~occluder[cut]
-            shares.append(np.count_nonzero(seen & evidence[cut]) / max(np.count_nonzero(seen), 1))
-        return float(np.mean(shares))
+        return float(np.mean([silhouette_share(self.model, X_TaskTool, SilhouetteView(K, X_TC, evidence, occluder))
+                              for K, X_TC, evidence, occluder in zip(Ks, X_TaskCameras, near, hidden)]))
 
     def _occluders(self, hands, others) -> tuple[list, np.ndarray]:
         """Per view what hides the tool (the hand, and `others` where given) and those masks stacked [V, H, W], kept

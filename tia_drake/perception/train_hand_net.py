@@ -136,7 +136,7 @@ def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: in
         logits = model(x, prompt)
         p = torch.sigmoid(logits)
         dice = 1 - (2 * (p * y).sum() + 1) / (p.sum() + y.sum() + 1)
-        weight = 1.0 + ((beside_tool or 1.0) - 1.0) * beside
+        weight = None if beside_tool is None else 1.0 + (beside_tool - 1.0) * beside
         loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, y, weight=weight) + dice
         optimiser.zero_grad()
         loss.backward()
