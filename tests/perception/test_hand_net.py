@@ -106,6 +106,10 @@ def test_the_hands_pixels_beside_the_tool_are_marked_for_the_loss(tmp_path):
     summary = train([demos], tmp_path / "weighted", steps=2, batch=2, crop=64, quiet=True, beside_tool=4.0)
     saved = json.loads((tmp_path / "weighted" / "config.json").read_text())
     assert saved["beside_tool"] == summary["beside_tool"] == 4.0
+    for bad in (float("nan"), float("inf"), -1.0):  # refused before anything is written
+        with pytest.raises(PerceptionError, match="--beside-tool"):
+            train([demos], tmp_path / "bad", steps=2, batch=2, crop=64, quiet=True, beside_tool=bad)
+        assert not (tmp_path / "bad").exists()
 
 
 def test_a_fine_tune_starts_from_the_given_weights_and_says_so(tmp_path):

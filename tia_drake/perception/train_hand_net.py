@@ -113,6 +113,8 @@ def iou(model: HandNet, examples) -> float:
 def train(demos: list[str | Path], out: str | Path, steps: int = 1500, batch: int = 8, crop: int = 192,
           every: int = 2, val_fraction: float = 0.15, seed: int = 0, lr: float = 2e-3, quiet: bool = False,
           init: str | Path | None = None, scale: int = 1, beside_tool: float | None = None) -> dict:
+    if beside_tool is not None and not (np.isfinite(beside_tool) and beside_tool >= 0.0):
+        raise PerceptionError(f"--beside-tool {beside_tool}: expected a finite cross-entropy weight >= 0")
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     folders = [f for d in demos for f in episode_folders(d)]
