@@ -233,3 +233,23 @@ def test_the_tracked_tool_gives_a_textureless_tool_its_depth():
     assert box_error(nv.reconstruct(images, [K, K], CAMERAS, tool=held)) > 0.004
     lost = nv.ToolPrior(np.asarray(box.vertices), np.asarray(box.faces), np.full((4, 4), np.nan), no_hand)
     assert box_error(nv.reconstruct(images, [K, K], CAMERAS, tool=lost)) > 0.004  # a frame lost by the tracker
+
+
+def test_an_edge_pixel_with_no_filled_neighbour_stays_a_hole_even_at_the_image_border():
+    """The edge pixels take their nearest filled neighbour's depth; one on the image's border whose neighbours
+    are all holes has none, and must not take the erosion's border value (FLT_MAX, a point 3e38 m away)."""
+    X = CAMERAS[0]
+    Ks = nv._scaled(K, 0.25)
+    depth = np.full((120, 160), np.nan)
+    depth[50:70, 70:90] = np.random.default_rng(0).uniform(0.9, 1.0, (20, 20))  # matched, on no plane: the hole
+    # round it stays a hole
+    image = np.full((120, 160, 3), 200, np.uint8)
+    image[:, :1] = 20  # an edge along the left border (Canny marks column 0), far from the patch
+    image[47:73, 67:93][np.pad(np.zeros((20, 20), bool), 3, constant_values=True)] = 20  # one round the patch
+    filled = nv.fill_holes(depth, Ks, X, image=image)
+    finite = np.isfinite(filled)
+    assert np.all(filled[finite] <= 1.0 + 1e-6) and np.all(filled[finite] > 0.0)
+    assert np.isnan(filled[:, 0]).all()  # the border's edge pixels had no filled neighbour
+    edges = nv.edge_map(image) & np.isnan(depth)
+    beside = edges & (cv2.dilate(np.isfinite(depth).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0)
+    assert beside.sum() > 20 and np.isfinite(filled[beside]).all()  # edge pixels beside the patch took its depths

@@ -172,7 +172,9 @@ def fill_holes(depth: np.ndarray, K: np.ndarray, X_TaskCamera: np.ndarray, flat_
         left = np.isnan(out) & edges
         if not left.any():
             break
-        near = cv2.erode(np.where(np.isnan(out), np.inf, out).astype(np.float32), np.ones((3, 3), np.uint8))
+        # replicated borders: erode's default border value is FLT_MAX, a finite depth for a pixel with no neighbour
+        near = cv2.erode(np.where(np.isnan(out), np.inf, out).astype(np.float32), np.ones((3, 3), np.uint8),
+                         borderType=cv2.BORDER_REPLICATE)
         out[left & np.isfinite(near)] = near[left & np.isfinite(near)]
     return out
 
