@@ -83,6 +83,11 @@ def _add_collect(sub) -> None:
                      help="a lens on both cameras: OpenCV's distortion coefficients (default: a pinhole)")
     col.add_argument("--view1-start", type=float, default=0.0, metavar="S",
                      help="start the second video S seconds after the first, as two phones started by hand")
+    col.add_argument("--perturb-share", type=float, default=0.0, metavar="F",
+                     help="perturb about this share of the demonstrations mid-motion with the task's perturbation "
+                          "(the nail moved, a meatball thrown in); the person re-plans (default: 0)")
+    col.add_argument("--perturb-window", default="1.0,2.5", metavar="A,B",
+                     help="a perturbed demonstration is perturbed at a time drawn from A to B s (default: %(default)s)")
     col.add_argument("--quiet", action="store_true", help="no progress bar")
     col.set_defaults(module="collect")
 

@@ -111,11 +111,7 @@ class Station:
 
         Success counts from here on: the monitor's latch is cleared (an egg put back after the
         robot flipped it must be flipped again; a meatball thrown in must be served too)."""
-        plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
-        done = self.task.perturb(self.plant, plant_context, self.task_scene, self.X_WTask, rng)
-        self.monitor.GetMyMutableContextFromRoot(root_context).get_mutable_discrete_state(0).set_value(
-            TaskMonitor.CLEARED)
-        return done
+        return ApplyPerturbation(self.task, self.plant, self.task_scene, self.X_WTask, self.monitor, root_context, rng)
 
     def TaskStatus(self, root_context) -> dict:
         """Success so far and its first time (the monitor's latched state)."""
@@ -399,6 +395,15 @@ def AddTaskMonitors(builder: DiagramBuilder, plant: MultibodyPlant, task: Task |
     builder.Connect(plant.get_body_poses_output_port(), monitor.GetInputPort("body_poses"))
     builder.Connect(plant.get_body_spatial_velocities_output_port(), monitor.GetInputPort("body_spatial_velocities"))
     return monitor
+
+
+def ApplyPerturbation(task: Task, plant: MultibodyPlant, task_scene: TaskScene, X_WTask: RigidTransform,
+                      monitor: TaskMonitor, root_context, rng: np.random.Generator) -> dict:
+    """The task's perturbation applied now, between simulator steps, in the robot's and the person's diagrams
+    alike; the success monitor's latch is cleared, so success counts from here on. Returns what it did."""
+    done = task.perturb(plant, plant.GetMyMutableContextFromRoot(root_context), task_scene, X_WTask, rng)
+    monitor.GetMyMutableContextFromRoot(root_context).get_mutable_discrete_state(0).set_value(TaskMonitor.CLEARED)
+    return done
 
 
 def _AddTrackingLog(builder: DiagramBuilder, player, proprio) -> VectorLogSink:

@@ -8,6 +8,7 @@ import pytest
 
 from tia_drake.evaluation import end_to_end
 from tia_drake.evaluation.end_to_end import DEFAULT_CAMERA, PipelineRequest, deployment_scenario
+from tia_drake.evaluation.evaluate import EvaluationError
 
 
 def test_the_robot_camera_sees_what_the_dataset_holds_of_the_first_demo_camera():
@@ -38,7 +39,7 @@ def test_finished_stages_are_not_redone(tmp_path, monkeypatch):
     class Stats:
         kept, discarded, seeds, demo_seconds, wall_seconds = 2, 0, [1000, 1001], 6.0, 20.0
 
-    def fake_collect(task, episodes, out, seed, overwrite, playback, view0, extend):
+    def fake_collect(task, episodes, out, seed, overwrite, playback, view0, extend, perturbations):
         calls.append("collect")
         out.mkdir(parents=True, exist_ok=True)
         return Stats()
@@ -80,21 +81,27 @@ def test_more_demonstrations_extend_the_recorded_ones_and_another_request_record
 
     calls = []
 
-    def fake_collect(task, episodes, out, seed, overwrite, playback, view0, extend):
-        calls.append((episodes, seed, extend, (out / "request.json").is_file()))
+    def fake_collect(task, episodes, out, seed, overwrite, playback, view0, extend, perturbations):
+        calls.append((episodes, seed, extend, (out / "request.json").is_file(), perturbations.share))
         out.mkdir(parents=True, exist_ok=True)
         return record.CollectStats(kept=episodes, seeds=list(range(seed, seed + episodes)), wall_seconds=10.0)
 
     monkeypatch.setattr(end_to_end, "collect", fake_collect)
     run = str(tmp_path / "run")
-    for episodes, seed in [(2, 1000), (5, 1000), (5, 1000), (3, 1000), (4, 7)]:
-        end_to_end.run_pipeline(PipelineRequest("hammer", run, episodes=episodes, demo_seed=seed, stages=("collect",)),
-                                log=lambda line: None)
-    # 2 -> 5 extends (the marker of the 2 kept); 5 again is done; fewer, or another seed, record anew (marker gone)
-    assert calls == [(2, 1000, False, False), (5, 1000, True, True), (3, 1000, False, False), (4, 7, False, False)]
+    for episodes, seed, share in [(2, 1000, 0.0), (5, 1000, 0.0), (5, 1000, 0.0), (3, 1000, 0.0), (4, 7, 0.0),
+                                  (4, 7, 0.3), (4, 7, 0.3), (5, 7, 0.3)]:
+        end_to_end.run_pipeline(PipelineRequest("hammer", run, episodes=episodes, demo_seed=seed, stages=("collect",),
+                                                perturb_share=share), log=lambda line: None)
+    # 2 -> 5 extends (the marker of the 2 kept); 5 again is done; fewer, or another seed, record anew (marker gone);
+    # perturbed demonstrations are another request, and extend as the others do
+    assert calls == [(2, 1000, False, False, 0.0), (5, 1000, True, True, 0.0), (3, 1000, False, False, 0.0),
+                     (4, 7, False, False, 0.0), (4, 7, False, False, 0.3), (5, 7, True, True, 0.3)]
     summary = json.loads((tmp_path / "run" / "collect.json").read_text())
-    assert summary["kept"] == 4 and summary["wall_seconds"] == 10.0
-    assert json.loads((tmp_path / "run" / "demos" / "request.json").read_text())["seed"] == 7
+    assert summary["kept"] == 5 and summary["wall_seconds"] == 20.0  # the 4 kept and the one recorded since
+    held = json.loads((tmp_path / "run" / "demos" / "request.json").read_text())
+    assert held["seed"] == 7 and held["perturb_share"] == 0.3
+    with pytest.raises(EvaluationError, match="--perturb-share 2"):
+        PipelineRequest("hammer", run, perturb_share=2.0)
 
 
 def test_training_resumes_a_longer_run_and_starts_again_when_the_recipe_or_dataset_changes(tmp_path, monkeypatch):

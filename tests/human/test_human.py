@@ -13,7 +13,7 @@ from pydrake.systems.analysis import Simulator
 
 from tia_drake import MODELS_DIR
 from tia_drake.human.hand import HandLook
-from tia_drake.human.record import CollectError, collect
+from tia_drake.human.record import CollectError, Perturbations, collect, record_episode
 from tia_drake.human.station import MakeHumanStation, sees_board, tripod_cameras
 from tia_drake.perception.tool_model import load_tool_mesh
 from tia_drake.tasks import get_task
@@ -184,7 +184,7 @@ def test_each_task_is_filmed_at_its_own_frame_rate_unless_told(tmp_path, monkeyp
 
     filmed = {}
 
-    def quick(task, seed, folder, tempo, playback, meshcat, wobble, visual, view0, rig):
+    def quick(task, seed, folder, tempo, playback, meshcat, wobble, visual, view0, rig, perturb_at=None):
         filmed[task] = rig.frame_rate_hz
         folder.mkdir(parents=True, exist_ok=True)
         return {"written_by": record.WRITER, "task": task, "seed": seed, "frames": 30, "success": True}
@@ -227,3 +227,36 @@ def test_extending_a_collection_keeps_its_episodes_and_matches_recording_all_at_
     with pytest.raises(CollectError, match="episode_0003: not episode 2"):
         collect("hammer", 6, tmp_path / "grown", seed=10, playback=False, extend=True)
     assert len(list((tmp_path / "grown").iterdir())) == 5
+
+
+def test_a_share_of_the_seeds_is_perturbed_each_at_its_own_time_and_a_larger_share_keeps_them():
+    seeds = range(1000, 3000)
+    assert all(Perturbations().time_for(s) is None for s in seeds)  # none by default
+    third = {s: Perturbations(0.3).time_for(s) for s in seeds}
+    chosen = {s for s, t in third.items() if t is not None}
+    assert 0.27 < len(chosen) / len(seeds) < 0.33
+    assert all(1.0 <= third[s] <= 2.5 for s in chosen) and len({third[s] for s in chosen}) == len(chosen)
+    assert {s for s in seeds if Perturbations(0.6).time_for(s) is not None} >= chosen  # each seed's own draw
+    assert Perturbations(0.3).time_for(1234) == Perturbations(0.3).time_for(1234)
+    for bad in (dict(share=1.5), dict(share=float("nan")), dict(share=0.5, window_s=(2.0, 1.0)),
+                dict(share=0.5, window_s=(0.0, 1.0)), dict(share=0.5, window_s=(1.0, float("inf")))):
+        with pytest.raises(CollectError, match="perturb"):
+            Perturbations(**bad)
+
+
+def test_a_perturbed_demonstration_moves_the_nail_and_the_person_strikes_it_where_it_went(tmp_path):
+    """The nail jumps 1.7 s in, before the first blow; the demonstration succeeds only after that (the latch
+    is cleared), and the hammer's lowest points afterwards lie over the nail's new place, not its old one."""
+    meta = record_episode("hammer", 1000, tmp_path, 1.0, playback=False,
+                          perturb_at=1.7)
+    moved = meta["perturbation"]
+    assert moved is not None and 1.7 <= moved["time_s"] < 1.8 and meta["episode"]["perturbation"]
+    old, new = np.array(moved["nail_xy_from"]), np.array(moved["nail_xy_to"])
+    assert np.linalg.norm(new - old) >= 0.04
+    assert meta["success"] and meta["completion_time_s"] > moved["time_s"]
+    with np.load(tmp_path / "ground_truth.npz") as truth:
+        p = truth["X_TaskTool"][:, :3, 3]
+    after = p[int(np.ceil(moved["time_s"] * meta["frame_rate_hz"])):]
+    low = after[after[:, 2] < after[:, 2].min() + 0.01]  # the blows' bottoms
+    assert np.linalg.norm(low[:, :2] - new, axis=1).max() < 0.015
+    assert np.linalg.norm(low[:, :2] - old, axis=1).min() > 0.025

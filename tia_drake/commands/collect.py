@@ -5,7 +5,7 @@ from pathlib import Path
 from tia_drake.commands.bars import episode_bar
 from tia_drake.errors import TiaError
 from tia_drake.evaluation.conditions import parse_eye_target
-from tia_drake.human.record import Rig, check_request, collect, prepare_out
+from tia_drake.human.record import Perturbations, Rig, check_request, collect, prepare_out
 from tia_drake.human.scanned_tool import align_scan
 from tia_drake.recording.lens import check_distortion
 from tia_drake.tasks import get_task
@@ -15,6 +15,7 @@ def run(args) -> int:
     view0 = None if args.view0 is None else parse_eye_target(args.view0, "--view0")
     check_request(args.task, args.episodes, args.wobble, view0, args.seed)  # before the bar: a bad request is one line
     rig = _rig(args)
+    perturbations = Perturbations(args.perturb_share, parse_window(args.perturb_window))
     prepare_out(Path(args.out), args.overwrite)
     tool_visual = None
     if args.tool_visual is not None:
@@ -25,7 +26,7 @@ def run(args) -> int:
     try:
         stats = collect(args.task, args.episodes, Path(args.out), args.seed, False, not args.no_playback,
                         progress=progress, wobble_deg=args.wobble, tool_visual=tool_visual,
-                        view0=view0, rig=rig)  # --out is ready
+                        view0=view0, rig=rig, perturbations=perturbations)  # --out is ready
     finally:
         bar.close()
     attempts = stats.kept + stats.discarded
@@ -59,3 +60,11 @@ def _rig(args) -> Rig:
             raise TiaError(f"--distortion {args.distortion!r}: expected comma-separated numbers") from None
         distortion = tuple(float(v) for v in check_distortion(values, "--distortion"))
     return Rig(width, height, args.fov_y, fps, distortion, args.view1_start)
+
+
+def parse_window(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in text.split(","))
+    except ValueError:
+        raise TiaError(f"--perturb-window {text!r}: expected A,B in seconds, e.g. 1.0,2.5") from None
+    return a, b

@@ -19,7 +19,8 @@ def run(args) -> int:
     request = PipelineRequest(args.task, out, args.robot, args.episodes, tuple(parse_seeds(args.seeds)), args.demo_seed,
                               camera, args.novel_views, args.train_steps, args.jobs, stages=stages,
                               masking=not args.no_masking, crop_fraction=args.crop_fraction, source=args.source,
-                              budget_s=args.budget_s, policy_view=_policy_view(args.policy_view))
+                              budget_s=args.budget_s, policy_view=_policy_view(args.policy_view),
+                              perturb_share=args.perturb_share)
     print(f"report: {run_pipeline(request)}")
     return 0
 

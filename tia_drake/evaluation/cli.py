@@ -60,6 +60,9 @@ def add_pipeline(sub) -> None:
                     help="the policy camera: at the first demo camera's place looking at this task-frame point "
                          "with this field of view (deg), or 'centre' for that camera's centre crop "
                          "(default: the task's, see TASK_POLICY_VIEWS)")
+    pl.add_argument("--perturb-share", type=float, default=0.0, metavar="F",
+                    help="perturb about this share of the human demonstrations mid-motion, 1.0-2.5 s in (the "
+                         "nail moved, a meatball thrown in; the person re-plans) (default: 0)")
     pl.add_argument("--out", default=None, help="output folder (default: runs/pipeline/<task>_<robot>)")
     pl.set_defaults(module="pipeline")
 

@@ -36,7 +36,7 @@ from tia_drake.config import check_finite
 from tia_drake.evaluation.conditions import Conditions
 from tia_drake.evaluation.evaluate import EvaluationError, evaluate, summary_table
 from tia_drake.files import write_atomic
-from tia_drake.human.record import collect
+from tia_drake.human.record import Perturbations, collect
 from tia_drake.human.station import TripodCamera
 from tia_drake.oracle import scenario_for
 from tia_drake.perception.pipeline import process
@@ -84,6 +84,8 @@ class PipelineRequest:
     # the policy camera: None the task's TASK_POLICY_VIEWS entry (else the centre crop), "centre" the centre
     # crop of the first demo camera, or ((tx, ty, tz), fov_deg) a policy view looking at that task-frame point
     policy_view: tuple | str | None = None
+    # this share of the human demonstrations perturbed mid-motion (human/record.py's Perturbations)
+    perturb_share: float = 0.0
 
     def __post_init__(self):  # built from the command line, so checked as a loaded config is
         self.validate()
@@ -97,6 +99,8 @@ class PipelineRequest:
             raise EvaluationError(f"--episodes {self.episodes}: expected at least 1")
         if self.source not in ("human", "robot"):
             raise EvaluationError(f"--source {self.source!r}: expected human (video demonstrations) or robot")
+        if not 0.0 <= self.perturb_share <= 1.0:
+            raise EvaluationError(f"--perturb-share {self.perturb_share}: expected a share from 0 to 1")
         if self.budget_s is not None and not self.budget_s > 0:
             raise EvaluationError(f"--budget-s {self.budget_s}: expected seconds > 0")
         try:
@@ -165,7 +169,8 @@ def _collect(request: PipelineRequest, out: Path, log) -> dict:
     demos = out / "demos"
     asked = {"task": request.task, "episodes": request.episodes, "seed": request.demo_seed,
              "view0": [list(request.camera[0]), list(request.camera[1])],
-             "view1": "30-90 deg round from view0", "fps": TASKS[request.task].frame_rate_hz}
+             "view1": "30-90 deg round from view0", "fps": TASKS[request.task].frame_rate_hz,
+             **({"perturb_share": request.perturb_share} if request.perturb_share else {})}  # as before without
     # (demos recorded before a rule here was added are recorded again)
     marker = demos / "request.json"
     held = json.loads(marker.read_text()) if marker.is_file() else None
@@ -182,7 +187,7 @@ def _collect(request: PipelineRequest, out: Path, log) -> dict:
     else:
         marker.unlink(missing_ok=True)  # the folder is about to hold another request's episodes
     stats = collect(request.task, request.episodes, demos, request.demo_seed, overwrite=True, playback=False,
-                    view0=request.camera, extend=extend)
+                    view0=request.camera, extend=extend, perturbations=Perturbations(request.perturb_share))
     summary = {"kept": stats.kept, "discarded": stats.discarded, "seeds": stats.seeds,
                "demo_seconds": round(stats.demo_seconds, 2), "wall_seconds": round(before + stats.wall_seconds, 1)}
     write_atomic(out / "collect.json", json.dumps(summary, indent=1) + "\n")

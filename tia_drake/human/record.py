@@ -18,6 +18,11 @@ the ground truth is read from.
 
 A demonstration that fails its task is discarded (and counted) and the next seed recorded
 instead, as a person would redo it.
+
+With `Perturbations`, a share of the demonstrations is disturbed mid-motion by the task's own perturbation (the
+nail moved, a meatball thrown in, the egg put back), as the robustness experiments disturb the robot: the
+person sees it and re-plans, so the video shows a target that moves and the motion that follows it. The object
+jumps between two frames (nobody's other hand is drawn); meta.json's ``perturbation`` says when and what.
 """
 
 from __future__ import annotations
@@ -81,6 +86,28 @@ class Rig:
         return [0, int(round(self.view1_start_s * self.frame_rate_hz))]
 
 
+@dataclass(frozen=True)
+class Perturbations:
+    """Which demonstrations are perturbed, and when: each seed by its own draw, `share` of them on average, at a
+    time drawn from `window_s` (seconds into the demonstration)."""
+
+    share: float = 0.0
+    window_s: tuple[float, float] = (1.0, 2.5)
+
+    def __post_init__(self):
+        if not 0.0 <= self.share <= 1.0:
+            raise CollectError(f"--perturb-share {self.share}: expected a share from 0 to 1")
+        a, b = self.window_s
+        if not (np.isfinite(a) and np.isfinite(b) and 0.0 < a <= b):
+            raise CollectError(f"--perturb-window {a},{b}: expected seconds 0 < A <= B")
+
+    def time_for(self, seed: int) -> float | None:
+        """When demonstration `seed` is perturbed, or None (its own stream: the others' draws are as before)."""
+        rng = np.random.default_rng([seed, 2718])
+        perturbed, at = rng.random() < self.share, rng.uniform(*self.window_s)
+        return float(at) if perturbed else None
+
+
 @dataclass
 class CollectStats:
     kept: int = 0
@@ -130,16 +157,17 @@ def _write_video(path: Path, frames: list[np.ndarray], rate: float = RATE) -> No
 
 def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: bool = True, meshcat=None,
                    wobble_deg: float = 0.0, tool_visual=None, view0: tuple | None = None,
-                   rig: Rig | None = None) -> dict:
+                   rig: Rig | None = None, perturb_at: float | None = None) -> dict:
     """Simulates and writes one demonstration into `folder` (which must exist and be empty); returns meta. `rig`:
-    the cameras (default Rig.for_task)."""
+    the cameras (default Rig.for_task); `perturb_at`: the task's perturbation at that time (s), and success
+    counted only after it."""
     rig = Rig.for_task(task) if rig is None else rig
     fps = rig.frame_rate_hz
     cameras = tripod_cameras(seed, width=rig.width, height=rig.height, wobble_deg=wobble_deg, view0=view0,
                              **rig.optics())
     station = MakeHumanStation(task=task, seed=seed, cameras=cameras, rate=RATE, speed=tempo, wobble_deg=wobble_deg,
                                meshcat=meshcat if playback else None, tool_visual=tool_visual, view0=view0,
-                               frame_rate=fps)
+                               frame_rate=fps, perturbed=perturb_at is not None)
     simulator = Simulator(station.diagram)
     context = simulator.get_mutable_context()
     station.SetInitialState(context)
@@ -172,15 +200,22 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
 
     read_state()  # t = 0
     limit = station.task.duration
-    k, done_at, period = 0, None, 1.0 / fps
+    k, done_at, period, perturbation = 0, None, 1.0 / fps, None
     while True:
         k += 1
         simulator.AdvanceTo(k * period)  # Drake's sample times are k * period; k / fps misses some by an ulp
+        if perturb_at is not None and perturbation is None and context.get_time() >= perturb_at:
+            # frame k, rendered from this state, is the first to show it
+            perturbation = {"time_s": round(context.get_time(), 6),
+                            **station.Perturb(context, np.random.default_rng([seed, 4242]))}
+            done_at = None
         read_images()  # frame k - 1, rendered at (k - 1) * period
         status = station.status(context)
         if status["success"] and done_at is None:
             done_at = context.get_time()
-        if (done_at is not None and context.get_time() >= done_at + AFTER_SUCCESS_S) or k * period >= limit:
+        finished = done_at is not None and context.get_time() >= done_at + AFTER_SUCCESS_S and \
+            (perturb_at is None or perturbation is not None)
+        if finished or k * period >= limit:
             break
         read_state()
     frames = k  # frames 0 .. k-1
@@ -208,6 +243,8 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
             "tempo": tempo, "camera_wobble_deg": wobble_deg,
             "hand": {"skin_rgb": list(station.look.skin), "sleeve_rgb": list(station.look.sleeve)},
             "episode": station.episode, "views": [c.name for c in station.cameras]}
+    if perturb_at is not None:  # None where the demonstration ended first
+        meta["perturbation"] = perturbation
     if rig != Rig.for_task(task):  # filmed otherwise (cameras.json has the lens; the views' start is ground truth only)
         meta["rig"] = {"width": rig.width, "height": rig.height, "fov_y_deg": rig.fov_y_deg, "frame_rate_hz": fps}
     if view0 is not None:  # the first camera stood where asked (the robot's camera), not drawn by seed
@@ -265,12 +302,13 @@ def recorded_so_far(task: str, out: Path, seed: int) -> tuple[CollectStats, int]
 
 def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool = False, playback: bool = True,
             progress=None, wobble_deg: float = 0.0, tool_visual=None, view0: tuple | None = None,
-            extend: bool = False, rig: Rig | None = None) -> CollectStats:
+            extend: bool = False, rig: Rig | None = None,
+            perturbations: Perturbations = Perturbations()) -> CollectStats:
     """Records `episodes` successful demonstrations of `task` into `out`, seeds from `seed` on (`view0`:
     (eye, target) of the first camera in the task frame, e.g. the robot camera's; else drawn by seed).
     `extend`: `out` holds the first episodes of this same request (same task, seed and cameras): keep them and
     record only the rest (the caller checks the cameras; see `recorded_so_far`). `rig`: the cameras (default
-    Rig.for_task)."""
+    Rig.for_task); `perturbations`: which demonstrations are disturbed mid-motion (none by default)."""
     check_request(task, episodes, wobble_deg, view0, seed)  # before anything is written
     rig = Rig.for_task(task) if rig is None else rig
     out = Path(out)
@@ -290,7 +328,8 @@ def collect(task: str, episodes: int, out: Path, seed: int = 0, overwrite: bool 
         tmp = temporary_folder(final)
         start = time.perf_counter()
         try:
-            meta = record_episode(task, s, tmp, tempo, playback, meshcat, wobble_deg, tool_visual, view0, rig)
+            meta = record_episode(task, s, tmp, tempo, playback, meshcat, wobble_deg, tool_visual, view0, rig,
+                                  perturbations.time_for(s))
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise

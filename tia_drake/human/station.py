@@ -47,7 +47,7 @@ from tia_drake.recording.lens import Distorter, pinhole_pad
 from tia_drake.scenario import AxisMotion, Disturbance
 from tia_drake.scene_data import BOARD
 from tia_drake.shaking import AddShakingChain, DriveChain
-from tia_drake.station import AddTaskMonitors, MakeParser
+from tia_drake.station import AddTaskMonitors, ApplyPerturbation, MakeParser
 from tia_drake.systems.action_chunk_player import ActionChunkPlayer
 from tia_drake.systems.camera_image import CameraImage
 from tia_drake.systems.hand_targets import HandTargets
@@ -206,6 +206,11 @@ class HumanStation:
         plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
         self.task.set_initial_state(self.plant, plant_context, self.task_scene, self.X_WTask, self.episode)
 
+    def Perturb(self, root_context, rng) -> dict:
+        """The task's perturbation now, as the robot's station applies it (the nail moved, a meatball thrown in):
+        the person sees it and re-plans; success counts from here on."""
+        return ApplyPerturbation(self.task, self.plant, self.task_scene, self.X_WTask, self.monitor, root_context, rng)
+
     def status(self, root_context) -> dict:
         done, first = self.monitor.GetMyContextFromRoot(root_context).get_discrete_state(0).value()[:2]
         return {"success": bool(done), "completion_time_s": float(first) if done else None}
@@ -214,9 +219,10 @@ class HumanStation:
 def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None = None, tool: str | None = None,
                      rate: float = 10.0, speed: float = 1.0, wobble_deg: float = 0.0,
                      meshcat: Meshcat | None = None, tool_visual=None, view0: tuple | None = None,
-                     frame_rate: float | None = None) -> HumanStation:
+                     frame_rate: float | None = None, perturbed: bool = False) -> HumanStation:
     """Builds the demonstration diagram for one episode of `task` (seeded: scene, hand, motion, cameras). `rate`:
-    the person's replanning (Hz); `frame_rate`: the cameras' (default `rate`)."""
+    the person's replanning (Hz); `frame_rate`: the cameras' (default `rate`); `perturbed`: the episode will be
+    perturbed (HumanStation.Perturb), so the scene holds what that needs (scoop's spare meatball)."""
     task_obj = get_task(task)
     if tool is not None:
         task_obj = task_obj.with_tool(tool)
@@ -230,7 +236,7 @@ def MakeHumanStation(*, task: str, seed: int, cameras: list[TripodCamera] | None
         parser.AddModels(url=f"package://tia_drake/scenes/{name}.sdf")
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(name), X)
     tool_body = _AddTool(plant, parser, tool, tool_visual)
-    episode = {**task_obj.sample(seed), "perturbation": False}
+    episode = {**task_obj.sample(seed), "perturbation": bool(perturbed)}
     task_scene = task_obj.add_scene(plant, parser, X_WTASK, episode)
 
     X_ToolHand_ = X_ToolHand(tool)
