@@ -155,19 +155,19 @@ def _write_video(path: Path, frames: list[np.ndarray], rate: float = RATE) -> No
     writer.release()
 
 
-def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: bool = True, meshcat=None,
-                   wobble_deg: float = 0.0, tool_visual=None, view0: tuple | None = None,
-                   rig: Rig | None = None, perturb_at: float | None = None) -> dict:
-    """Simulates and writes one demonstration into `folder` (which must exist and be empty); returns meta. `rig`:
-    the cameras (default Rig.for_task); `perturb_at`: the task's perturbation at that time (s), and success
-    counted only after it."""
-    rig = Rig.for_task(task) if rig is None else rig
-    fps = rig.frame_rate_hz
-    cameras = tripod_cameras(seed, width=rig.width, height=rig.height, wobble_deg=wobble_deg, view0=view0,
-                             **rig.optics())
-    station = MakeHumanStation(task=task, seed=seed, cameras=cameras, rate=RATE, speed=tempo, wobble_deg=wobble_deg,
-                               meshcat=meshcat if playback else None, tool_visual=tool_visual, view0=view0,
-                               frame_rate=fps, perturbed=perturb_at is not None)
+@dataclass
+class _Film:
+    tool_poses: list  # per frame X_TaskTool 4x4
+    camera_poses: list  # per frame, per view X_TaskCamera 4x4
+    views: list  # per view (rgb, hand mask, tool mask) lists, one entry per frame
+    frames: int
+    perturbation: dict | None
+    status: dict  # the success monitor's at the end
+
+
+def _film(station, meshcat, fps: float, perturb_at: float | None, seed: int) -> _Film:
+    """Simulates the person until the task is done (and AFTER_SUCCESS_S more) or its time is up, reading the
+    ground truth and both views every frame; the task's perturbation at `perturb_at` where asked."""
     simulator = Simulator(station.diagram)
     context = simulator.get_mutable_context()
     station.SetInitialState(context)
@@ -219,7 +219,25 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
             break
         read_state()
     frames = k  # frames 0 .. k-1
-    tool_poses, camera_poses = tool_poses[:frames], camera_poses[:frames]
+    return _Film(tool_poses[:frames], camera_poses[:frames], views, frames, perturbation, station.status(context))
+
+
+def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: bool = True, meshcat=None,
+                   wobble_deg: float = 0.0, tool_visual=None, view0: tuple | None = None,
+                   rig: Rig | None = None, perturb_at: float | None = None) -> dict:
+    """Simulates and writes one demonstration into `folder` (which must exist and be empty); returns meta. `rig`:
+    the cameras (default Rig.for_task); `perturb_at`: the task's perturbation at that time (s), and success
+    counted only after it."""
+    rig = Rig.for_task(task) if rig is None else rig
+    fps = rig.frame_rate_hz
+    cameras = tripod_cameras(seed, width=rig.width, height=rig.height, wobble_deg=wobble_deg, view0=view0,
+                             **rig.optics())
+    station = MakeHumanStation(task=task, seed=seed, cameras=cameras, rate=RATE, speed=tempo, wobble_deg=wobble_deg,
+                               meshcat=meshcat if playback else None, tool_visual=tool_visual, view0=view0,
+                               frame_rate=fps, perturbed=perturb_at is not None)
+    film = _film(station, meshcat, fps, perturb_at, seed)
+    tool_poses, camera_poses, views, frames, perturbation = (film.tool_poses, film.camera_poses, film.views,
+                                                             film.frames, film.perturbation)
     first = rig.first_frames()
     if first[1] >= frames - 1:
         raise CollectError(f"view1 starts {rig.view1_start_s} s in, after the {frames / fps:.1f} s demonstration")
@@ -236,7 +254,7 @@ def record_episode(task: str, seed: int, folder: Path, tempo: float, playback: b
                             tool_mask=np.stack([np.stack(v[2]) for v in views]), tool=station.task.tool,
                             first_frame=np.array(first),
                             **({} if tool_visual is None else {"X_ToolVisual": tool_visual.X_ToolVisual}))
-    status = station.status(context)
+    status = film.status
     meta = {"written_by": WRITER, "task": task, "tool": station.task.tool, "seed": seed, "frame_rate_hz": fps,
             "frames": frames, "timestamps_s": [round(j / fps, 6) for j in range(frames)],
             "success": status["success"], "completion_time_s": status["completion_time_s"],
