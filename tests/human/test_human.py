@@ -229,7 +229,7 @@ def test_extending_a_collection_keeps_its_episodes_and_matches_recording_all_at_
     assert len(list((tmp_path / "grown").iterdir())) == 5
 
 
-def test_a_share_of_the_seeds_is_perturbed_each_at_its_own_time_and_a_larger_share_keeps_them():
+def test_a_share_of_the_seeds_is_perturbed_each_at_its_own_time_and_a_larger_share_keeps_them(capsys):
     seeds = range(1000, 3000)
     assert all(Perturbations().time_for(s) is None for s in seeds)  # none by default
     third = {s: Perturbations(0.3).time_for(s) for s in seeds}
@@ -238,6 +238,16 @@ def test_a_share_of_the_seeds_is_perturbed_each_at_its_own_time_and_a_larger_sha
     assert all(1.0 <= third[s] <= 2.5 for s in chosen) and len({third[s] for s in chosen}) == len(chosen)
     assert {s for s in seeds if Perturbations(0.6).time_for(s) is not None} >= chosen  # each seed's own draw
     assert Perturbations(0.3).time_for(1234) == Perturbations(0.3).time_for(1234)
+    # the parsers spell the default window out (building them imports no simulator): it must be Perturbations'
+    from tia_drake.cli import make_parser
+    from tia_drake.commands.collect import parse_window
+
+    parser = make_parser()
+    a, b = Perturbations().window_s
+    assert parse_window(parser.parse_args(["collect", "--task", "hammer", "--out", "x"]).perturb_window) == (a, b)
+    with pytest.raises(SystemExit):
+        parser.parse_args(["pipeline", "--help"])
+    assert f"{a}-{b} s in" in " ".join(capsys.readouterr().out.split())
     for bad in (dict(share=1.5), dict(share=float("nan")), dict(share=0.5, window_s=(2.0, 1.0)),
                 dict(share=0.5, window_s=(0.0, 1.0)), dict(share=0.5, window_s=(1.0, float("inf")))):
         with pytest.raises(CollectError, match="perturb"):
